@@ -1,0 +1,104 @@
+//! Sine squashing of Gaussian variables: pilco's gSin (`e sin(x_i)`) and gSat
+//! (`e (9 sin x_i + sin 3x_i)/8`, range [−e, e], slope 1.5e at 0), with closed-form moments.
+//!
+//! Both act on selected entries `idx` (I of them) of a D-dimensional Gaussian; outputs M (I),
+//! S (I x I), C = inv(s) cov[x, y] (D x I) and the usual Jacobians (no parameters).
+
+use crate::layout::{sym_cols, vec_index};
+use crate::moments::{Jacobians, Moments};
+use nalgebra::{DMatrix, DVector};
+
+/// `y_j = e_j sin(x_{idx_j})` for x ~ N(m, v) (pilco gSin).
+pub fn gsin(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_jac: bool) -> Moments {
+    let d = m.len();
+    let ni = idx.len();
+    let mi: Vec<f64> = idx.iter().map(|&k| m[k]).collect();
+    let vi = DMatrix::from_fn(ni, ni, |a, b| v[(idx[a], idx[b])]);
+    let vii: Vec<f64> = (0..ni).map(|a| vi[(a, a)]).collect();
+    let mean = DVector::from_fn(ni, |a, _| e[a] * (-vii[a] / 2.0).exp() * mi[a].sin());
+    let lq = DMatrix::from_fn(ni, ni, |a, b| -(vii[a] + vii[b]) / 2.0);
+    let q = lq.map(f64::exp);
+    let cov = DMatrix::from_fn(ni, ni, |a, b| {
+        let t1 = ((lq[(a, b)] + vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] - mi[b]).cos();
+        let t2 = ((lq[(a, b)] - vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] + mi[b]).cos();
+        e[a] * e[b] * (t1 - t2) / 2.0
+    });
+    let mut c = DMatrix::zeros(d, ni);
+    for a in 0..ni {
+        c[(idx[a], a)] = e[a] * (-vii[a] / 2.0).exp() * mi[a].cos();
+    }
+    let jac = want_jac.then(|| {
+        let mut j = Jacobians::zeros(d, ni, 0);
+        j.dm_dm = c.transpose();
+        let u1 = DMatrix::from_fn(ni, ni, |a, b| -((lq[(a, b)] + vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] - mi[b]).sin());
+        let u2 = DMatrix::from_fn(ni, ni, |a, b| ((lq[(a, b)] - vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] + mi[b]).sin());
+        for jj in 0..ni {
+            let u = |k: usize| if k == jj { 0.5 } else { 0.0 };
+            for a in 0..ni {
+                for b in 0..ni {
+                    j.ds_dm[(vec_index(a, b, ni), idx[jj])] =
+                        e[a] * e[b] * (u1[(a, b)] * (u(a) - u(b)) + u2[(a, b)] * (u(a) + u(b)));
+                }
+            }
+            let (ij, ej) = (idx[jj], e[jj]);
+            j.ds_ds[(vec_index(jj, jj, ni), vec_index(ij, ij, d))] =
+                (-vii[jj]).exp() * (1.0 + (2.0 * (-vii[jj]).exp() - 1.0) * (2.0 * mi[jj]).cos()) * ej * ej / 2.0;
+            for k in (0..ni).filter(|&k| k != jj) {
+                let ik = idx[k];
+                let row = vec_index(jj, k, ni);
+                j.ds_ds[(row, vec_index(ij, ik, d))] = ((lq[(jj, k)] + vi[(jj, k)]).exp() * (mi[jj] - mi[k]).cos()
+                    + (lq[(jj, k)] - vi[(jj, k)]).exp() * (mi[jj] + mi[k]).cos())
+                    * ej
+                    * e[k]
+                    / 2.0;
+                j.ds_ds[(row, vec_index(ij, ij, d))] = -cov[(jj, k)] / 2.0;
+                j.ds_ds[(row, vec_index(ik, ik, d))] = -cov[(jj, k)] / 2.0;
+            }
+            j.dc_dm[(vec_index(ij, jj, d), ij)] = -mean[jj];
+            j.dc_ds[(vec_index(ij, jj, d), vec_index(ij, ij, d))] = -c[(ij, jj)] / 2.0;
+            j.dm_ds[(jj, vec_index(ij, ij, d))] = -mean[jj] / 2.0;
+        }
+        j
+    });
+    Moments { m: mean, s: cov, c, jac }
+}
+
+/// `y_j = e_j (9 sin x_{idx_j} + sin 3x_{idx_j}) / 8` for x ~ N(m, v) (pilco gSat).
+pub fn gsat(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_jac: bool) -> Moments {
+    let d = m.len();
+    let ni = idx.len();
+    // Augment x to [x; 3x] and squash both copies with gSin.
+    let p = DMatrix::from_fn(2 * d, d, |r, c| if r == c { 1.0 } else if r == c + d { 3.0 } else { 0.0 });
+    let ma = &p * m;
+    let va = crate::layout::symmetrize(&(&p * v * p.transpose()));
+    let idx2: Vec<usize> = idx.iter().copied().chain(idx.iter().map(|k| k + d)).collect();
+    let e2: Vec<f64> = e.iter().map(|x| 9.0 * x / 8.0).chain(e.iter().map(|x| x / 8.0)).collect();
+    let g = gsin(&ma, &va, &idx2, &e2, want_jac);
+    let p2 = DMatrix::from_fn(ni, 2 * ni, |r, c| if c == r || c == r + ni { 1.0 } else { 0.0 });
+    let qm = DMatrix::from_fn(d, 2 * d, |r, c| if c == r { 1.0 } else if c == r + d { 3.0 } else { 0.0 });
+    let mean = &p2 * &g.m;
+    let cov = crate::layout::symmetrize(&(&p2 * &g.s * p2.transpose()));
+    let c = &qm * &g.c * p2.transpose();
+    let jac = g.jac.map(|ga| {
+        let kpp = p.kronecker(&p);
+        let k22 = p2.kronecker(&p2);
+        let k2q = p2.kronecker(&qm);
+        let mut j = Jacobians::zeros(d, ni, 0);
+        j.dm_dm = &p2 * &ga.dm_dm * &p;
+        j.dm_ds = &p2 * &ga.dm_ds * &kpp;
+        j.ds_dm = &k22 * &ga.ds_dm * &p;
+        j.ds_ds = &k22 * &ga.ds_ds * &kpp;
+        j.dc_dm = &k2q * &ga.dc_dm * &p;
+        j.dc_ds = &k2q * &ga.dc_ds * &kpp;
+        sym_cols(&mut j.dm_ds, d);
+        sym_cols(&mut j.ds_ds, d);
+        sym_cols(&mut j.dc_ds, d);
+        j
+    });
+    Moments { m: mean, s: cov, c, jac }
+}
+
+/// The squash itself, `e (9 sin x + sin 3x) / 8`, for a deterministic x.
+pub fn sat(x: f64, e: f64) -> f64 {
+    e * (9.0 * x.sin() + (3.0 * x).sin()) / 8.0
+}
