@@ -17,6 +17,8 @@
 //! controller in pilco's parameter layout), and [`fd`], a finite-difference checker used by the
 //! tests of every block and by plugin authors.
 
+#![forbid(unsafe_code)]
+
 pub mod concat;
 pub mod error;
 pub mod fastexp;

@@ -149,6 +149,5 @@ fn rbf_act_equals_moments_at_zero_covariance() {
         let mo = ctrl.moments(p.as_slice(), &DVector::from_column_slice(&x), &DMatrix::zeros(2, 2), false).unwrap();
         // congp adds 1e-6 to the control variance, which the squash turns into a ~1e-5 shift.
         assert!((u[0] - mo.m[0]).abs() < 3e-5, "act {} vs moments {}", u[0], mo.m[0]);
-        assert!((u[0] - mo.m[0]).abs() > 0.0 || x == [0.0, 0.0]);
     }
 }

@@ -1,1 +1,10 @@
+//! pilco-host: PILCO (Gaussian-process dynamics, exact moment matching, analytic policy
+//! gradients) with every plant, cost, policy and profile transform a sandboxed WebAssembly
+//! component.
+#![deny(unsafe_code)]
+
 pub mod bindings;
+pub mod cli;
+pub mod conform;
+pub mod plugin;
+pub mod settings;

@@ -1,1 +1,67 @@
+//! # pilco-sdk: write pilco-host plugins
+//!
+//! A plugin is a `cdylib` crate built for `wasm32-wasip2`. It implements one role's trait and
+//! calls that role's export macro:
+//!
+//! | role    | trait                  | macro                  | WIT interface              |
+//! |---------|------------------------|------------------------|----------------------------|
+//! | plant   | [`plant::Plant`]       | [`export_plant!`]      | `pilco:plugin/plant`       |
+//! | policy  | [`policy::Policy`]     | [`export_policy!`]     | `pilco:plugin/policy`      |
+//! | cost    | [`cost::Cost`]         | [`export_cost!`]       | `pilco:plugin/cost`        |
+//! | profile | [`profile::Profile`]   | [`export_profile!`]    | `pilco:plugin/profile`     |
+//!
+//! The wrappers behind the macros check the contract for you (declared settings only, input
+//! lengths and finiteness, call order, control clipping), so a plugin holds just its model.
+//! The Gaussian moment blocks PILCO needs (RBF network, sin squash, linear map, concatenation,
+//! saturating cost) are re-exported from [`pilco_gauss`] as [`gauss`], together with the
+//! finite-difference checker [`fd`] for your own tests.
+//!
+//! ```ignore
+//! use pilco_sdk::prelude::*;
+//!
+//! #[derive(Clone, Default)]
+//! struct Lag { x: f64, tau: f64 }
+//! impl Plant for Lag { /* info, set, reset, step */ }
+//! pilco_sdk::export_plant!(Lag);
+//! ```
+//! See `sdk/examples/first_order_lag` for a complete plant in under 50 lines.
 
+extern crate self as pilco_sdk;
+
+pub mod bindings;
+pub mod checks;
+pub mod cost;
+pub mod plant;
+pub mod policy;
+pub mod profile;
+pub mod settings;
+
+pub use pilco_gauss as gauss;
+pub use pilco_gauss::fd;
+
+/// The shared WIT types (`pilco:plugin/types`).
+pub mod types {
+    pub use crate::bindings::plant_world::pilco::plugin::types::*;
+}
+
+/// Everything a plugin usually needs.
+pub mod prelude {
+    pub use crate::checks::{diag_gaussian, gauss_error};
+    pub use crate::cost::{Cost, CostContext, CostInfo};
+    pub use crate::plant::{Plant, PlantInfo, Variable};
+    pub use crate::policy::{Policy, PolicyContext, PolicyInfo};
+    pub use crate::profile::{Breakpoint, Profile, ProfileInfo, ProfileLimits, Request, VelocityProfile};
+    pub use crate::settings::{self, ValueExt};
+    pub use crate::types::{Block, Gaussian, Infeasibility, LengthProblem, PluginError, Setting, SettingSpec, SettingValue};
+    pub use pilco_gauss::{DMatrix, DVector, Moments};
+}
+
+/// A state or control variable description.
+pub fn var(name: &str, unit: &str) -> plant::Variable {
+    plant::Variable { name: name.to_string(), unit: unit.to_string() }
+}
+
+#[doc(hidden)]
+pub mod __private {
+    pub use wit_bindgen;
+}

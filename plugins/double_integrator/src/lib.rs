@@ -1,1 +1,172 @@
+//! The study's plant: a point mass on a straight track with viscous friction,
+//! `dx/dt = v`, `m dv/dt = −c v + u`, `|u| <= u_max`, the control held over each step of dt
+//! (zero-order hold) and the linear ODE integrated exactly over the step.
+//!
+//! Per episode the mass and friction can be perturbed (uniformly within ±spread, relative),
+//! process noise is added to the true state after each step and observation noise to what is
+//! returned; every draw comes from (seed, episode), so an episode is reproducible.
 
+use pilco_sdk::gauss::rng::Rng;
+use pilco_sdk::prelude::*;
+use pilco_sdk::var;
+
+#[derive(Clone)]
+struct DoubleIntegrator {
+    mass: f64,
+    friction: f64,
+    u_max: f64,
+    length: f64,
+    dt: f64,
+    horizon: u32,
+    initial: [f64; 2],
+    initial_std: [f64; 2],
+    mass_spread: f64,
+    friction_spread: f64,
+    process_std: [f64; 2],
+    obs_std: [f64; 2],
+    // episode state
+    x: [f64; 2],
+    m_ep: f64,
+    c_ep: f64,
+    rng: Rng,
+}
+
+impl Default for DoubleIntegrator {
+    fn default() -> Self {
+        DoubleIntegrator {
+            mass: 0.5,
+            friction: 0.1,
+            u_max: 4.0,
+            length: 5.0,
+            dt: 0.1,
+            horizon: 40,
+            initial: [0.0, 0.0],
+            initial_std: [0.01, 0.01],
+            mass_spread: 0.04,
+            friction_spread: 0.04,
+            process_std: [0.0, 0.0],
+            obs_std: [0.002, 0.002],
+            x: [0.0, 0.0],
+            m_ep: 0.5,
+            c_ep: 0.1,
+            rng: Rng::new(0),
+        }
+    }
+}
+
+/// Exact zero-order-hold step of `m dv/dt = −c v + u` over `dt` (closed form; c = 0 allowed).
+pub fn zoh_step(x: [f64; 2], u: f64, m: f64, c: f64, dt: f64) -> [f64; 2] {
+    let a = c / m;
+    let (phi1, phi2, decay) = if a * dt < 1e-6 {
+        // series in a·dt: φ1 = dt − a dt²/2, φ2 = dt²/2 − a dt³/6
+        (dt - a * dt * dt / 2.0, dt * dt / 2.0 - a * dt * dt * dt / 6.0, 1.0 - a * dt)
+    } else {
+        let phi1 = -(-a * dt).exp_m1() / a;
+        (phi1, (dt - phi1) / a, (-a * dt).exp())
+    };
+    [x[0] + x[1] * phi1 + u / m * phi2, x[1] * decay + u / m * phi1]
+}
+
+fn pair(v: &SettingValue, non_negative: bool) -> Result<[f64; 2], String> {
+    let xs = v.numbers()?;
+    if xs.len() != 2 {
+        return Err(format!("expected [position, velocity], got {} entries", xs.len()));
+    }
+    if non_negative && xs.iter().any(|x| *x < 0.0) {
+        return Err(format!("entries must be >= 0, got {xs:?}"));
+    }
+    Ok([xs[0], xs[1]])
+}
+
+impl Plant for DoubleIntegrator {
+    fn info(&self) -> PlantInfo {
+        let s = &self;
+        PlantInfo {
+            name: "double-integrator".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            description: "Point mass on a track with viscous friction, m dv/dt = -c v + u, exact zero-order-hold steps, \
+                          optional per-episode mass/friction perturbation and process/observation noise."
+                .into(),
+            state: vec![var("position", "m"), var("velocity", "m/s")],
+            control: vec![var("force", "N")],
+            dt: s.dt,
+            control_min: vec![-s.u_max],
+            control_max: vec![s.u_max],
+            initial_state: diag_gaussian(&s.initial, &[s.initial_std[0].powi(2), s.initial_std[1].powi(2)]),
+            target: Some(vec![s.length, 0.0]),
+            horizon: s.horizon,
+            settings: vec![
+                settings::number("mass", 0.5, "kg", "nominal mass m, > 0"),
+                settings::number("friction", 0.1, "N s/m", "nominal viscous friction c, >= 0"),
+                settings::number("u-max", 4.0, "N", "control bound |u| <= u-max, > 0"),
+                settings::number("length", 5.0, "m", "target position L (target state [L, 0])"),
+                settings::number("dt", 0.1, "s", "sampling interval (zero-order hold), > 0"),
+                settings::integer("horizon", 40, "episode length in steps, >= 1"),
+                settings::numbers("initial", &[0.0, 0.0], "m, m/s", "mean initial state [position, velocity]"),
+                settings::numbers("initial-std", &[0.01, 0.01], "m, m/s", "std of the initial state, >= 0"),
+                settings::number("mass-spread", 0.04, "", "per-episode relative perturbation of m, uniform in ±spread, in [0, 0.5]"),
+                settings::number("friction-spread", 0.04, "", "per-episode relative perturbation of c, uniform in ±spread, in [0, 0.5]"),
+                settings::numbers("process-std", &[0.0, 0.0], "m, m/s", "std of the noise added to the true state each step"),
+                settings::numbers("obs-std", &[0.002, 0.002], "m, m/s", "std of the observation noise"),
+            ],
+        }
+    }
+
+    fn set(&mut self, key: &str, v: &SettingValue) -> Result<(), String> {
+        let spread = |v: &SettingValue| -> Result<f64, String> {
+            let x = v.non_negative()?;
+            if x <= 0.5 { Ok(x) } else { Err(format!("must be in [0, 0.5], got {x}")) }
+        };
+        match key {
+            "mass" => self.mass = v.positive()?,
+            "friction" => self.friction = v.non_negative()?,
+            "u-max" => self.u_max = v.positive()?,
+            "length" => self.length = v.number()?,
+            "dt" => self.dt = v.positive()?,
+            "horizon" => {
+                self.horizon = v.count()?;
+                if self.horizon == 0 {
+                    return Err("must be >= 1".into());
+                }
+            }
+            "initial" => self.initial = pair(v, false)?,
+            "initial-std" => self.initial_std = pair(v, true)?,
+            "mass-spread" => self.mass_spread = spread(v)?,
+            "friction-spread" => self.friction_spread = spread(v)?,
+            "process-std" => self.process_std = pair(v, true)?,
+            "obs-std" => self.obs_std = pair(v, true)?,
+            _ => return Err("not a setting of this plant".into()),
+        }
+        Ok(())
+    }
+
+    fn reset(&mut self, seed: u64, episode: u32) -> Result<Vec<f64>, PluginError> {
+        self.rng = Rng::with_stream(seed, episode as u64);
+        self.m_ep = self.mass * (1.0 + self.mass_spread * self.rng.range(-1.0, 1.0));
+        self.c_ep = self.friction * (1.0 + self.friction_spread * self.rng.range(-1.0, 1.0));
+        for k in 0..2 {
+            self.x[k] = self.initial[k] + self.initial_std[k] * self.rng.normal();
+        }
+        Ok(self.observe())
+    }
+
+    fn step(&mut self, u: &[f64]) -> Result<Vec<f64>, PluginError> {
+        self.x = zoh_step(self.x, u[0], self.m_ep, self.c_ep, self.dt);
+        for k in 0..2 {
+            self.x[k] += self.process_std[k] * self.rng.normal();
+        }
+        Ok(self.observe())
+    }
+
+    fn truth(&self) -> Option<Vec<f64>> {
+        Some(self.x.to_vec())
+    }
+}
+
+impl DoubleIntegrator {
+    fn observe(&mut self) -> Vec<f64> {
+        (0..2).map(|k| self.x[k] + self.obs_std[k] * self.rng.normal()).collect()
+    }
+}
+
+pilco_sdk::export_plant!(DoubleIntegrator);

@@ -1,0 +1,99 @@
+//! `pilco-host inspect PLUGIN`.
+
+use super::SandboxArgs;
+use crate::bindings::types::SettingSpec;
+use crate::plugin::{CostPlugin, PlantPlugin, PolicyPlugin, ProfilePlugin, Role};
+use clap::Args;
+use serde_json::{Value, json};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// The component (.wasm) to inspect.
+    pub plugin: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub sandbox: SandboxArgs,
+}
+
+fn settings_json(specs: &[SettingSpec]) -> Value {
+    Value::Array(
+        specs
+            .iter()
+            .map(|s| json!({"key": s.key, "default": crate::settings::show(&s.default), "unit": s.unit, "doc": s.doc}))
+            .collect(),
+    )
+}
+
+pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
+    let rt = a.sandbox.runtime()?;
+    let file = rt.load(&a.plugin)?;
+    let sb = a.sandbox.sandbox();
+    let mut out = Vec::new();
+    for role in &file.roles {
+        let v = match role {
+            Role::Plant => {
+                let p = PlantPlugin::new(&rt, &file, sb.clone())?;
+                let i = p.info();
+                json!({
+                    "role": "plant", "name": i.name, "version": i.version, "description": i.description,
+                    "state": i.state.iter().map(|v| format!("{} [{}]", v.name, v.unit)).collect::<Vec<_>>(),
+                    "control": i.control.iter().map(|v| format!("{} [{}]", v.name, v.unit)).collect::<Vec<_>>(),
+                    "dt": i.dt, "control_min": i.control_min, "control_max": i.control_max,
+                    "initial_mean": i.initial_state.mean, "initial_cov": i.initial_state.cov,
+                    "target": i.target, "horizon": i.horizon, "settings": settings_json(&i.settings),
+                })
+            }
+            Role::Policy => {
+                let p = PolicyPlugin::new(&rt, &file, sb.clone())?;
+                let i = p.info();
+                json!({"role": "policy", "name": i.name, "version": i.version, "description": i.description,
+                       "note": "dimensions and parameter count are set when the policy is bound to a plant",
+                       "settings": settings_json(&i.settings)})
+            }
+            Role::Cost => {
+                let c = CostPlugin::new(&rt, &file, sb.clone())?;
+                let i = c.info();
+                json!({"role": "cost", "name": i.name, "version": i.version, "description": i.description,
+                       "range": [i.range.0, i.range.1], "settings": settings_json(&i.settings)})
+            }
+            Role::Profile => {
+                let p = ProfilePlugin::new(&rt, &file, sb.clone())?;
+                let i = p.info();
+                json!({"role": "profile", "name": i.name, "version": i.version, "description": i.description,
+                       "request_keys": settings_json(&i.settings)})
+            }
+        };
+        out.push(v);
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&json!({"path": file.path, "sha256": file.hash, "exports": out}))?);
+        return Ok(0);
+    }
+    println!("{}  sha256 {}", file.path.display(), file.hash);
+    for v in out {
+        println!("  role:        {}", v["role"].as_str().unwrap_or(""));
+        println!("  name:        {} {}", v["name"].as_str().unwrap_or(""), v["version"].as_str().unwrap_or(""));
+        println!("  description: {}", v["description"].as_str().unwrap_or(""));
+        for key in ["state", "control", "dt", "control_min", "control_max", "initial_mean", "target", "horizon", "range", "note"] {
+            if !v[key].is_null() {
+                println!("  {key:<12} {}", v[key]);
+            }
+        }
+        let list = if v["settings"].is_null() { &v["request_keys"] } else { &v["settings"] };
+        let title = if v["settings"].is_null() { "request keys" } else { "settings" };
+        println!("  {title}:");
+        for s in list.as_array().into_iter().flatten() {
+            println!(
+                "    {:<18} default {:<14} {:<8} {}",
+                s["key"].as_str().unwrap_or(""),
+                s["default"].as_str().unwrap_or(""),
+                s["unit"].as_str().unwrap_or(""),
+                s["doc"].as_str().unwrap_or("")
+            );
+        }
+    }
+    Ok(0)
+}

@@ -1,0 +1,64 @@
+//! The `pilco-host` command line.
+
+mod conform;
+mod inspect;
+
+use crate::plugin::{Runtime, Sandbox, default_cache_dir};
+use clap::{Args, Parser, Subcommand};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Learn near time-optimal motion with PILCO; plants, policies, costs and profile transforms are
+/// sandboxed WebAssembly components.
+#[derive(Parser, Debug)]
+#[command(name = "pilco-host", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Show what a plugin is: role, name, version, dimensions, settings.
+    Inspect(inspect::InspectArgs),
+    /// Check a plugin against its WIT interface's conformance suite.
+    Conform(conform::ConformArgs),
+}
+
+/// Sandbox and cache options shared by the commands that load plugins.
+#[derive(Args, Debug, Clone)]
+pub struct SandboxArgs {
+    /// Per-call time limit for the plugin (milliseconds).
+    #[arg(long, default_value_t = 10_000)]
+    pub timeout_ms: u64,
+    /// Memory cap for the plugin (MiB).
+    #[arg(long, default_value_t = 512)]
+    pub memory_mib: usize,
+    /// Do not keep compiled components on disk between runs.
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+impl SandboxArgs {
+    pub fn sandbox(&self) -> Sandbox {
+        Sandbox { timeout: Duration::from_millis(self.timeout_ms), memory_bytes: self.memory_mib * 1024 * 1024, ..Sandbox::default() }
+    }
+    pub fn runtime(&self) -> anyhow::Result<Arc<Runtime>> {
+        Ok(Arc::new(Runtime::new(if self.no_cache { None } else { default_cache_dir() })?))
+    }
+}
+
+/// Run the command; the exit code is 0 on success, 1 on errors, 2 when a check failed.
+pub fn main(cli: Cli) -> i32 {
+    let result = match cli.command {
+        Command::Inspect(a) => inspect::run(a),
+        Command::Conform(a) => conform::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            1
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! Conformance suite of the `policy` interface.
+
+use super::{Check, Suite, expect_guest_error, mc, settings_checks};
+use crate::bindings::policy::PolicyContext;
+use crate::bindings::types::Gaussian;
+use crate::conform::cases::{Cases, Context, GaussianCase, Numerics};
+use crate::plugin::{LoadError, PluginFile, PolicyPlugin, Runtime, Sandbox};
+use pilco_gauss::rng::Rng;
+use pilco_gauss::{DMatrix, Moments, fd};
+use std::cell::RefCell;
+use std::sync::Arc;
+
+pub(crate) fn policy_context(c: &Context) -> PolicyContext {
+    PolicyContext {
+        state_dim: c.state_dim,
+        control_min: c.control_min.clone(),
+        control_max: c.control_max.clone(),
+        initial_state: Gaussian { mean: c.initial_mean.clone(), cov: c.initial_cov.clone() },
+        target: c.target.clone(),
+    }
+}
+
+/// vec([M; S; C]) of policy moments.
+fn flat(mo: &Moments) -> Vec<f64> {
+    mo.m.iter().chain(mo.s.iter()).chain(mo.c.iter()).copied().collect()
+}
+
+/// Stack three Jacobian blocks (M, S, C rows) into one matrix.
+fn stack(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut out = DMatrix::zeros(a.nrows() + b.nrows() + c.nrows(), a.ncols());
+    out.rows_mut(0, a.nrows()).copy_from(a);
+    out.rows_mut(a.nrows(), b.nrows()).copy_from(b);
+    out.rows_mut(a.nrows() + b.nrows(), c.nrows()).copy_from(c);
+    out
+}
+
+/// Monte Carlo check of (M, S, C) against `f` applied to samples of N(m, s).
+pub(crate) fn monte_carlo(
+    case: &GaussianCase,
+    mo: &Moments,
+    num: &Numerics,
+    rng: &mut Rng,
+    mut f: impl FnMut(&[f64]) -> Result<Vec<f64>, String>,
+) -> Result<String, String> {
+    let d = case.mean.len();
+    let xs = mc::sample(&case.mean, &case.cov, num.mc_samples, rng);
+    let ys = xs.iter().map(|x| f(x)).collect::<Result<Vec<_>, _>>()?;
+    let n = num.mc_samples as f64;
+    let e = ys[0].len();
+    let my = mc::mean(&ys);
+    let sy = mc::cross_cov(&ys, &ys);
+    let sxy = mc::cross_cov(&xs, &ys);
+    let s = DMatrix::from_column_slice(d, d, &case.cov);
+    let cov_xu = &s * &mo.c; // D x E
+    let mut worst = (0.0f64, String::new());
+    for a in 0..e {
+        let var = sy[a + a * e].max(mo.s[(a, a)]);
+        let z = (my[a] - mo.m[a]).abs() / ((var / n).sqrt() + num.mc_abs);
+        if z > worst.0 {
+            worst = (z, format!("mean[{a}]: MC {:.6} vs {:.6}", my[a], mo.m[a]));
+        }
+        for b in 0..e {
+            let se = ((sy[a + a * e] * sy[b + b * e] + sy[a + b * e].powi(2)) / n).sqrt();
+            let z = (sy[a + b * e] - mo.s[(a, b)]).abs() / (se + num.mc_abs);
+            if z > worst.0 {
+                worst = (z, format!("cov[{a},{b}]: MC {:.6} vs {:.6}", sy[a + b * e], mo.s[(a, b)]));
+            }
+        }
+        for k in 0..d {
+            let se = (s[(k, k)] * sy[a + a * e] / n).sqrt();
+            let z = (sxy[k + a * d] - cov_xu[(k, a)]).abs() / (se + num.mc_abs);
+            if z > worst.0 {
+                worst = (z, format!("cov[x{k},y{a}]: MC {:.6} vs {:.6}", sxy[k + a * d], cov_xu[(k, a)]));
+            }
+        }
+    }
+    let msg = format!("{} samples, worst deviation {:.2} standard errors ({})", num.mc_samples, worst.0, worst.1);
+    if worst.0 <= num.mc_sigmas { Ok(msg) } else { Err(msg) }
+}
+
+/// Run a finite-difference check at the configured step and at 10x and 0.1x of it, and judge
+/// the best: rounding noise in ill-conditioned plugins (an RBF network's weights can reach 1e4)
+/// favours larger steps, curvature smaller ones; a wrong derivative fails at every step.
+pub(crate) fn fd_verdict(what: &str, num: &Numerics, run: impl Fn(f64) -> fd::FdReport) -> Result<String, String> {
+    let best = [num.fd_step, num.fd_step * 10.0, num.fd_step / 10.0]
+        .into_iter()
+        .map(|h| (h, run(h)))
+        .min_by(|a, b| a.1.max_rel.min(a.1.max_abs / num.fd_abs * num.fd_rel).total_cmp(&b.1.max_rel.min(b.1.max_abs / num.fd_abs * num.fd_rel)))
+        .expect("three steps");
+    let (h, rep) = best;
+    let msg = format!("{what}: max rel {:.1e}, max abs {:.1e} at {:?} (step {h:.0e})", rep.max_rel, rep.max_abs, rep.worst);
+    if rep.passes(num.fd_rel, num.fd_abs) { Ok(msg) } else { Err(msg) }
+}
+
+pub fn suite(
+    rt: &Arc<Runtime>,
+    file: &Arc<PluginFile>,
+    cases: &Cases,
+    sandbox: &Sandbox,
+    plant_ctx: Option<&Context>,
+) -> Result<Vec<Check>, LoadError> {
+    let pc = &cases.policy;
+    let cx = plant_ctx.unwrap_or(&pc.context);
+    let ctx = policy_context(cx);
+    let (d, u) = (cx.state_dim as usize, cx.control_min.len());
+    let mut s = Suite::new();
+    let mut p = PolicyPlugin::new(rt, file, sandbox.clone())?;
+    let info0 = p.info().clone();
+    s.check("describe.valid", || Ok(format!("{} v{}, {} settings", info0.name, info0.version, info0.settings.len())));
+    {
+        let mut fresh = PolicyPlugin::new(rt, file, sandbox.clone())?;
+        s.check("act.before-configure", || expect_guest_error(fresh.act(&[0.0], &vec![0.0; d]), "act before configure"));
+    }
+    settings_checks(&mut s, &info0.settings, |st| p.configure(&ctx, st).map(|_| ()));
+    let configured = s.check("configure.context", || {
+        let i = p.configure(&ctx, &[]).map_err(|e| e.to_string())?;
+        Ok(format!("bound to D={d}, U={u}: P={} parameters in {} blocks", i.param_count, i.params.len()))
+    });
+    if !configured {
+        return Ok(s.checks);
+    }
+    let np = p.param_count();
+    let params = match p.init_params(cases.seed) {
+        Ok(v) => v,
+        Err(e) => {
+            s.check("init-params", || Err(e.to_string()));
+            return Ok(s.checks);
+        }
+    };
+    s.check("init-params.deterministic", || {
+        let again = p.init_params(cases.seed).map_err(|e| e.to_string())?;
+        if again == params { Ok(format!("{np} parameters, same for the same seed")) } else { Err("init-params(seed) differs between calls".into()) }
+    });
+    s.check("act.outputs", || {
+        let mut out = Vec::new();
+        for x in &pc.states {
+            if x.len() != d {
+                continue;
+            }
+            let a = p.act(&params, x).map_err(|e| e.to_string())?;
+            let b = p.act(&params, x).map_err(|e| e.to_string())?;
+            if a != b {
+                return Err(format!("act({x:?}) is not deterministic: {a:?} then {b:?}"));
+            }
+            out.push(format!("{a:.3?}"));
+        }
+        Ok(format!("{} states, controls within bounds: {}", out.len(), out.join(" ")))
+    });
+    let x0 = cx.initial_mean.clone();
+    s.check("act.wrong-length", || {
+        expect_guest_error(p.act(&params, &vec![0.0; d + 1]), "a state of length D+1")?;
+        expect_guest_error(p.act(&params[..np.saturating_sub(1)], &x0), "params of length P-1")
+    });
+    s.check("act.nan", || expect_guest_error(p.act(&params, &vec![f64::NAN; d]), "a NaN state"));
+    s.check("moments.wrong-length", || expect_guest_error(p.moments(&params, &vec![0.0; d + 1], &vec![0.0; (d + 1) * (d + 1)], false), "a Gaussian of dimension D+1"));
+    let inputs: Vec<GaussianCase> = pc.inputs.iter().filter(|g| g.mean.len() == d && g.cov.len() == d * d).cloned().collect();
+    let mut rng = Rng::new(cases.seed ^ 0x5eed);
+    for (k, g) in inputs.iter().enumerate() {
+        let mo = match p.moments(&params, &g.mean, &g.cov, true) {
+            Ok(m) => m,
+            Err(e) => {
+                s.check(&format!("moments.outputs[{k}]"), || Err(e.to_string()));
+                continue;
+            }
+        };
+        s.check(&format!("moments.outputs[{k}]"), || {
+            Ok(format!("M = {:.4?}, S = {:.4?}: finite, S symmetric PSD, Jacobians of the declared shapes", mo.m.as_slice(), mo.s.as_slice()))
+        });
+        s.check(&format!("moments.monte-carlo[{k}]"), || monte_carlo(g, &mo, &pc.numerics, &mut rng, |x| p.act(&params, x).map_err(|e| e.to_string())));
+        let j = mo.jac.clone().expect("validated");
+        let cell = RefCell::new(&mut p);
+        let eval = |pp: &[f64], m: &[f64], sv: &[f64]| -> Vec<f64> {
+            match cell.borrow_mut().moments(pp, m, sv, false) {
+                Ok(mo) => flat(&mo),
+                Err(_) => vec![f64::NAN; u + u * u + d * u],
+            }
+        };
+        let num = &pc.numerics;
+        s.check(&format!("moments.jacobians-m[{k}]"), || {
+            let ana = stack(&j.dm_dm, &j.ds_dm, &j.dc_dm);
+            fd_verdict("d(M,S,C)/dm vs finite differences", num, |h| fd::check(&|m| eval(&params, m, &g.cov), &g.mean, &ana, h))
+        });
+        s.check(&format!("moments.jacobians-s[{k}]"), || {
+            let ana = stack(&j.dm_ds, &j.ds_ds, &j.dc_ds);
+            fd_verdict("d(M,S,C)/ds vs finite differences", num, |h| fd::check_sym(&|sv| eval(&params, &g.mean, sv), &g.cov, d, &ana, h))
+        });
+        s.check(&format!("moments.jacobians-p[{k}]"), || {
+            let ana = stack(&j.dm_dp, &j.ds_dp, &j.dc_dp);
+            fd_verdict(&format!("d(M,S,C)/dp ({np} parameters) vs finite differences"), num, |h| {
+                fd::check(&|pp| eval(pp, &g.mean, &g.cov), &params, &ana, h)
+            })
+        });
+    }
+    s.check("moments.point-mass", || {
+        let mo = p.moments(&params, &x0, &vec![0.0; d * d], false).map_err(|e| e.to_string())?;
+        let a = p.act(&params, &x0).map_err(|e| e.to_string())?;
+        let range = (0..u).map(|i| cx.control_max[i] - cx.control_min[i]).fold(0.0, f64::max);
+        let diff = (0..u).map(|i| (mo.m[i] - a[i]).abs()).fold(0.0, f64::max);
+        let msg = format!("|moments(x0, 0).M - act(x0)| = {diff:.2e} (control range {range})");
+        if diff <= 1e-3 * range.max(1e-12) { Ok(msg) } else { Err(msg) }
+    });
+    s.check("no-traps", || if p.instances() == 1 { Ok("the instance never trapped".into()) } else { Err(format!("the plugin trapped {} times", p.instances() - 1)) });
+    Ok(s.checks)
+}

@@ -1,0 +1,235 @@
+//! The one place the sandbox is set: the wasmtime engine (epoch interruption for per-call
+//! deadlines), the WASI context (no capability unless granted), the memory cap, and the
+//! compiled-component cache (in memory, and optionally on disk).
+
+use super::error::LoadError;
+use anyhow::{Context, Result};
+use sha2::{Digest, Sha256};
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use wasmtime::component::{Component, Linker, ResourceTable};
+use wasmtime::{Config, Engine, ResourceLimiter, Store};
+use wasmtime_wasi::p2::pipe::MemoryOutputPipe;
+use wasmtime_wasi::sockets::SocketAddrUse;
+use wasmtime_wasi::{WasiCtx, WasiCtxBuilder, WasiCtxView, WasiView};
+
+/// Interval of the epoch ticker; deadlines are whole ticks.
+pub const TICK: Duration = Duration::from_millis(5);
+/// How much of a guest's stdout/stderr is kept for error messages.
+const PIPE_CAPACITY: usize = 64 * 1024;
+
+/// Per-plugin sandbox limits and grants (from the run configuration's `[sandbox.<role>]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sandbox {
+    /// Wall-clock limit of one call.
+    pub timeout: Duration,
+    /// Cap on the guest's linear memory, bytes.
+    pub memory_bytes: usize,
+    /// TCP addresses the guest may connect to; empty = no network at all.
+    pub network: Vec<SocketAddr>,
+    /// Pass the guest's stderr through to ours (for plugin authors debugging).
+    pub inherit_stderr: bool,
+}
+
+impl Default for Sandbox {
+    fn default() -> Self {
+        Sandbox { timeout: Duration::from_secs(10), memory_bytes: 512 * 1024 * 1024, network: Vec::new(), inherit_stderr: false }
+    }
+}
+
+impl Sandbox {
+    /// Epoch ticks for the per-call deadline.
+    pub fn deadline_ticks(&self) -> u64 {
+        (self.timeout.as_nanos() / TICK.as_nanos()).max(1) as u64 + 1
+    }
+}
+
+/// Memory cap enforcement; remembers that the cap was hit so the error can say so.
+pub struct Limiter {
+    pub cap: usize,
+    pub hit: bool,
+}
+
+impl ResourceLimiter for Limiter {
+    fn memory_growing(&mut self, _current: usize, desired: usize, _max: Option<usize>) -> wasmtime::Result<bool> {
+        if desired > self.cap {
+            self.hit = true;
+            return Err(wasmtime::format_err!("memory cap of {} bytes reached (wanted {desired})", self.cap));
+        }
+        Ok(true)
+    }
+    fn table_growing(&mut self, _current: usize, desired: usize, _max: Option<usize>) -> wasmtime::Result<bool> {
+        Ok(desired <= 1 << 20)
+    }
+}
+
+/// What a store carries for one plugin instance.
+pub struct HostState {
+    wasi: WasiCtx,
+    table: ResourceTable,
+    pub limiter: Limiter,
+    pub stdout: MemoryOutputPipe,
+    pub stderr: MemoryOutputPipe,
+}
+
+impl WasiView for HostState {
+    fn ctx(&mut self) -> WasiCtxView<'_> {
+        WasiCtxView { ctx: &mut self.wasi, table: &mut self.table }
+    }
+}
+
+/// Engine, linker, epoch ticker and compile cache, shared by every plugin of a run.
+pub struct Runtime {
+    engine: Engine,
+    linker: Linker<HostState>,
+    memory_cache: Mutex<HashMap<String, Component>>,
+    disk_cache: Option<PathBuf>,
+    stop_ticker: Arc<AtomicBool>,
+}
+
+impl Drop for Runtime {
+    fn drop(&mut self) {
+        self.stop_ticker.store(true, Ordering::Relaxed);
+    }
+}
+
+/// The default on-disk cache folder: `$PILCO_CACHE_DIR`, else `$XDG_CACHE_HOME/pilco-host`,
+/// else `~/.cache/pilco-host`.
+pub fn default_cache_dir() -> Option<PathBuf> {
+    if let Some(d) = std::env::var_os("PILCO_CACHE_DIR") {
+        return Some(PathBuf::from(d));
+    }
+    if let Some(d) = std::env::var_os("XDG_CACHE_HOME") {
+        return Some(PathBuf::from(d).join("pilco-host"));
+    }
+    std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache").join("pilco-host"))
+}
+
+/// Hex SHA-256 of some bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+impl Runtime {
+    /// A runtime; `disk_cache` is where compiled components are kept between runs (None: in
+    /// memory only).
+    pub fn new(disk_cache: Option<PathBuf>) -> Result<Self> {
+        let mut cfg = Config::new();
+        cfg.epoch_interruption(true);
+        cfg.wasm_component_model(true);
+        cfg.cranelift_opt_level(wasmtime::OptLevel::Speed);
+        let engine = Engine::new(&cfg).map_err(|e| anyhow::anyhow!("creating the wasmtime engine: {e:#}"))?;
+        let mut linker = Linker::new(&engine);
+        wasmtime_wasi::p2::add_to_linker_sync(&mut linker).map_err(|e| anyhow::anyhow!("linking WASI: {e:#}"))?;
+        let stop_ticker = Arc::new(AtomicBool::new(false));
+        {
+            let (engine, stop) = (engine.clone(), stop_ticker.clone());
+            std::thread::Builder::new()
+                .name("pilco-epoch".into())
+                .spawn(move || {
+                    while !stop.load(Ordering::Relaxed) {
+                        std::thread::sleep(TICK);
+                        engine.increment_epoch();
+                    }
+                })
+                .context("starting the epoch ticker")?;
+        }
+        Ok(Runtime { engine, linker, memory_cache: Mutex::new(HashMap::new()), disk_cache, stop_ticker })
+    }
+
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    pub fn linker(&self) -> &Linker<HostState> {
+        &self.linker
+    }
+
+    fn cache_file(&self, hash: &str) -> Option<PathBuf> {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        self.engine.precompile_compatibility_hash().hash(&mut h);
+        self.disk_cache.as_ref().map(|d| d.join(format!("{hash}-{:016x}.cwasm", h.finish())))
+    }
+
+    /// Compile (or fetch from the caches) the component in `bytes`, whose SHA-256 is `hash`.
+    pub fn compile(&self, path: &Path, bytes: &[u8], hash: &str) -> Result<Component, LoadError> {
+        if let Some(c) = self.memory_cache.lock().expect("cache lock").get(hash) {
+            return Ok(c.clone());
+        }
+        let file = self.cache_file(hash);
+        if let Some(f) = file.as_ref().filter(|f| f.exists()) {
+            // SAFETY: the file was written by `Component::serialize` of this very engine
+            // configuration (the name carries the wasm hash and the engine's compatibility hash)
+            // into the user's own cache folder; wasmtime additionally checks the header.
+            #[allow(unsafe_code)]
+            if let Ok(c) = unsafe { Component::deserialize_file(&self.engine, f) } {
+                self.memory_cache.lock().expect("cache lock").insert(hash.to_string(), c.clone());
+                return Ok(c);
+            }
+        }
+        let c = Component::new(&self.engine, bytes)
+            .map_err(|e| LoadError::NotAComponent { path: path.to_path_buf(), detail: format!("{e:#}") })?;
+        if let Some(f) = file
+            && let Ok(data) = c.serialize()
+        {
+            // Best effort: a cache that cannot be written only costs compile time.
+            let _ = write_atomic(&f, &data);
+        }
+        self.memory_cache.lock().expect("cache lock").insert(hash.to_string(), c.clone());
+        Ok(c)
+    }
+
+    /// A fresh store for one plugin instance under `sandbox`.
+    pub fn store(&self, sandbox: &Sandbox) -> Store<HostState> {
+        let stdout = MemoryOutputPipe::new(PIPE_CAPACITY);
+        let stderr = MemoryOutputPipe::new(PIPE_CAPACITY);
+        let mut b = WasiCtxBuilder::new();
+        b.stdout(stdout.clone());
+        if sandbox.inherit_stderr {
+            b.inherit_stderr();
+        } else {
+            b.stderr(stderr.clone());
+        }
+        if !sandbox.network.is_empty() {
+            let allowed = sandbox.network.clone();
+            b.allow_tcp(true);
+            b.allow_udp(false);
+            b.allow_ip_name_lookup(false);
+            b.socket_addr_check(move |addr, use_| {
+                let ok = match use_ {
+                    // std's TcpStream binds 0.0.0.0:0 (or [::]:0) before connecting.
+                    SocketAddrUse::TcpBind => addr.port() == 0 && addr.ip().is_unspecified(),
+                    SocketAddrUse::TcpConnect => allowed.contains(&addr),
+                    _ => false,
+                };
+                Box::pin(async move { ok })
+            });
+        }
+        let state = HostState {
+            wasi: b.build(),
+            table: ResourceTable::new(),
+            limiter: Limiter { cap: sandbox.memory_bytes, hit: false },
+            stdout,
+            stderr,
+        };
+        let mut store = Store::new(&self.engine, state);
+        store.limiter(|s| &mut s.limiter);
+        store.epoch_deadline_trap();
+        store.set_epoch_deadline(sandbox.deadline_ticks());
+        store
+    }
+}
+
+fn write_atomic(path: &Path, data: &[u8]) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, data)?;
+    std::fs::rename(&tmp, path)
+}

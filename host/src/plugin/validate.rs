@@ -1,0 +1,52 @@
+//! Checks of what plugins return. A failure is a message naming the field and the value.
+
+use crate::bindings::types::Gaussian;
+
+/// `x` has `n` entries, all finite.
+pub fn vector(what: &str, x: &[f64], n: usize) -> Result<(), String> {
+    if x.len() != n {
+        return Err(format!("{what} has {} entries, expected {n}", x.len()));
+    }
+    finite(what, x)
+}
+
+/// Every entry is finite.
+pub fn finite(what: &str, x: &[f64]) -> Result<(), String> {
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(format!("{what}[{i}] is {}", x[i])),
+        None => Ok(()),
+    }
+}
+
+/// An n x n covariance: finite, symmetric to `tol` relative, non-negative diagonal, and PSD
+/// up to `tol` times its largest entry (checked by a Cholesky of cov + tol·scale·I).
+pub fn covariance(what: &str, cov: &[f64], n: usize, tol: f64) -> Result<(), String> {
+    vector(what, cov, n * n)?;
+    let scale = cov.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    for i in 0..n {
+        if cov[i + i * n] < -tol * scale {
+            return Err(format!("{what} has a negative variance at ({i},{i}): {}", cov[i + i * n]));
+        }
+        for j in 0..i {
+            let (a, b) = (cov[i + j * n], cov[j + i * n]);
+            if (a - b).abs() > tol * scale {
+                return Err(format!("{what} is not symmetric: ({i},{j}) = {a} but ({j},{i}) = {b}"));
+            }
+        }
+    }
+    let mut m = nalgebra::DMatrix::from_column_slice(n, n, cov);
+    m = (&m + m.transpose()) * 0.5;
+    for i in 0..n {
+        m[(i, i)] += tol * scale;
+    }
+    if m.cholesky().is_none() {
+        return Err(format!("{what} is not positive semi-definite"));
+    }
+    Ok(())
+}
+
+/// A Gaussian of dimension n.
+pub fn gaussian(what: &str, g: &Gaussian, n: usize) -> Result<(), String> {
+    vector(&format!("{what}.mean"), &g.mean, n)?;
+    covariance(&format!("{what}.cov"), &g.cov, n, 1e-9)
+}

@@ -1,0 +1,49 @@
+//! A first-order lag `tau dx/dt = -x + gain*u`, stepped exactly: a complete plant plugin.
+use pilco_sdk::prelude::*;
+
+#[derive(Clone)]
+struct Lag { tau: f64, gain: f64, x: f64 }
+
+impl Default for Lag {
+    fn default() -> Self { Lag { tau: 1.0, gain: 2.0, x: 0.0 } }
+}
+
+impl Plant for Lag {
+    fn info(&self) -> PlantInfo {
+        PlantInfo {
+            name: "first-order-lag".into(),
+            version: "0.1.0".into(),
+            description: "tau dx/dt = -x + gain u, zero-order hold".into(),
+            state: vec![pilco_sdk::var("x", "")],
+            control: vec![pilco_sdk::var("u", "")],
+            dt: 0.1,
+            control_min: vec![-1.0],
+            control_max: vec![1.0],
+            initial_state: diag_gaussian(&[0.0], &[0.01]),
+            target: Some(vec![1.0]),
+            horizon: 30,
+            settings: vec![
+                settings::number("tau", 1.0, "s", "time constant, > 0"),
+                settings::number("gain", 2.0, "", "static gain"),
+            ],
+        }
+    }
+    fn set(&mut self, key: &str, v: &SettingValue) -> Result<(), String> {
+        match key {
+            "tau" => self.tau = v.positive()?,
+            _ => self.gain = v.number()?,
+        }
+        Ok(())
+    }
+    fn reset(&mut self, _seed: u64, _episode: u32) -> Result<Vec<f64>, PluginError> {
+        self.x = 0.0;
+        Ok(vec![self.x])
+    }
+    fn step(&mut self, u: &[f64]) -> Result<Vec<f64>, PluginError> {
+        let a = (-0.1 / self.tau).exp();
+        self.x = a * self.x + (1.0 - a) * self.gain * u[0];
+        Ok(vec![self.x])
+    }
+}
+
+pilco_sdk::export_plant!(Lag);
