@@ -10,7 +10,13 @@ use nalgebra::{DMatrix, DVector};
 
 /// Squash the output of controller block `con` (computed at x ~ N(m, s), with Jacobians if
 /// `want_jac`) into [−umax, umax]. `con.jac` must be present when `want_jac` is true.
-pub fn concat_squash(con: &Moments, m: &DVector<f64>, s: &DMatrix<f64>, umax: &[f64], want_jac: bool) -> Moments {
+pub fn concat_squash(
+    con: &Moments,
+    m: &DVector<f64>,
+    s: &DMatrix<f64>,
+    umax: &[f64],
+    want_jac: bool,
+) -> Moments {
     let d = m.len();
     let e = con.m.len();
     let f = d + e;
@@ -31,7 +37,10 @@ pub fn concat_squash(con: &Moments, m: &DVector<f64>, s: &DMatrix<f64>, umax: &[
     iq.view_mut((0, d), (d, e)).copy_from(&con.c);
     let c = &iq * &sat.c;
     let jac = if want_jac {
-        let cj = con.jac.as_ref().expect("controller Jacobians are required when want_jac is true");
+        let cj = con
+            .jac
+            .as_ref()
+            .expect("controller Jacobians are required when want_jac is true");
         let sa = sat.jac.as_ref().expect("gsat returns Jacobians when asked");
         let p = cj.dm_dp.ncols();
         // Jacobians of the joint (M, S) with respect to (m, s).
@@ -60,7 +69,8 @@ pub fn concat_squash(con: &Moments, m: &DVector<f64>, s: &DMatrix<f64>, umax: &[
         for a in 0..e {
             mdp.row_mut(d + a).copy_from(&cj.dm_dp.row(a));
             for b in 0..e {
-                sdp.row_mut(vec_index(d + a, d + b, f)).copy_from(&cj.ds_dp.row(vec_index(a, b, e)));
+                sdp.row_mut(vec_index(d + a, d + b, f))
+                    .copy_from(&cj.ds_dp.row(vec_index(a, b, e)));
             }
         }
         for col in 0..e {
@@ -87,7 +97,11 @@ pub fn concat_squash(con: &Moments, m: &DVector<f64>, s: &DMatrix<f64>, umax: &[
         j.ds_dp = &sa.ds_dm * &mdp + &sa.ds_ds * &sdp;
         let rdp = &sa.dc_dm * &mdp + &sa.dc_ds * &sdp;
         // C = [I Q] R: dC = (I_E ⊗ [I Q]) dR + (R(j,:)ᵀ ⊗ I_D) dQ
-        let rr = sat.c.rows(d, e).transpose().kronecker(&DMatrix::<f64>::identity(d, d));
+        let rr = sat
+            .c
+            .rows(d, e)
+            .transpose()
+            .kronecker(&DMatrix::<f64>::identity(d, d));
         let qq2 = DMatrix::<f64>::identity(e, e).kronecker(&iq);
         j.dc_dm = &qq2 * rdm + &rr * &cj.dc_dm;
         j.dc_ds = &qq2 * rds + &rr * &cj.dc_ds;
@@ -99,5 +113,10 @@ pub fn concat_squash(con: &Moments, m: &DVector<f64>, s: &DMatrix<f64>, umax: &[
     } else {
         None
     };
-    Moments { m: sat.m, s: sat.s, c, jac }
+    Moments {
+        m: sat.m,
+        s: sat.s,
+        c,
+        jac,
+    }
 }

@@ -6,7 +6,11 @@ use std::fmt;
 #[derive(Clone, Debug, PartialEq)]
 pub enum GaussError {
     /// An argument of the wrong size.
-    Dimension { what: String, expected: String, got: String },
+    Dimension {
+        what: String,
+        expected: String,
+        got: String,
+    },
     /// A NaN or infinite entry.
     NonFinite { what: String, index: usize },
     /// A matrix that should be positive definite is not, even after adding jitter.
@@ -18,8 +22,15 @@ pub enum GaussError {
 impl fmt::Display for GaussError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            GaussError::Dimension { what, expected, got } => {
-                write!(f, "{what} has the wrong size: expected {expected}, got {got}")
+            GaussError::Dimension {
+                what,
+                expected,
+                got,
+            } => {
+                write!(
+                    f,
+                    "{what} has the wrong size: expected {expected}, got {got}"
+                )
             }
             GaussError::NonFinite { what, index } => {
                 write!(f, "{what} has a NaN or infinite entry at index {index}")
@@ -37,7 +48,10 @@ impl std::error::Error for GaussError {}
 /// Check that every entry of `x` is finite; the error names `what` and the first bad index.
 pub fn check_finite(what: &str, x: &[f64]) -> Result<(), GaussError> {
     match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(GaussError::NonFinite { what: what.to_string(), index }),
+        Some(index) => Err(GaussError::NonFinite {
+            what: what.to_string(),
+            index,
+        }),
         None => Ok(()),
     }
 }

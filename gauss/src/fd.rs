@@ -31,7 +31,9 @@ fn stencil(f: &dyn Fn(&[f64]) -> Vec<f64>, x: &[f64], dir: &[f64], h: f64) -> Ve
         f(&y)
     };
     let (p2, p1, m1, m2) = (at(2.0 * h), at(h), at(-h), at(-2.0 * h));
-    (0..p1.len()).map(|i| (-p2[i] + 8.0 * p1[i] - 8.0 * m1[i] + m2[i]) / (12.0 * h)).collect()
+    (0..p1.len())
+        .map(|i| (-p2[i] + 8.0 * p1[i] - 8.0 * m1[i] + m2[i]) / (12.0 * h))
+        .collect()
 }
 
 /// Numerical Jacobian of `f` at `x` (rows: outputs, columns: inputs).
@@ -71,7 +73,12 @@ pub fn jacobian_sym(f: &dyn Fn(&[f64]) -> Vec<f64>, s: &[f64], d: usize, h: f64)
 /// Compare analytic `ana` with numerical `num` (same shape) with checkgrad's metric.
 pub fn compare(num: &DMatrix<f64>, ana: &DMatrix<f64>) -> FdReport {
     assert_eq!(num.shape(), ana.shape(), "Jacobian shapes differ");
-    let mut rep = FdReport { max_rel: 0.0, max_abs: 0.0, worst: (0, 0), skipped_rows: 0 };
+    let mut rep = FdReport {
+        max_rel: 0.0,
+        max_abs: 0.0,
+        worst: (0, 0),
+        skipped_rows: 0,
+    };
     for r in 0..num.nrows() {
         let (mut dn, mut sn, mut big) = (0.0, 0.0, false);
         for c in 0..num.ncols() {
@@ -100,6 +107,12 @@ pub fn check(f: &dyn Fn(&[f64]) -> Vec<f64>, x: &[f64], ana: &DMatrix<f64>, h: f
 }
 
 /// Check a symmetric-split covariance Jacobian of `f` at `s` (d x d) against `ana`.
-pub fn check_sym(f: &dyn Fn(&[f64]) -> Vec<f64>, s: &[f64], d: usize, ana: &DMatrix<f64>, h: f64) -> FdReport {
+pub fn check_sym(
+    f: &dyn Fn(&[f64]) -> Vec<f64>,
+    s: &[f64],
+    d: usize,
+    ana: &DMatrix<f64>,
+    h: f64,
+) -> FdReport {
     compare(&jacobian_sym(f, s, d, h), ana)
 }

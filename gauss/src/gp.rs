@@ -29,7 +29,12 @@ pub struct GpSet {
 
 /// SE-ARD kernel matrix between the rows of `a` (n x D) and `b` (m x D) for output `col` of
 /// `hyp`, without noise.
-pub fn kernel_matrix(a: &DMatrix<f64>, b: &DMatrix<f64>, hyp: &DMatrix<f64>, col: usize) -> DMatrix<f64> {
+pub fn kernel_matrix(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    hyp: &DMatrix<f64>,
+    col: usize,
+) -> DMatrix<f64> {
     let d = a.ncols();
     let il2: Vec<f64> = (0..d).map(|k| (-2.0 * hyp[(k, col)]).exp()).collect();
     let sf2 = (2.0 * hyp[(d, col)]).exp();
@@ -66,7 +71,10 @@ pub fn chol_with_jitter(
     }
     Err(GaussError::NotPositiveDefinite {
         what: what.to_string(),
-        detail: format!("still singular after adding jitter {:.1e} to the diagonal", jitter / 10.0),
+        detail: format!(
+            "still singular after adding jitter {:.1e} to the diagonal",
+            jitter / 10.0
+        ),
     })
 }
 
@@ -95,7 +103,10 @@ impl GpSet {
             });
         }
         if n == 0 {
-            return Err(GaussError::Invalid { what: "GP inputs".into(), reason: "no training points".into() });
+            return Err(GaussError::Invalid {
+                what: "GP inputs".into(),
+                reason: "no training points".into(),
+            });
         }
         check_finite("GP inputs", inputs.as_slice())?;
         check_finite("GP targets", targets.as_slice())?;
@@ -110,7 +121,8 @@ impl GpSet {
             for i in 0..n {
                 kn[(i, i)] += sn2;
             }
-            let (chol, jitter) = chol_with_jitter(&format!("GP kernel matrix of output {a}"), &kn, 1e-10 * sf2)?;
+            let (chol, jitter) =
+                chol_with_jitter(&format!("GP kernel matrix of output {a}"), &kn, 1e-10 * sf2)?;
             beta.set_column(a, &chol.solve(&targets.column(a).into_owned()));
             if inverse {
                 iks.push(chol.inverse());
@@ -118,7 +130,15 @@ impl GpSet {
             }
             jitters.push(jitter);
         }
-        Ok(GpSet { inputs, targets, hyp, beta, ik: iks, k: ks, jitter: jitters })
+        Ok(GpSet {
+            inputs,
+            targets,
+            hyp,
+            beta,
+            ik: iks,
+            k: ks,
+            jitter: jitters,
+        })
     }
 
     /// Number of training points n.
@@ -135,7 +155,9 @@ impl GpSet {
     }
     /// Squared length-scales of output `a`, length D.
     pub fn lambda(&self, a: usize) -> Vec<f64> {
-        (0..self.d()).map(|k| (2.0 * self.hyp[(k, a)]).exp()).collect()
+        (0..self.d())
+            .map(|k| (2.0 * self.hyp[(k, a)]).exp())
+            .collect()
     }
     /// Signal variance sf² of output `a`.
     pub fn sf2(&self, a: usize) -> f64 {

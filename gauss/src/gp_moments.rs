@@ -90,16 +90,25 @@ pub(crate) fn centred(inputs: &DMatrix<f64>, m: &DVector<f64>) -> DMatrix<f64> {
     DMatrix::from_fn(inputs.nrows(), inputs.ncols(), |i, k| inputs[(i, k)] - m[k])
 }
 
-pub(crate) fn first_moments(gp: &GpSet, nu: &DMatrix<f64>, s: &DMatrix<f64>, a: usize) -> Result<First, GaussError> {
+pub(crate) fn first_moments(
+    gp: &GpSet,
+    nu: &DMatrix<f64>,
+    s: &DMatrix<f64>,
+    a: usize,
+) -> Result<First, GaussError> {
     let d = gp.d();
     let n = gp.n();
     let lambda = gp.lambda(a);
     let il: Vec<f64> = (0..d).map(|k| (-gp.hyp[(k, a)]).exp()).collect();
-    let bmat = DMatrix::from_fn(d, d, |i, j| il[i] * s[(i, j)] * il[j] + if i == j { 1.0 } else { 0.0 });
-    let chol = bmat.cholesky().ok_or_else(|| GaussError::NotPositiveDefinite {
-        what: "input covariance scaled by the length-scales (Λ^-½ s Λ^-½ + I)".into(),
-        detail: format!("output {a}"),
-    })?;
+    let bmat = DMatrix::from_fn(d, d, |i, j| {
+        il[i] * s[(i, j)] * il[j] + if i == j { 1.0 } else { 0.0 }
+    });
+    let chol = bmat
+        .cholesky()
+        .ok_or_else(|| GaussError::NotPositiveDefinite {
+            what: "input covariance scaled by the length-scales (Λ^-½ s Λ^-½ + I)".into(),
+            detail: format!("output {a}"),
+        })?;
     let det_b: f64 = chol.l().diagonal().iter().map(|x| x * x).product();
     let binv = chol.inverse();
     let ir = DMatrix::from_fn(d, d, |i, j| il[i] * binv[(i, j)] * il[j]);
@@ -118,7 +127,15 @@ pub(crate) fn first_moments(gp: &GpSet, nu: &DMatrix<f64>, s: &DMatrix<f64>, a: 
     let bq = q.component_mul(&gp.beta.column(a));
     let m = bq.sum();
     let v = t.tr_mul(&bq);
-    Ok(First { ir, t, q, bq, m, v, lambda })
+    Ok(First {
+        ir,
+        t,
+        q,
+        bq,
+        m,
+        v,
+        lambda,
+    })
 }
 
 /// The n² kernel: Q_ij = exp(α_i + γ_j + u_i·ξ_j), G_ij = W_ij Q_ij, and the reductions of G.
@@ -196,7 +213,14 @@ pub(crate) fn pair_kernel(
             }
         }
     }
-    PairStats { sum, r, cc, gnu, gtnu, qb: if want_qb { Some((qbv, qtb)) } else { None } }
+    PairStats {
+        sum,
+        r,
+        cc,
+        gnu,
+        gtnu,
+        qb: if want_qb { Some((qbv, qtb)) } else { None },
+    }
 }
 
 pub(crate) fn pair_moments(
@@ -211,7 +235,9 @@ pub(crate) fn pair_moments(
     let n = gp.n();
     let ia: Vec<f64> = (0..d).map(|k| (-2.0 * gp.hyp[(k, a)]).exp()).collect();
     let ib: Vec<f64> = (0..d).map(|k| (-2.0 * gp.hyp[(k, b)]).exp()).collect();
-    let rmat = DMatrix::from_fn(d, d, |i, j| s[(i, j)] * (ia[j] + ib[j]) + if i == j { 1.0 } else { 0.0 });
+    let rmat = DMatrix::from_fn(d, d, |i, j| {
+        s[(i, j)] * (ia[j] + ib[j]) + if i == j { 1.0 } else { 0.0 }
+    });
     let lu = rmat.clone().lu();
     let det_r = lu.determinant();
     if !(det_r > 0.0) {
@@ -220,10 +246,12 @@ pub(crate) fn pair_moments(
             detail: format!("outputs ({a},{b}), det = {det_r}"),
         });
     }
-    let rinv = lu.try_inverse().ok_or_else(|| GaussError::NotPositiveDefinite {
-        what: "R = s (Λa⁻¹ + Λb⁻¹) + I".into(),
-        detail: format!("outputs ({a},{b}) singular"),
-    })?;
+    let rinv = lu
+        .try_inverse()
+        .ok_or_else(|| GaussError::NotPositiveDefinite {
+            what: "R = s (Λa⁻¹ + Λb⁻¹) + I".into(),
+            detail: format!("outputs ({a},{b}) singular"),
+        })?;
     let omega = crate::layout::symmetrize(&(&rinv * s));
     let zeta = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ia[k]);
     let xi = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ib[k]);
@@ -263,7 +291,15 @@ pub(crate) fn pair_moments(
         opt.jacobians || opt.param_jacobians,
         opt.param_jacobians,
     );
-    Ok(Pair { a, b, ia, ib, rinv, omega, stats })
+    Ok(Pair {
+        a,
+        b,
+        ia,
+        ib,
+        rinv,
+        omega,
+        stats,
+    })
 }
 
 /// Moments of the GP set at x ~ N(m, s), with Jacobians as `opt` asks. See the module docs.
@@ -282,7 +318,9 @@ pub fn gp_moments(
         });
     }
     let nu = centred(&gp.inputs, m);
-    let firsts = (0..e).map(|a| first_moments(gp, &nu, s, a)).collect::<Result<Vec<_>, _>>()?;
+    let firsts = (0..e)
+        .map(|a| first_moments(gp, &nu, s, a))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut pairs = Vec::with_capacity(e * (e + 1) / 2);
     for a in 0..e {
         for b in 0..=a {
@@ -307,17 +345,32 @@ pub fn gp_moments(
         cov[(p.a, p.b)] = v;
         cov[(p.b, p.a)] = v;
     }
-    let jac = if opt.jacobians { Some(input_jacobians(s, &nu, &firsts, &pairs, d, e)) } else { None };
+    let jac = if opt.jacobians {
+        Some(input_jacobians(s, &nu, &firsts, &pairs, d, e))
+    } else {
+        None
+    };
     let pjac = if opt.param_jacobians {
         Some(crate::gp_params::param_jacobians(gp, &nu, &firsts, &pairs)?)
     } else {
         None
     };
-    Ok((Moments { m: mean, s: cov, c: cmat, jac }, pjac))
+    Ok((
+        Moments {
+            m: mean,
+            s: cov,
+            c: cmat,
+            jac,
+        },
+        pjac,
+    ))
 }
 
 /// dE'/dm (D) and dE'/ds (D x D, symmetric) of the non-central second moment of a pair.
-pub(crate) fn pair_input_derivs(p: &Pair, nu: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>, DMatrix<f64>) {
+pub(crate) fn pair_input_derivs(
+    p: &Pair,
+    nu: &DMatrix<f64>,
+) -> (DVector<f64>, DMatrix<f64>, DMatrix<f64>) {
     let d = nu.ncols();
     let st = &p.stats;
     let (ia, ib) = (&p.ia, &p.ib);
@@ -330,7 +383,10 @@ pub(crate) fn pair_input_derivs(p: &Pair, nu: &DMatrix<f64>) -> (DVector<f64>, D
     let nc = weighted_gram(nu, &st.cc);
     let ngn = nu.tr_mul(&st.gnu);
     let zz = DMatrix::from_fn(d, d, |k, l| {
-        ia[k] * nr[(k, l)] * ia[l] + ib[k] * nc[(k, l)] * ib[l] + ia[k] * ngn[(k, l)] * ib[l] + ib[k] * ngn[(l, k)] * ia[l]
+        ia[k] * nr[(k, l)] * ia[l]
+            + ib[k] * nc[(k, l)] * ib[l]
+            + ia[k] * ngn[(k, l)] * ib[l]
+            + ib[k] * ngn[(l, k)] * ia[l]
     });
     let mut ds = (&rt * &zz * &p.rinv) * 0.5;
     let rp = DMatrix::from_fn(d, d, |k, l| rt[(k, l)] * (ia[l] + ib[l]));
@@ -341,10 +397,21 @@ pub(crate) fn pair_input_derivs(p: &Pair, nu: &DMatrix<f64>) -> (DVector<f64>, D
 /// νᵀ diag(w) ν, D x D.
 pub(crate) fn weighted_gram(nu: &DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
     let d = nu.ncols();
-    DMatrix::from_fn(d, d, |k, l| (0..nu.nrows()).map(|i| w[i] * nu[(i, k)] * nu[(i, l)]).sum())
+    DMatrix::from_fn(d, d, |k, l| {
+        (0..nu.nrows())
+            .map(|i| w[i] * nu[(i, k)] * nu[(i, l)])
+            .sum()
+    })
 }
 
-fn input_jacobians(s: &DMatrix<f64>, nu: &DMatrix<f64>, firsts: &[First], pairs: &[Pair], d: usize, e: usize) -> Jacobians {
+fn input_jacobians(
+    s: &DMatrix<f64>,
+    nu: &DMatrix<f64>,
+    firsts: &[First],
+    pairs: &[Pair],
+    d: usize,
+    e: usize,
+) -> Jacobians {
     let _ = s;
     let mut j = Jacobians::zeros(d, e, 0);
     let mut dmds_a: Vec<DMatrix<f64>> = Vec::with_capacity(e);
@@ -353,7 +420,8 @@ fn input_jacobians(s: &DMatrix<f64>, nu: &DMatrix<f64>, firsts: &[First], pairs:
         for k in 0..d {
             j.dm_dm[(a, k)] = f.v[k];
         }
-        let dmds = crate::layout::symmetrize(&(weighted_gram(&f.t, &f.bq) * 0.5 - &f.ir * (0.5 * f.m)));
+        let dmds =
+            crate::layout::symmetrize(&(weighted_gram(&f.t, &f.bq) * 0.5 - &f.ir * (0.5 * f.m)));
         for k in 0..d {
             for l in 0..d {
                 j.dm_ds[(a, vec_index(k, l, d))] = dmds[(k, l)];
@@ -386,7 +454,8 @@ fn input_jacobians(s: &DMatrix<f64>, nu: &DMatrix<f64>, firsts: &[First], pairs:
             for k in 0..d {
                 j.ds_dm[(row, k)] = dm[k] - ma * firsts[b].v[k] - mb * firsts[a].v[k];
                 for l in 0..d {
-                    j.ds_ds[(row, vec_index(k, l, d))] = ds[(k, l)] - ma * dmds_a[b][(k, l)] - mb * dmds_a[a][(k, l)];
+                    j.ds_ds[(row, vec_index(k, l, d))] =
+                        ds[(k, l)] - ma * dmds_a[b][(k, l)] - mb * dmds_a[a][(k, l)];
                 }
             }
             if a == b {

@@ -41,7 +41,11 @@ struct Partials {
 
 impl Partials {
     fn zeros(n: usize, d: usize, e: usize) -> Self {
-        Partials { gb: DMatrix::zeros(n, e), gx: DMatrix::zeros(n, d), gh: DMatrix::zeros(d + 2, e) }
+        Partials {
+            gb: DMatrix::zeros(n, e),
+            gx: DMatrix::zeros(n, d),
+            gh: DMatrix::zeros(d + 2, e),
+        }
     }
     fn axpy(&mut self, alpha: f64, other: &Partials) {
         self.gb += &other.gb * alpha;
@@ -77,7 +81,9 @@ fn c_partials(gp: &GpSet, f: &First, a: usize, dd: usize) -> Partials {
         }
     }
     for k in 0..d {
-        let t3: f64 = (0..n).map(|i| f.bq[i] * f.t[(i, k)] * f.t[(i, k)] * f.t[(i, dd)]).sum();
+        let t3: f64 = (0..n)
+            .map(|i| f.bq[i] * f.t[(i, k)] * f.t[(i, k)] * f.t[(i, dd)])
+            .sum();
         p.gh[(k, a)] = f.v[dd] * (1.0 - f.lambda[k] * f.ir[(k, k)]) + f.lambda[k] * t3
             - 2.0 * f.lambda[k] * f.ir[(dd, k)] * f.v[k];
     }
@@ -105,13 +111,18 @@ fn pair_partials(gp: &GpSet, nu: &DMatrix<f64>, pr: &Pair) -> Result<Partials, G
         cb += qtb;
     }
     // gx = −diag(r)ζ + (diag(r)ζ + Gξ) Ω A − diag(cc)ξ + (Gᵀζ + diag(cc)ξ) Ω B
-    let left = DMatrix::from_fn(n, d, |i, k| st.r[i] * nu[(i, k)] * ia[k] + st.gnu[(i, k)] * ib[k]);
-    let right = DMatrix::from_fn(n, d, |i, k| st.gtnu[(i, k)] * ia[k] + st.cc[i] * nu[(i, k)] * ib[k]);
+    let left = DMatrix::from_fn(n, d, |i, k| {
+        st.r[i] * nu[(i, k)] * ia[k] + st.gnu[(i, k)] * ib[k]
+    });
+    let right = DMatrix::from_fn(n, d, |i, k| {
+        st.gtnu[(i, k)] * ia[k] + st.cc[i] * nu[(i, k)] * ib[k]
+    });
     let lo = &left * om;
     let ro = &right * om;
     for i in 0..n {
         for k in 0..d {
-            p.gx[(i, k)] = -st.r[i] * nu[(i, k)] * ia[k] + lo[(i, k)] * ia[k] - st.cc[i] * nu[(i, k)] * ib[k]
+            p.gx[(i, k)] = -st.r[i] * nu[(i, k)] * ia[k] + lo[(i, k)] * ia[k]
+                - st.cc[i] * nu[(i, k)] * ib[k]
                 + ro[(i, k)] * ib[k];
         }
     }
@@ -138,7 +149,10 @@ fn pair_partials(gp: &GpSet, nu: &DMatrix<f64>, pr: &Pair) -> Result<Partials, G
 }
 
 /// Push explicit partials through β; returns (∂o/∂X n x D, ∂o/∂y n x E, ∂o/∂hyp (D+2) x E).
-fn chain(gp: &GpSet, p: &Partials) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), GaussError> {
+fn chain(
+    gp: &GpSet,
+    p: &Partials,
+) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), GaussError> {
     let (n, d, e) = (gp.n(), gp.d(), gp.e());
     if gp.ik.len() != e || gp.k.len() != e {
         return Err(GaussError::Invalid {
@@ -196,7 +210,11 @@ pub(crate) fn param_jacobians(
         ds_dh: DMatrix::zeros(e * e, nh),
         dc_dh: DMatrix::zeros(d * e, nh),
     };
-    let put = |dst_i: &mut DMatrix<f64>, dst_t: &mut DMatrix<f64>, dst_h: &mut DMatrix<f64>, row: usize, r: &(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)| {
+    let put = |dst_i: &mut DMatrix<f64>,
+               dst_t: &mut DMatrix<f64>,
+               dst_h: &mut DMatrix<f64>,
+               row: usize,
+               r: &(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)| {
         dst_i.row_mut(row).copy_from_slice(r.0.as_slice());
         dst_t.row_mut(row).copy_from_slice(r.1.as_slice());
         dst_h.row_mut(row).copy_from_slice(r.2.as_slice());
@@ -207,7 +225,13 @@ pub(crate) fn param_jacobians(
         put(&mut j.dm_di, &mut j.dm_dt, &mut j.dm_dh, a, &r);
         for dd in 0..d {
             let r = chain(gp, &c_partials(gp, &firsts[a], a, dd))?;
-            put(&mut j.dc_di, &mut j.dc_dt, &mut j.dc_dh, vec_index(dd, a, d), &r);
+            put(
+                &mut j.dc_di,
+                &mut j.dc_dt,
+                &mut j.dc_dh,
+                vec_index(dd, a, d),
+                &r,
+            );
         }
     }
     for pr in pairs {
@@ -216,9 +240,21 @@ pub(crate) fn param_jacobians(
         p.axpy(-firsts[a].m, &mean_p[b]);
         p.axpy(-firsts[b].m, &mean_p[a]);
         let r = chain(gp, &p)?;
-        put(&mut j.ds_di, &mut j.ds_dt, &mut j.ds_dh, vec_index(a, b, e), &r);
+        put(
+            &mut j.ds_di,
+            &mut j.ds_dt,
+            &mut j.ds_dh,
+            vec_index(a, b, e),
+            &r,
+        );
         if a != b {
-            put(&mut j.ds_di, &mut j.ds_dt, &mut j.ds_dh, vec_index(b, a, e), &r);
+            put(
+                &mut j.ds_di,
+                &mut j.ds_dt,
+                &mut j.ds_dh,
+                vec_index(b, a, e),
+                &r,
+            );
         }
     }
     Ok(j)

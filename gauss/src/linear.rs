@@ -6,7 +6,13 @@ use crate::moments::{Jacobians, Moments};
 use nalgebra::{DMatrix, DVector};
 
 /// Moments of `W x + b` for x ~ N(m, s); W is E x D, b length E.
-pub fn linear(w: &DMatrix<f64>, b: &DVector<f64>, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Moments {
+pub fn linear(
+    w: &DMatrix<f64>,
+    b: &DVector<f64>,
+    m: &DVector<f64>,
+    s: &DMatrix<f64>,
+    want_jac: bool,
+) -> Moments {
     let (e, d) = w.shape();
     let mean = w * m + b;
     let cov = crate::layout::symmetrize(&(w * s * w.transpose()));
@@ -34,5 +40,10 @@ pub fn linear(w: &DMatrix<f64>, b: &DVector<f64>, m: &DVector<f64>, s: &DMatrix<
         }
         j
     });
-    Moments { m: mean, s: cov, c, jac }
+    Moments {
+        m: mean,
+        s: cov,
+        c,
+        jac,
+    }
 }

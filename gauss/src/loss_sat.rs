@@ -8,16 +8,28 @@ use crate::moments::{Jacobians, Moments};
 use nalgebra::{DMatrix, DVector};
 
 /// Expected saturating cost with target `z` (D) and weight `w` (D x D, symmetric PSD).
-pub fn loss_sat(m: &DVector<f64>, s: &DMatrix<f64>, z: &DVector<f64>, w: &DMatrix<f64>, want_jac: bool) -> Moments {
+pub fn loss_sat(
+    m: &DVector<f64>,
+    s: &DMatrix<f64>,
+    z: &DVector<f64>,
+    w: &DMatrix<f64>,
+    want_jac: bool,
+) -> Moments {
     let d = m.len();
     let eye = DMatrix::<f64>::identity(d, d);
     let sw = s * w;
-    let ispw = w * (&eye + &sw).try_inverse().unwrap_or_else(|| DMatrix::identity(d, d));
+    let ispw = w
+        * (&eye + &sw)
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::identity(d, d));
     let dz = m - z;
     let det1 = (&eye + &sw).determinant();
     // L in [-1, 0] as in lossSat, shifted to [0, 1] at the end.
     let l = -(-(dz.dot(&(&ispw * &dz))) / 2.0).exp() / det1.sqrt();
-    let i2spw = w * (&eye + &sw * 2.0).try_inverse().unwrap_or_else(|| DMatrix::identity(d, d));
+    let i2spw = w
+        * (&eye + &sw * 2.0)
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::identity(d, d));
     let det2 = (&eye + &sw * 2.0).determinant();
     let r2 = (-(dz.dot(&(&i2spw * &dz)))).exp() / det2.sqrt();
     let mut var = r2 - l * l;
@@ -45,7 +57,8 @@ pub fn loss_sat(m: &DVector<f64>, s: &DMatrix<f64>, z: &DVector<f64>, w: &DMatri
                 j.ds_ds[(0, col)] = if var == 0.0 { 0.0 } else { dsds[(k, q)] };
                 // dC_a/ds_kq = t_a dL/ds_kq − L (iSpW_ak t_q + iSpW_aq t_k)/2
                 for a in 0..d {
-                    j.dc_ds[(a, col)] = t[a] * dlds[(k, q)] - l * (ispw[(a, k)] * t[q] + ispw[(a, q)] * t[k]) / 2.0;
+                    j.dc_ds[(a, col)] =
+                        t[a] * dlds[(k, q)] - l * (ispw[(a, k)] * t[q] + ispw[(a, q)] * t[k]) / 2.0;
                 }
             }
         }
@@ -54,7 +67,12 @@ pub fn loss_sat(m: &DVector<f64>, s: &DMatrix<f64>, z: &DVector<f64>, w: &DMatri
         sym_cols(&mut j.dc_ds, d);
         j
     });
-    Moments { m: DVector::from_element(1, 1.0 + l), s: DMatrix::from_element(1, 1, var), c: DMatrix::from_column_slice(d, 1, c.as_slice()), jac }
+    Moments {
+        m: DVector::from_element(1, 1.0 + l),
+        s: DMatrix::from_element(1, 1, var),
+        c: DMatrix::from_column_slice(d, 1, c.as_slice()),
+        jac,
+    }
 }
 
 /// The cost of one state.

@@ -43,7 +43,10 @@ impl RbfController {
     }
 
     /// Split p into (hyp, inputs, targets), forcing log sf = 0 and log sn = log 0.01.
-    pub fn unpack(&self, p: &[f64]) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), GaussError> {
+    pub fn unpack(
+        &self,
+        p: &[f64],
+    ) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), GaussError> {
         check_len("policy parameters", p, self.n_params())?;
         crate::error::check_finite("policy parameters", p)?;
         let [_, oi, ot] = self.offsets();
@@ -63,14 +66,87 @@ impl RbfController {
         GpSet::new(inputs, targets, hyp, inverse)
     }
 
+    /// Factorise the network for parameters `p` once, for many calls with the same p.
+    pub fn prepare(&self, p: &[f64]) -> Result<Prepared, GaussError> {
+        Ok(Prepared {
+            ctrl: self.clone(),
+            gp: self.gp(p, true)?,
+        })
+    }
+
     /// Unsquashed controller moments (pilco congp), Jacobians w.r.t. m, s and p when asked.
-    pub fn congp(&self, p: &[f64], m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments, GaussError> {
-        let gp = self.gp(p, want_jac)?;
-        let opt = MomentOptions { model_variance: false, jacobians: want_jac, param_jacobians: want_jac, jitter: 1e-6 };
-        let (mut mo, pj) = gp_moments(&gp, m, s, &opt)?;
+    pub fn congp(
+        &self,
+        p: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> Result<Moments, GaussError> {
+        self.prepare(p)?.congp(m, s, want_jac)
+    }
+
+    /// Squashed controller moments (pilco `conCat(@congp, @gSat)`).
+    pub fn moments(
+        &self,
+        p: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> Result<Moments, GaussError> {
+        self.prepare(p)?.moments(m, s, want_jac)
+    }
+
+    /// The control for a known state x (length D).
+    pub fn act(&self, p: &[f64], x: &[f64]) -> Result<Vec<f64>, GaussError> {
+        Prepared {
+            ctrl: self.clone(),
+            gp: self.gp(p, false)?,
+        }
+        .act(x)
+    }
+}
+
+/// An RBF controller with its network factorised for one parameter vector.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    pub ctrl: RbfController,
+    pub gp: GpSet,
+}
+
+impl Prepared {
+    /// The control for a known state x (length D).
+    pub fn act(&self, x: &[f64]) -> Result<Vec<f64>, GaussError> {
+        let (ctrl, gp) = (&self.ctrl, &self.gp);
+        check_len("policy state", x, ctrl.d)?;
+        crate::error::check_finite("policy state", x)?;
+        let xm = DMatrix::from_row_slice(1, ctrl.d, x);
+        Ok((0..ctrl.e)
+            .map(|a| {
+                let k = crate::gp::kernel_matrix(&xm, &gp.inputs, &gp.hyp, a);
+                let v: f64 = (0..ctrl.nb).map(|i| k[(0, i)] * gp.beta[(i, a)]).sum();
+                sat(v, ctrl.umax[a])
+            })
+            .collect())
+    }
+
+    /// Unsquashed controller moments (pilco congp).
+    pub fn congp(
+        &self,
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> Result<Moments, GaussError> {
+        let ctrl = &self.ctrl;
+        let opt = MomentOptions {
+            model_variance: false,
+            jacobians: want_jac,
+            param_jacobians: want_jac,
+            jitter: 1e-6,
+        };
+        let (mut mo, pj) = gp_moments(&self.gp, m, s, &opt)?;
         if let (Some(j), Some(pj)) = (mo.jac.as_mut(), pj) {
-            let (d, e, np) = (self.d, self.e, self.n_params());
-            let [_, oi, ot] = self.offsets();
+            let (d, e, np) = (ctrl.d, ctrl.e, ctrl.n_params());
+            let [_, oi, ot] = ctrl.offsets();
             let mut full = Jacobians::zeros(d, e, np);
             for (dst, h, i, t) in [
                 (&mut full.dm_dp, &pj.dm_dh, &pj.dm_di, &pj.dm_dt),
@@ -94,23 +170,13 @@ impl RbfController {
     }
 
     /// Squashed controller moments (pilco `conCat(@congp, @gSat)`).
-    pub fn moments(&self, p: &[f64], m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments, GaussError> {
-        let con = self.congp(p, m, s, want_jac)?;
-        Ok(concat_squash(&con, m, s, &self.umax, want_jac))
-    }
-
-    /// The control for a known state x (length D).
-    pub fn act(&self, p: &[f64], x: &[f64]) -> Result<Vec<f64>, GaussError> {
-        check_len("policy state", x, self.d)?;
-        crate::error::check_finite("policy state", x)?;
-        let gp = self.gp(p, false)?;
-        let xm = DMatrix::from_row_slice(1, self.d, x);
-        Ok((0..self.e)
-            .map(|a| {
-                let k = crate::gp::kernel_matrix(&xm, &gp.inputs, &gp.hyp, a);
-                let v: f64 = (0..self.nb).map(|i| k[(0, i)] * gp.beta[(i, a)]).sum();
-                sat(v, self.umax[a])
-            })
-            .collect())
+    pub fn moments(
+        &self,
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> Result<Moments, GaussError> {
+        let con = self.congp(m, s, want_jac)?;
+        Ok(concat_squash(&con, m, s, &self.ctrl.umax, want_jac))
     }
 }

@@ -9,7 +9,13 @@ use crate::moments::{Jacobians, Moments};
 use nalgebra::{DMatrix, DVector};
 
 /// `y_j = e_j sin(x_{idx_j})` for x ~ N(m, v) (pilco gSin).
-pub fn gsin(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_jac: bool) -> Moments {
+pub fn gsin(
+    m: &DVector<f64>,
+    v: &DMatrix<f64>,
+    idx: &[usize],
+    e: &[f64],
+    want_jac: bool,
+) -> Moments {
     let d = m.len();
     let ni = idx.len();
     let mi: Vec<f64> = idx.iter().map(|&k| m[k]).collect();
@@ -30,8 +36,12 @@ pub fn gsin(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_j
     let jac = want_jac.then(|| {
         let mut j = Jacobians::zeros(d, ni, 0);
         j.dm_dm = c.transpose();
-        let u1 = DMatrix::from_fn(ni, ni, |a, b| -((lq[(a, b)] + vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] - mi[b]).sin());
-        let u2 = DMatrix::from_fn(ni, ni, |a, b| ((lq[(a, b)] - vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] + mi[b]).sin());
+        let u1 = DMatrix::from_fn(ni, ni, |a, b| {
+            -((lq[(a, b)] + vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] - mi[b]).sin()
+        });
+        let u2 = DMatrix::from_fn(ni, ni, |a, b| {
+            ((lq[(a, b)] - vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] + mi[b]).sin()
+        });
         for jj in 0..ni {
             let u = |k: usize| if k == jj { 0.5 } else { 0.0 };
             for a in 0..ni {
@@ -41,12 +51,16 @@ pub fn gsin(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_j
                 }
             }
             let (ij, ej) = (idx[jj], e[jj]);
-            j.ds_ds[(vec_index(jj, jj, ni), vec_index(ij, ij, d))] =
-                (-vii[jj]).exp() * (1.0 + (2.0 * (-vii[jj]).exp() - 1.0) * (2.0 * mi[jj]).cos()) * ej * ej / 2.0;
+            j.ds_ds[(vec_index(jj, jj, ni), vec_index(ij, ij, d))] = (-vii[jj]).exp()
+                * (1.0 + (2.0 * (-vii[jj]).exp() - 1.0) * (2.0 * mi[jj]).cos())
+                * ej
+                * ej
+                / 2.0;
             for k in (0..ni).filter(|&k| k != jj) {
                 let ik = idx[k];
                 let row = vec_index(jj, k, ni);
-                j.ds_ds[(row, vec_index(ij, ik, d))] = ((lq[(jj, k)] + vi[(jj, k)]).exp() * (mi[jj] - mi[k]).cos()
+                j.ds_ds[(row, vec_index(ij, ik, d))] = ((lq[(jj, k)] + vi[(jj, k)]).exp()
+                    * (mi[jj] - mi[k]).cos()
                     + (lq[(jj, k)] - vi[(jj, k)]).exp() * (mi[jj] + mi[k]).cos())
                     * ej
                     * e[k]
@@ -60,22 +74,61 @@ pub fn gsin(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_j
         }
         j
     });
-    Moments { m: mean, s: cov, c, jac }
+    Moments {
+        m: mean,
+        s: cov,
+        c,
+        jac,
+    }
 }
 
 /// `y_j = e_j (9 sin x_{idx_j} + sin 3x_{idx_j}) / 8` for x ~ N(m, v) (pilco gSat).
-pub fn gsat(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_jac: bool) -> Moments {
+pub fn gsat(
+    m: &DVector<f64>,
+    v: &DMatrix<f64>,
+    idx: &[usize],
+    e: &[f64],
+    want_jac: bool,
+) -> Moments {
     let d = m.len();
     let ni = idx.len();
     // Augment x to [x; 3x] and squash both copies with gSin.
-    let p = DMatrix::from_fn(2 * d, d, |r, c| if r == c { 1.0 } else if r == c + d { 3.0 } else { 0.0 });
+    let p = DMatrix::from_fn(2 * d, d, |r, c| {
+        if r == c {
+            1.0
+        } else if r == c + d {
+            3.0
+        } else {
+            0.0
+        }
+    });
     let ma = &p * m;
     let va = crate::layout::symmetrize(&(&p * v * p.transpose()));
-    let idx2: Vec<usize> = idx.iter().copied().chain(idx.iter().map(|k| k + d)).collect();
-    let e2: Vec<f64> = e.iter().map(|x| 9.0 * x / 8.0).chain(e.iter().map(|x| x / 8.0)).collect();
+    let idx2: Vec<usize> = idx
+        .iter()
+        .copied()
+        .chain(idx.iter().map(|k| k + d))
+        .collect();
+    let e2: Vec<f64> = e
+        .iter()
+        .map(|x| 9.0 * x / 8.0)
+        .chain(e.iter().map(|x| x / 8.0))
+        .collect();
     let g = gsin(&ma, &va, &idx2, &e2, want_jac);
-    let p2 = DMatrix::from_fn(ni, 2 * ni, |r, c| if c == r || c == r + ni { 1.0 } else { 0.0 });
-    let qm = DMatrix::from_fn(d, 2 * d, |r, c| if c == r { 1.0 } else if c == r + d { 3.0 } else { 0.0 });
+    let p2 = DMatrix::from_fn(
+        ni,
+        2 * ni,
+        |r, c| if c == r || c == r + ni { 1.0 } else { 0.0 },
+    );
+    let qm = DMatrix::from_fn(d, 2 * d, |r, c| {
+        if c == r {
+            1.0
+        } else if c == r + d {
+            3.0
+        } else {
+            0.0
+        }
+    });
     let mean = &p2 * &g.m;
     let cov = crate::layout::symmetrize(&(&p2 * &g.s * p2.transpose()));
     let c = &qm * &g.c * p2.transpose();
@@ -95,7 +148,12 @@ pub fn gsat(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64], want_j
         sym_cols(&mut j.dc_ds, d);
         j
     });
-    Moments { m: mean, s: cov, c, jac }
+    Moments {
+        m: mean,
+        s: cov,
+        c,
+        jac,
+    }
 }
 
 /// The squash itself, `e (9 sin x + sin 3x) / 8`, for a deterministic x.

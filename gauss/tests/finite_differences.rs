@@ -9,7 +9,11 @@ use pilco_gauss::rng::Rng;
 use pilco_gauss::{Moments, fd, linear, loss_sat, squash};
 
 fn flat(mo: &Moments) -> Vec<f64> {
-    mo.m.iter().chain(mo.s.iter()).chain(mo.c.iter()).copied().collect()
+    mo.m.iter()
+        .chain(mo.s.iter())
+        .chain(mo.c.iter())
+        .copied()
+        .collect()
 }
 
 fn stack(blocks: [&DMatrix<f64>; 3]) -> DMatrix<f64> {
@@ -29,18 +33,59 @@ fn random_cov(d: usize, scale: f64, rng: &mut Rng) -> DMatrix<f64> {
 }
 
 /// Check dm, ds (and dp if `p` given) of a block `f(p, m, s)`.
-fn check_block(name: &str, f: &dyn Fn(&[f64], &[f64], &[f64]) -> Moments, p: &[f64], m: &[f64], s: &[f64], tol: f64) {
+fn check_block(
+    name: &str,
+    f: &dyn Fn(&[f64], &[f64], &[f64]) -> Moments,
+    p: &[f64],
+    m: &[f64],
+    s: &[f64],
+    tol: f64,
+) {
     let d = m.len();
     let mo = f(p, m, s);
     let j = mo.jac.as_ref().expect("jacobians");
     let eval = |pp: &[f64], mm: &[f64], ss: &[f64]| flat(&f(pp, mm, ss));
-    let rm = fd::check(&|x| eval(p, x, s), m, &stack([&j.dm_dm, &j.ds_dm, &j.dc_dm]), 1e-4);
-    assert!(rm.max_rel < tol, "{name}: d/dm rel {:.2e} abs {:.2e} at {:?}", rm.max_rel, rm.max_abs, rm.worst);
-    let rs = fd::check_sym(&|x| eval(p, m, x), s, d, &stack([&j.dm_ds, &j.ds_ds, &j.dc_ds]), 1e-4);
-    assert!(rs.max_rel < tol, "{name}: d/ds rel {:.2e} abs {:.2e} at {:?}", rs.max_rel, rs.max_abs, rs.worst);
+    let rm = fd::check(
+        &|x| eval(p, x, s),
+        m,
+        &stack([&j.dm_dm, &j.ds_dm, &j.dc_dm]),
+        1e-4,
+    );
+    assert!(
+        rm.max_rel < tol,
+        "{name}: d/dm rel {:.2e} abs {:.2e} at {:?}",
+        rm.max_rel,
+        rm.max_abs,
+        rm.worst
+    );
+    let rs = fd::check_sym(
+        &|x| eval(p, m, x),
+        s,
+        d,
+        &stack([&j.dm_ds, &j.ds_ds, &j.dc_ds]),
+        1e-4,
+    );
+    assert!(
+        rs.max_rel < tol,
+        "{name}: d/ds rel {:.2e} abs {:.2e} at {:?}",
+        rs.max_rel,
+        rs.max_abs,
+        rs.worst
+    );
     if !p.is_empty() {
-        let rp = fd::check(&|x| eval(x, m, s), p, &stack([&j.dm_dp, &j.ds_dp, &j.dc_dp]), 1e-4);
-        assert!(rp.max_rel < tol, "{name}: d/dp rel {:.2e} abs {:.2e} at {:?}", rp.max_rel, rp.max_abs, rp.worst);
+        let rp = fd::check(
+            &|x| eval(x, m, s),
+            p,
+            &stack([&j.dm_dp, &j.ds_dp, &j.dc_dp]),
+            1e-4,
+        );
+        assert!(
+            rp.max_rel < tol,
+            "{name}: d/dp rel {:.2e} abs {:.2e} at {:?}",
+            rp.max_rel,
+            rp.max_abs,
+            rp.worst
+        );
     }
 }
 
@@ -49,16 +94,45 @@ fn gp_moments_with_model_variance_several_shapes() {
     let mut rng = Rng::new(11);
     for (n, d, e) in [(30, 3, 2), (25, 2, 3), (40, 4, 1)] {
         let x = DMatrix::from_fn(n, d, |_, _| 2.0 * rng.normal());
-        let y = DMatrix::from_fn(n, e, |i, a| (x[(i, 0)] * (a as f64 + 1.0)).sin() + 0.1 * rng.normal());
-        let hyp = DMatrix::from_fn(d + 2, e, |k, _| if k < d { rng.range(0.0, 1.0) } else if k == d { rng.range(-0.5, 0.5) } else { -2.5 });
+        let y = DMatrix::from_fn(n, e, |i, a| {
+            (x[(i, 0)] * (a as f64 + 1.0)).sin() + 0.1 * rng.normal()
+        });
+        let hyp = DMatrix::from_fn(d + 2, e, |k, _| {
+            if k < d {
+                rng.range(0.0, 1.0)
+            } else if k == d {
+                rng.range(-0.5, 0.5)
+            } else {
+                -2.5
+            }
+        });
         let gp = GpSet::new(x, y, hyp, true).unwrap();
-        let opt = MomentOptions { model_variance: true, jacobians: true, param_jacobians: false, jitter: 0.0 };
+        let opt = MomentOptions {
+            model_variance: true,
+            jacobians: true,
+            param_jacobians: false,
+            jitter: 0.0,
+        };
         let m: Vec<f64> = (0..d).map(|_| rng.normal()).collect();
         let s = random_cov(d, 0.5, &mut rng);
         let f = |_: &[f64], mm: &[f64], ss: &[f64]| {
-            gp_moments(&gp, &DVector::from_column_slice(mm), &DMatrix::from_column_slice(d, d, ss), &opt).unwrap().0
+            gp_moments(
+                &gp,
+                &DVector::from_column_slice(mm),
+                &DMatrix::from_column_slice(d, d, ss),
+                &opt,
+            )
+            .unwrap()
+            .0
         };
-        check_block(&format!("gp0d n={n} D={d} E={e}"), &f, &[], &m, s.as_slice(), 1e-6);
+        check_block(
+            &format!("gp0d n={n} D={d} E={e}"),
+            &f,
+            &[],
+            &m,
+            s.as_slice(),
+            1e-6,
+        );
     }
 }
 
@@ -66,7 +140,12 @@ fn gp_moments_with_model_variance_several_shapes() {
 fn rbf_controller_all_parameters() {
     let mut rng = Rng::new(5);
     for (d, e, nb) in [(2, 1, 20), (3, 2, 15)] {
-        let c = RbfController { d, e, nb, umax: vec![3.0; e] };
+        let c = RbfController {
+            d,
+            e,
+            nb,
+            umax: vec![3.0; e],
+        };
         let mut p = vec![0.0; c.n_params()];
         let [_, oi, ot] = c.offsets();
         for a in 0..e {
@@ -89,9 +168,22 @@ fn rbf_controller_all_parameters() {
         let m: Vec<f64> = (0..d).map(|_| rng.normal()).collect();
         let s = random_cov(d, 0.3, &mut rng);
         let f = |pp: &[f64], mm: &[f64], ss: &[f64]| {
-            c.moments(pp, &DVector::from_column_slice(mm), &DMatrix::from_column_slice(d, d, ss), true).unwrap()
+            c.moments(
+                pp,
+                &DVector::from_column_slice(mm),
+                &DMatrix::from_column_slice(d, d, ss),
+                true,
+            )
+            .unwrap()
         };
-        check_block(&format!("rbf D={d} E={e} nb={nb}"), &f, &p, &m, s.as_slice(), 1e-6);
+        check_block(
+            &format!("rbf D={d} E={e} nb={nb}"),
+            &f,
+            &p,
+            &m,
+            s.as_slice(),
+            1e-6,
+        );
     }
 }
 
@@ -102,7 +194,13 @@ fn squash_linear_and_loss() {
     let m: Vec<f64> = (0..d).map(|_| rng.normal()).collect();
     let s = random_cov(d, 0.4, &mut rng);
     let sat = |_: &[f64], mm: &[f64], ss: &[f64]| {
-        squash::gsat(&DVector::from_column_slice(mm), &DMatrix::from_column_slice(d, d, ss), &[0, 2], &[2.0, 5.0], true)
+        squash::gsat(
+            &DVector::from_column_slice(mm),
+            &DMatrix::from_column_slice(d, d, ss),
+            &[0, 2],
+            &[2.0, 5.0],
+            true,
+        )
     };
     check_block("gSat I=2", &sat, &[], &m, s.as_slice(), 1e-7);
     let e = 2;
@@ -111,13 +209,25 @@ fn squash_linear_and_loss() {
     let lin = |pp: &[f64], mm: &[f64], ss: &[f64]| {
         let b = DVector::from_column_slice(&pp[..e]);
         let w = DMatrix::from_column_slice(e, d, &pp[e..]);
-        linear::linear(&w, &b, &DVector::from_column_slice(mm), &DMatrix::from_column_slice(d, d, ss), true)
+        linear::linear(
+            &w,
+            &b,
+            &DVector::from_column_slice(mm),
+            &DMatrix::from_column_slice(d, d, ss),
+            true,
+        )
     };
     check_block("linear", &lin, &p, &m, s.as_slice(), 1e-7);
     let z = DVector::from_vec(vec![0.5, -0.2, 0.1]);
     let w = DMatrix::from_diagonal(&DVector::from_vec(vec![1.0, 0.5, 2.0]));
     let loss = |_: &[f64], mm: &[f64], ss: &[f64]| {
-        loss_sat::loss_sat(&DVector::from_column_slice(mm), &DMatrix::from_column_slice(d, d, ss), &z, &w, true)
+        loss_sat::loss_sat(
+            &DVector::from_column_slice(mm),
+            &DMatrix::from_column_slice(d, d, ss),
+            &z,
+            &w,
+            true,
+        )
     };
     check_block("lossSat", &loss, &[], &m, s.as_slice(), 1e-7);
 }

@@ -15,17 +15,33 @@ pub fn value_from_toml(key: &str, v: &toml::Value) -> Result<SettingValue, Strin
                 .map(|(i, x)| match x {
                     toml::Value::Float(f) => Ok(*f),
                     toml::Value::Integer(n) => Ok(*n as f64),
-                    other => Err(format!("`{key}`[{i}] must be a number, got {}", other.type_str())),
+                    other => Err(format!(
+                        "`{key}`[{i}] must be a number, got {}",
+                        other.type_str()
+                    )),
                 })
                 .collect::<Result<_, _>>()?,
         ),
-        other => return Err(format!("`{key}` must be a number, integer, boolean, string or list of numbers, got a {}", other.type_str())),
+        other => {
+            return Err(format!(
+                "`{key}` must be a number, integer, boolean, string or list of numbers, got a {}",
+                other.type_str()
+            ));
+        }
     })
 }
 
 /// A TOML table as a list of settings (in key order).
 pub fn from_table(table: &toml::Table) -> Result<Vec<Setting>, String> {
-    table.iter().map(|(k, v)| Ok(Setting { key: k.clone(), value: value_from_toml(k, v)? })).collect()
+    table
+        .iter()
+        .map(|(k, v)| {
+            Ok(Setting {
+                key: k.clone(),
+                value: value_from_toml(k, v)?,
+            })
+        })
+        .collect()
 }
 
 /// A setting value as TOML (for writing the configuration a run used).
@@ -35,7 +51,9 @@ pub fn value_to_toml(v: &SettingValue) -> toml::Value {
         SettingValue::Integer(i) => toml::Value::Integer(*i),
         SettingValue::Flag(b) => toml::Value::Boolean(*b),
         SettingValue::Text(s) => toml::Value::String(s.clone()),
-        SettingValue::Numbers(xs) => toml::Value::Array(xs.iter().map(|x| toml::Value::Float(*x)).collect()),
+        SettingValue::Numbers(xs) => {
+            toml::Value::Array(xs.iter().map(|x| toml::Value::Float(*x)).collect())
+        }
     }
 }
 

@@ -9,7 +9,11 @@ pub fn length(what: &str, x: &[f64], expected: usize) -> Result<(), PluginError>
     if x.len() == expected {
         Ok(())
     } else {
-        Err(PluginError::WrongLength(LengthProblem { what: what.to_string(), expected: expected as u32, got: x.len() as u32 }))
+        Err(PluginError::WrongLength(LengthProblem {
+            what: what.to_string(),
+            expected: expected as u32,
+            got: x.len() as u32,
+        }))
     }
 }
 
@@ -29,14 +33,21 @@ pub fn vector(what: &str, x: &[f64], expected: usize) -> Result<(), PluginError>
 
 /// A Gaussian of dimension `d`: sizes, finiteness, symmetry (to 1e-9 relative) and a
 /// non-negative diagonal. Returns nalgebra copies, the covariance symmetrised.
-pub fn gaussian(what: &str, g: &Gaussian, d: usize) -> Result<(DVector<f64>, DMatrix<f64>), PluginError> {
+pub fn gaussian(
+    what: &str,
+    g: &Gaussian,
+    d: usize,
+) -> Result<(DVector<f64>, DMatrix<f64>), PluginError> {
     vector(&format!("{what}.mean"), &g.mean, d)?;
     vector(&format!("{what}.cov"), &g.cov, d * d)?;
     let s = DMatrix::from_column_slice(d, d, &g.cov);
     let scale = s.iter().fold(1e-300f64, |m, x| m.max(x.abs()));
     for i in 0..d {
         if s[(i, i)] < 0.0 {
-            return Err(PluginError::Other(format!("{what}.cov has a negative variance at ({i},{i}): {}", s[(i, i)])));
+            return Err(PluginError::Other(format!(
+                "{what}.cov has a negative variance at ({i},{i}): {}",
+                s[(i, i)]
+            )));
         }
         for j in 0..i {
             if (s[(i, j)] - s[(j, i)]).abs() > 1e-9 * scale {
@@ -48,7 +59,10 @@ pub fn gaussian(what: &str, g: &Gaussian, d: usize) -> Result<(DVector<f64>, DMa
             }
         }
     }
-    Ok((DVector::from_column_slice(&g.mean), (&s + s.transpose()) * 0.5))
+    Ok((
+        DVector::from_column_slice(&g.mean),
+        (&s + s.transpose()) * 0.5,
+    ))
 }
 
 /// A numerical block's error as a plugin error.
@@ -66,5 +80,8 @@ pub fn diag_gaussian(mean: &[f64], var: &[f64]) -> Gaussian {
     for i in 0..d {
         cov[i + i * d] = var[i];
     }
-    Gaussian { mean: mean.to_vec(), cov }
+    Gaussian {
+        mean: mean.to_vec(),
+        cov,
+    }
 }

@@ -1,6 +1,8 @@
 //! Writing a cost plugin: implement [`Cost`] and call [`crate::export_cost!`].
 
-pub use crate::bindings::cost_world::exports::pilco::plugin::cost::{CostContext, CostInfo, CostJacobians, CostMoments};
+pub use crate::bindings::cost_world::exports::pilco::plugin::cost::{
+    CostContext, CostInfo, CostJacobians, CostMoments,
+};
 use crate::checks;
 use crate::settings;
 use crate::types::{Gaussian, PluginError, Setting, SettingValue};
@@ -14,7 +16,9 @@ pub trait Cost: Default + Clone + 'static {
     /// Apply one declared setting; return the reason on a bad value.
     fn set(&mut self, key: &str, value: &SettingValue) -> Result<(), String> {
         let _ = value;
-        Err(format!("setting {key} is declared but not handled by this cost"))
+        Err(format!(
+            "setting {key} is declared but not handled by this cost"
+        ))
     }
 
     /// Bind to the plant (state dimension, target), after the settings.
@@ -25,27 +29,44 @@ pub trait Cost: Default + Clone + 'static {
 
     /// Moments of the cost for x ~ N(m, s) as a one-output block: `m[0]` = E[c], `s[0]` =
     /// Var[c]; Jacobians `dm_dm`, `dm_ds`, `ds_dm`, `ds_ds` are used.
-    fn expected(&self, m: &DVector<f64>, s: &DMatrix<f64>, want_jacobians: bool) -> Result<Moments, PluginError>;
+    fn expected(
+        &self,
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jacobians: bool,
+    ) -> Result<Moments, PluginError>;
 }
 
 /// The wrapper the export macro keeps per instance.
 pub struct CostCell<T: Cost> {
     cost: T,
+    /// `cost.info()` under the current configuration.
+    info: CostInfo,
     bound: bool,
 }
 
 impl<T: Cost> Default for CostCell<T> {
     fn default() -> Self {
-        CostCell { cost: T::default(), bound: false }
+        let cost = T::default();
+        let info = cost.info();
+        CostCell {
+            cost,
+            info,
+            bound: false,
+        }
     }
 }
 
 impl<T: Cost> CostCell<T> {
     pub fn describe(&self) -> CostInfo {
-        self.cost.info()
+        self.info.clone()
     }
 
-    pub fn configure(&mut self, ctx: CostContext, s: Vec<Setting>) -> Result<CostInfo, PluginError> {
+    pub fn configure(
+        &mut self,
+        ctx: CostContext,
+        s: Vec<Setting>,
+    ) -> Result<CostInfo, PluginError> {
         if let Some(t) = &ctx.target {
             checks::vector("context.target", t, ctx.state_dim as usize)?;
         }
@@ -54,12 +75,19 @@ impl<T: Cost> CostCell<T> {
         settings::apply(&specs, &s, |k, v| next.set(k, v))?;
         next.bind(&ctx)?;
         self.cost = next;
+        self.info = self.cost.info();
         self.bound = true;
-        Ok(self.cost.info())
+        Ok(self.info.clone())
     }
 
-    fn ready(&self) -> Result<CostInfo, PluginError> {
-        if self.bound { Ok(self.cost.info()) } else { Err(PluginError::BadState("configure the cost before using it".into())) }
+    fn ready(&self) -> Result<&CostInfo, PluginError> {
+        if self.bound {
+            Ok(&self.info)
+        } else {
+            Err(PluginError::BadState(
+                "configure the cost before using it".into(),
+            ))
+        }
     }
 
     pub fn eval(&self, state: Vec<f64>) -> Result<f64, PluginError> {
@@ -78,7 +106,11 @@ impl<T: Cost> CostCell<T> {
             dvar_dm: j.ds_dm.as_slice().to_vec(),
             dvar_ds: j.ds_ds.as_slice().to_vec(),
         });
-        Ok(CostMoments { mean: mo.m[0], var: mo.s[(0, 0)], jacobians })
+        Ok(CostMoments {
+            mean: mo.m[0],
+            var: mo.s[(0, 0)],
+            jacobians,
+        })
     }
 }
 

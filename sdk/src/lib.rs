@@ -50,15 +50,23 @@ pub mod prelude {
     pub use crate::cost::{Cost, CostContext, CostInfo};
     pub use crate::plant::{Plant, PlantInfo, Variable};
     pub use crate::policy::{Policy, PolicyContext, PolicyInfo};
-    pub use crate::profile::{Breakpoint, Profile, ProfileInfo, ProfileLimits, Request, VelocityProfile};
+    pub use crate::profile::{
+        Breakpoint, Profile, ProfileInfo, ProfileLimits, Request, VelocityProfile,
+    };
     pub use crate::settings::{self, ValueExt};
-    pub use crate::types::{Block, Gaussian, Infeasibility, LengthProblem, PluginError, Setting, SettingSpec, SettingValue};
+    pub use crate::types::{
+        Block, Gaussian, Infeasibility, LengthProblem, PluginError, Setting, SettingSpec,
+        SettingValue,
+    };
     pub use pilco_gauss::{DMatrix, DVector, Moments};
 }
 
 /// A state or control variable description.
 pub fn var(name: &str, unit: &str) -> plant::Variable {
-    plant::Variable { name: name.to_string(), unit: unit.to_string() }
+    plant::Variable {
+        name: name.to_string(),
+        unit: unit.to_string(),
+    }
 }
 
 #[doc(hidden)]

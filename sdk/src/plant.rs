@@ -6,7 +6,9 @@
 //! or NaN controls are errors, controls are clipped to the declared bounds, and the time since
 //! `reset` is counted in steps of `dt` unless the plant reports its own clock.
 
-pub use crate::bindings::plant_world::exports::pilco::plugin::plant::{Observation, PlantInfo, Variable};
+pub use crate::bindings::plant_world::exports::pilco::plugin::plant::{
+    Observation, PlantInfo, Variable,
+};
 use crate::checks;
 use crate::settings;
 use crate::types::{PluginError, Setting, SettingValue};
@@ -20,7 +22,9 @@ pub trait Plant: Default + Clone + 'static {
     /// on a bad value, e.g. `Err("must be > 0".into())`.
     fn set(&mut self, key: &str, value: &SettingValue) -> Result<(), String> {
         let _ = value;
-        Err(format!("setting {key} is declared but not handled by this plant"))
+        Err(format!(
+            "setting {key} is declared but not handled by this plant"
+        ))
     }
 
     /// Check the settings together after they were applied one by one.
@@ -54,40 +58,57 @@ pub trait Plant: Default + Clone + 'static {
 /// The wrapper the export macro keeps per instance.
 pub struct PlantCell<T: Plant> {
     plant: T,
+    /// `plant.info()` under the current settings (it only changes in `configure`).
+    info: PlantInfo,
     steps: Option<u64>,
 }
 
 impl<T: Plant> Default for PlantCell<T> {
     fn default() -> Self {
-        PlantCell { plant: T::default(), steps: None }
+        let plant = T::default();
+        let info = plant.info();
+        PlantCell {
+            plant,
+            info,
+            steps: None,
+        }
     }
 }
 
 impl<T: Plant> PlantCell<T> {
     pub fn describe(&self) -> PlantInfo {
-        self.plant.info()
+        self.info.clone()
     }
 
     pub fn configure(&mut self, s: Vec<Setting>) -> Result<PlantInfo, PluginError> {
         let mut next = self.plant.clone();
         let specs = next.info().settings;
         settings::apply(&specs, &s, |k, v| next.set(k, v))?;
-        next.validate().map_err(|reason| PluginError::Other(format!("inconsistent settings: {reason}")))?;
+        next.validate()
+            .map_err(|reason| PluginError::Other(format!("inconsistent settings: {reason}")))?;
         self.plant = next;
+        self.info = self.plant.info();
         self.steps = None;
-        Ok(self.plant.info())
+        Ok(self.info.clone())
     }
 
     fn observation(&self, state: Vec<f64>) -> Result<Observation, PluginError> {
-        let info = self.plant.info();
+        let info = &self.info;
         if state.len() != info.state.len() || state.iter().any(|x| !x.is_finite()) {
             return Err(PluginError::Other(format!(
                 "plant returned an invalid state {state:?} (expected {} finite entries)",
                 info.state.len()
             )));
         }
-        let time = self.plant.time().unwrap_or(self.steps.unwrap_or(0) as f64 * info.dt);
-        Ok(Observation { state, time, truth: self.plant.truth() })
+        let time = self
+            .plant
+            .time()
+            .unwrap_or(self.steps.unwrap_or(0) as f64 * info.dt);
+        Ok(Observation {
+            state,
+            time,
+            truth: self.plant.truth(),
+        })
     }
 
     pub fn reset(&mut self, seed: u64, episode: u32) -> Result<Observation, PluginError> {
@@ -101,10 +122,13 @@ impl<T: Plant> PlantCell<T> {
         let Some(k) = self.steps else {
             return Err(PluginError::BadState("step called before reset".into()));
         };
-        let info = self.plant.info();
+        let info = &self.info;
         checks::vector("control", &control, info.control.len())?;
-        let u: Vec<f64> =
-            control.iter().enumerate().map(|(i, x)| x.clamp(info.control_min[i], info.control_max[i])).collect();
+        let u: Vec<f64> = control
+            .iter()
+            .enumerate()
+            .map(|(i, x)| x.clamp(info.control_min[i], info.control_max[i]))
+            .collect();
         let x = self.plant.step(&u)?;
         self.steps = Some(k + 1);
         self.observation(x)

@@ -4,7 +4,9 @@
 //! P, state length D, Gaussian sizes, finiteness, symmetry) before the policy sees it, refuses
 //! calls before `configure`, and converts [`pilco_gauss::Moments`] into the WIT layout.
 
-pub use crate::bindings::policy_world::exports::pilco::plugin::policy::{PolicyContext, PolicyInfo, PolicyJacobians, PolicyMoments};
+pub use crate::bindings::policy_world::exports::pilco::plugin::policy::{
+    PolicyContext, PolicyInfo, PolicyJacobians, PolicyMoments,
+};
 use crate::checks;
 use crate::settings;
 use crate::types::{Gaussian, PluginError, Setting, SettingValue};
@@ -18,7 +20,9 @@ pub trait Policy: Default + Clone + 'static {
     /// Apply one declared setting; return the reason on a bad value.
     fn set(&mut self, key: &str, value: &SettingValue) -> Result<(), String> {
         let _ = value;
-        Err(format!("setting {key} is declared but not handled by this policy"))
+        Err(format!(
+            "setting {key} is declared but not handled by this policy"
+        ))
     }
 
     /// Bind to the plant (dims, control bounds, initial state, target), after the settings.
@@ -32,7 +36,13 @@ pub trait Policy: Default + Clone + 'static {
 
     /// Control moments for x ~ N(m, s) (E = U outputs), with Jacobians w.r.t. m, s and p when
     /// `want_jacobians`.
-    fn moments(&self, params: &[f64], m: &DVector<f64>, s: &DMatrix<f64>, want_jacobians: bool) -> Result<Moments, PluginError>;
+    fn moments(
+        &self,
+        params: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jacobians: bool,
+    ) -> Result<Moments, PluginError>;
 }
 
 /// Block moments in the WIT layout.
@@ -48,27 +58,44 @@ pub fn to_wit(mo: Moments) -> PolicyMoments {
         ds_dp: j.ds_dp.as_slice().to_vec(),
         dc_dp: j.dc_dp.as_slice().to_vec(),
     });
-    PolicyMoments { m: mo.m.as_slice().to_vec(), s: mo.s.as_slice().to_vec(), c: mo.c.as_slice().to_vec(), jacobians }
+    PolicyMoments {
+        m: mo.m.as_slice().to_vec(),
+        s: mo.s.as_slice().to_vec(),
+        c: mo.c.as_slice().to_vec(),
+        jacobians,
+    }
 }
 
 /// The wrapper the export macro keeps per instance.
 pub struct PolicyCell<T: Policy> {
     policy: T,
+    /// `policy.info()` under the current configuration.
+    info: PolicyInfo,
     bound: bool,
 }
 
 impl<T: Policy> Default for PolicyCell<T> {
     fn default() -> Self {
-        PolicyCell { policy: T::default(), bound: false }
+        let policy = T::default();
+        let info = policy.info();
+        PolicyCell {
+            policy,
+            info,
+            bound: false,
+        }
     }
 }
 
 impl<T: Policy> PolicyCell<T> {
     pub fn describe(&self) -> PolicyInfo {
-        self.policy.info()
+        self.info.clone()
     }
 
-    pub fn configure(&mut self, ctx: PolicyContext, s: Vec<Setting>) -> Result<PolicyInfo, PluginError> {
+    pub fn configure(
+        &mut self,
+        ctx: PolicyContext,
+        s: Vec<Setting>,
+    ) -> Result<PolicyInfo, PluginError> {
         let d = ctx.state_dim as usize;
         if ctx.control_min.len() != ctx.control_max.len() || ctx.control_min.is_empty() {
             return Err(PluginError::Other(format!(
@@ -88,12 +115,19 @@ impl<T: Policy> PolicyCell<T> {
         settings::apply(&specs, &s, |k, v| next.set(k, v))?;
         next.bind(&ctx)?;
         self.policy = next;
+        self.info = self.policy.info();
         self.bound = true;
-        Ok(self.policy.info())
+        Ok(self.info.clone())
     }
 
-    fn ready(&self) -> Result<PolicyInfo, PluginError> {
-        if self.bound { Ok(self.policy.info()) } else { Err(PluginError::BadState("configure the policy before using it".into())) }
+    fn ready(&self) -> Result<&PolicyInfo, PluginError> {
+        if self.bound {
+            Ok(&self.info)
+        } else {
+            Err(PluginError::BadState(
+                "configure the policy before using it".into(),
+            ))
+        }
     }
 
     pub fn init_params(&self, seed: u64) -> Result<Vec<f64>, PluginError> {
@@ -108,7 +142,12 @@ impl<T: Policy> PolicyCell<T> {
         self.policy.act(&params, &state)
     }
 
-    pub fn moments(&self, params: Vec<f64>, input: Gaussian, want: bool) -> Result<PolicyMoments, PluginError> {
+    pub fn moments(
+        &self,
+        params: Vec<f64>,
+        input: Gaussian,
+        want: bool,
+    ) -> Result<PolicyMoments, PluginError> {
         let info = self.ready()?;
         checks::vector("params", &params, info.param_count as usize)?;
         let (m, s) = checks::gaussian("input", &input, info.state_dim as usize)?;

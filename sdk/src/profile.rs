@@ -1,7 +1,9 @@
 //! Writing a velocity-profile transform: implement [`Profile`] and call
 //! [`crate::export_profile!`].
 
-pub use crate::bindings::profile_world::exports::pilco::plugin::profile::{Breakpoint, ProfileInfo, ProfileLimits, VelocityProfile};
+pub use crate::bindings::profile_world::exports::pilco::plugin::profile::{
+    Breakpoint, ProfileInfo, ProfileLimits, VelocityProfile,
+};
 use crate::settings;
 use crate::types::{PluginError, Setting, SettingSpec, SettingValue};
 
@@ -21,9 +23,20 @@ impl<'a> Request<'a> {
         settings::given(self.settings, key)
     }
     /// Typed access with the error naming the key.
-    pub fn with<T>(&self, key: &str, f: impl Fn(&SettingValue) -> Result<T, String>) -> Result<T, PluginError> {
-        let v = self.get(key).ok_or_else(|| PluginError::UnknownSetting(key.to_string()))?;
-        f(v).map_err(|reason| PluginError::InvalidSetting(crate::types::SettingProblem { key: key.to_string(), reason }))
+    pub fn with<T>(
+        &self,
+        key: &str,
+        f: impl Fn(&SettingValue) -> Result<T, String>,
+    ) -> Result<T, PluginError> {
+        let v = self
+            .get(key)
+            .ok_or_else(|| PluginError::UnknownSetting(key.to_string()))?;
+        f(v).map_err(|reason| {
+            PluginError::InvalidSetting(crate::types::SettingProblem {
+                key: key.to_string(),
+                reason,
+            })
+        })
     }
 }
 
@@ -32,12 +45,22 @@ pub trait Profile: Default + 'static {
     /// Description, with the request keys it accepts.
     fn info(&self) -> ProfileInfo;
     /// Transform `input` under `limits` as `request` asks.
-    fn transform(&self, input: &VelocityProfile, limits: &ProfileLimits, request: &Request<'_>) -> Result<VelocityProfile, PluginError>;
+    fn transform(
+        &self,
+        input: &VelocityProfile,
+        limits: &ProfileLimits,
+        request: &Request<'_>,
+    ) -> Result<VelocityProfile, PluginError>;
 }
 
 /// Checks the input profile (at least two points, increasing times, finite values) and the
 /// limits, and the request's keys, then calls the transform.
-pub fn run<T: Profile>(p: &T, input: VelocityProfile, limits: ProfileLimits, request: Vec<Setting>) -> Result<VelocityProfile, PluginError> {
+pub fn run<T: Profile>(
+    p: &T,
+    input: VelocityProfile,
+    limits: ProfileLimits,
+    request: Vec<Setting>,
+) -> Result<VelocityProfile, PluginError> {
     let info = p.info();
     for s in &request {
         if !info.settings.iter().any(|sp| sp.key == s.key) {
@@ -45,11 +68,17 @@ pub fn run<T: Profile>(p: &T, input: VelocityProfile, limits: ProfileLimits, req
         }
     }
     if input.points.len() < 2 {
-        return Err(PluginError::Other(format!("input profile needs at least two breakpoints, got {}", input.points.len())));
+        return Err(PluginError::Other(format!(
+            "input profile needs at least two breakpoints, got {}",
+            input.points.len()
+        )));
     }
     for (i, b) in input.points.iter().enumerate() {
         if !b.t.is_finite() || !b.v.is_finite() {
-            return Err(PluginError::NonFinite(format!("input.points[{i}] = ({}, {})", b.t, b.v)));
+            return Err(PluginError::NonFinite(format!(
+                "input.points[{i}] = ({}, {})",
+                b.t, b.v
+            )));
         }
         if i > 0 && b.t <= input.points[i - 1].t {
             return Err(PluginError::Other(format!(
@@ -74,7 +103,10 @@ pub fn run<T: Profile>(p: &T, input: VelocityProfile, limits: ProfileLimits, req
             reason: format!("must be a finite number > 0, got {v}"),
         }));
     }
-    let req = Request { specs: &info.settings, settings: &request };
+    let req = Request {
+        specs: &info.settings,
+        settings: &request,
+    };
     p.transform(&input, &limits, &req)
 }
 

@@ -30,7 +30,12 @@ pub fn numbers(key: &str, default: &[f64], unit: &str, doc: &str) -> SettingSpec
 
 /// Declare a setting with any default.
 pub fn spec(key: &str, default: SettingValue, unit: &str, doc: &str) -> SettingSpec {
-    SettingSpec { key: key.to_string(), default, unit: unit.to_string(), doc: doc.to_string() }
+    SettingSpec {
+        key: key.to_string(),
+        default,
+        unit: unit.to_string(),
+        doc: doc.to_string(),
+    }
 }
 
 /// Short name of a value's kind, for messages.
@@ -80,46 +85,83 @@ impl ValueExt for SettingValue {
         let x = match self {
             SettingValue::Number(x) => *x,
             SettingValue::Integer(i) => *i as f64,
-            other => return Err(format!("expected a number, got {} ({})", kind(other), show(other))),
+            other => {
+                return Err(format!(
+                    "expected a number, got {} ({})",
+                    kind(other),
+                    show(other)
+                ));
+            }
         };
-        if x.is_finite() { Ok(x) } else { Err(format!("expected a finite number, got {x}")) }
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(format!("expected a finite number, got {x}"))
+        }
     }
     fn positive(&self) -> Result<f64, String> {
         let x = self.number()?;
-        if x > 0.0 { Ok(x) } else { Err(format!("must be > 0, got {x}")) }
+        if x > 0.0 {
+            Ok(x)
+        } else {
+            Err(format!("must be > 0, got {x}"))
+        }
     }
     fn non_negative(&self) -> Result<f64, String> {
         let x = self.number()?;
-        if x >= 0.0 { Ok(x) } else { Err(format!("must be >= 0, got {x}")) }
+        if x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(format!("must be >= 0, got {x}"))
+        }
     }
     fn count(&self) -> Result<u32, String> {
         let i = self.integer()?;
-        u32::try_from(i).map_err(|_| format!("must be a whole number from 0 to {}, got {i}", u32::MAX))
+        u32::try_from(i)
+            .map_err(|_| format!("must be a whole number from 0 to {}, got {i}", u32::MAX))
     }
     fn integer(&self) -> Result<i64, String> {
         match self {
             SettingValue::Integer(i) => Ok(*i),
             SettingValue::Number(x) if x.fract() == 0.0 && x.abs() < 9.0e15 => Ok(*x as i64),
-            other => Err(format!("expected a whole number, got {} ({})", kind(other), show(other))),
+            other => Err(format!(
+                "expected a whole number, got {} ({})",
+                kind(other),
+                show(other)
+            )),
         }
     }
     fn flag(&self) -> Result<bool, String> {
         match self {
             SettingValue::Flag(b) => Ok(*b),
-            other => Err(format!("expected true or false, got {} ({})", kind(other), show(other))),
+            other => Err(format!(
+                "expected true or false, got {} ({})",
+                kind(other),
+                show(other)
+            )),
         }
     }
     fn text(&self) -> Result<String, String> {
         match self {
             SettingValue::Text(t) => Ok(t.clone()),
-            other => Err(format!("expected text, got {} ({})", kind(other), show(other))),
+            other => Err(format!(
+                "expected text, got {} ({})",
+                kind(other),
+                show(other)
+            )),
         }
     }
     fn numbers(&self) -> Result<Vec<f64>, String> {
         let v = match self {
             SettingValue::Numbers(v) => v.clone(),
             SettingValue::Number(_) | SettingValue::Integer(_) => vec![self.number()?],
-            other => return Err(format!("expected a list of numbers, got {} ({})", kind(other), show(other))),
+            other => {
+                return Err(format!(
+                    "expected a list of numbers, got {} ({})",
+                    kind(other),
+                    show(other)
+                ));
+            }
         };
         match v.iter().position(|x| !x.is_finite()) {
             Some(i) => Err(format!("entry {i} is not finite ({})", v[i])),
@@ -141,15 +183,26 @@ where
     }
     for s in settings {
         set(&s.key, &s.value).map_err(|reason| {
-            PluginError::InvalidSetting(SettingProblem { key: s.key.clone(), reason: format!("{} = {}: {reason}", s.key, show(&s.value)) })
+            PluginError::InvalidSetting(SettingProblem {
+                key: s.key.clone(),
+                reason: format!("{} = {}: {reason}", s.key, show(&s.value)),
+            })
         })?;
     }
     Ok(())
 }
 
 /// The value a request gives for `key`, or the spec's default.
-pub fn get<'a>(specs: &'a [SettingSpec], settings: &'a [Setting], key: &str) -> Option<&'a SettingValue> {
-    settings.iter().find(|s| s.key == key).map(|s| &s.value).or_else(|| specs.iter().find(|s| s.key == key).map(|s| &s.default))
+pub fn get<'a>(
+    specs: &'a [SettingSpec],
+    settings: &'a [Setting],
+    key: &str,
+) -> Option<&'a SettingValue> {
+    settings
+        .iter()
+        .find(|s| s.key == key)
+        .map(|s| &s.value)
+        .or_else(|| specs.iter().find(|s| s.key == key).map(|s| &s.default))
 }
 
 /// True when the request sets `key` explicitly.

@@ -13,7 +13,10 @@ use std::process::{Command, ExitCode};
 const TARGET: &str = "wasm32-wasip2";
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives in the workspace")
+        .to_path_buf()
 }
 
 fn target_dir(root: &Path) -> PathBuf {
@@ -32,20 +35,34 @@ fn cargo() -> Command {
 
 fn run(cmd: &mut Command) -> Result<(), String> {
     eprintln!("xtask: running {cmd:?}");
-    let status = cmd.status().map_err(|e| format!("could not start {cmd:?}: {e}"))?;
-    if status.success() { Ok(()) } else { Err(format!("{cmd:?} failed with {status}")) }
+    let status = cmd
+        .status()
+        .map_err(|e| format!("could not start {cmd:?}: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("{cmd:?} failed with {status}"))
+    }
 }
 
 /// Workspace members whose manifest declares a `cdylib`: the plugin components.
 fn plugin_crates(root: &Path) -> Result<Vec<(String, PathBuf)>, String> {
-    let manifest = std::fs::read_to_string(root.join("Cargo.toml")).map_err(|e| format!("reading Cargo.toml: {e}"))?;
-    let start = manifest.find("members").ok_or("no [workspace] members in Cargo.toml")?;
+    let manifest = std::fs::read_to_string(root.join("Cargo.toml"))
+        .map_err(|e| format!("reading Cargo.toml: {e}"))?;
+    let start = manifest
+        .find("members")
+        .ok_or("no [workspace] members in Cargo.toml")?;
     let list = &manifest[start..];
-    let list = &list[list.find('[').ok_or("malformed members")? + 1..list.find(']').ok_or("malformed members")?];
+    let list = &list[list.find('[').ok_or("malformed members")? + 1
+        ..list.find(']').ok_or("malformed members")?];
     let mut dirs = Vec::new();
     for line in list.lines() {
         let line = line.split('#').next().unwrap_or("");
-        for entry in line.split(',').map(|s| s.trim().trim_matches('"')).filter(|s| !s.is_empty()) {
+        for entry in line
+            .split(',')
+            .map(|s| s.trim().trim_matches('"'))
+            .filter(|s| !s.is_empty())
+        {
             if let Some(prefix) = entry.strip_suffix("/*") {
                 let mut found: Vec<PathBuf> = std::fs::read_dir(root.join(prefix))
                     .map_err(|e| format!("listing {prefix}: {e}"))?
@@ -61,13 +78,18 @@ fn plugin_crates(root: &Path) -> Result<Vec<(String, PathBuf)>, String> {
     }
     let mut out = Vec::new();
     for d in dirs {
-        let text = std::fs::read_to_string(d.join("Cargo.toml")).map_err(|e| format!("reading {}: {e}", d.display()))?;
+        let text = std::fs::read_to_string(d.join("Cargo.toml"))
+            .map_err(|e| format!("reading {}: {e}", d.display()))?;
         if !text.contains("\"cdylib\"") {
             continue;
         }
         let name = text
             .lines()
-            .find_map(|l| l.trim().strip_prefix("name = ").map(|v| v.trim_matches('"').to_string()))
+            .find_map(|l| {
+                l.trim()
+                    .strip_prefix("name = ")
+                    .map(|v| v.trim_matches('"').to_string())
+            })
             .ok_or_else(|| format!("{} has no package name", d.display()))?;
         out.push((name, d));
     }
@@ -75,9 +97,17 @@ fn plugin_crates(root: &Path) -> Result<Vec<(String, PathBuf)>, String> {
 }
 
 fn ensure_target() -> Result<(), String> {
-    let out = Command::new("rustup").args(["target", "list", "--installed"]).output();
+    let out = Command::new("rustup")
+        .args(["target", "list", "--installed"])
+        .output();
     match out {
-        Ok(o) if String::from_utf8_lossy(&o.stdout).lines().any(|l| l.trim() == TARGET) => Ok(()),
+        Ok(o)
+            if String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .any(|l| l.trim() == TARGET) =>
+        {
+            Ok(())
+        }
         Ok(_) => run(Command::new("rustup").args(["target", "add", TARGET])),
         Err(e) => {
             eprintln!("xtask: rustup not found ({e}); assuming the {TARGET} target is installed");
@@ -91,7 +121,8 @@ fn build_plugins() -> Result<PathBuf, String> {
     ensure_target()?;
     let crates = plugin_crates(&root)?;
     let mut cmd = cargo();
-    cmd.current_dir(&root).args(["build", "--release", "--target", TARGET]);
+    cmd.current_dir(&root)
+        .args(["build", "--release", "--target", TARGET]);
     for (name, _) in &crates {
         cmd.args(["-p", name]);
     }
@@ -102,7 +133,8 @@ fn build_plugins() -> Result<PathBuf, String> {
     for (name, _) in &crates {
         let file = format!("{name}.wasm");
         let src = target.join(TARGET).join("release").join(&file);
-        std::fs::copy(&src, out.join(&file)).map_err(|e| format!("copying {}: {e}", src.display()))?;
+        std::fs::copy(&src, out.join(&file))
+            .map_err(|e| format!("copying {}: {e}", src.display()))?;
     }
     eprintln!("xtask: {} plugins in {}", crates.len(), out.display());
     Ok(out)
@@ -112,13 +144,41 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("plugins") => build_plugins().map(|_| ()),
-        Some("test") => build_plugins().and_then(|_| run(cargo().current_dir(root()).args(["test", "--release"]).args(&args[1..]))),
-        Some("study") => build_plugins().and_then(|dir| {
-            run(cargo().current_dir(root()).args(["build", "--release", "-p", "pilco-host"]))?;
-            let exe = target_dir(&root()).join("release").join("pilco-host");
-            run(Command::new(exe).arg("run").arg("--plant").arg(dir.join("double_integrator.wasm")).args(&args[1..]))
+        Some("test") => build_plugins().and_then(|_| {
+            run(cargo()
+                .current_dir(root())
+                .args(["test", "--release"])
+                .args(&args[1..]))?;
+            if args.len() > 1 {
+                return Ok(());
+            }
+            // The shipped plugins' own unit tests, natively (fixtures have none).
+            let mut cmd = cargo();
+            cmd.current_dir(root()).args(["test", "--release"]);
+            for (name, dir) in plugin_crates(&root())? {
+                if dir.starts_with(root().join("plugins"))
+                    && !dir.starts_with(root().join("plugins/fixtures"))
+                {
+                    cmd.args(["-p", &name]);
+                }
+            }
+            run(&mut cmd)
         }),
-        _ => Err("usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args]>".into()),
+        Some("study") => build_plugins().and_then(|dir| {
+            run(cargo()
+                .current_dir(root())
+                .args(["build", "--release", "-p", "pilco-host"]))?;
+            let exe = target_dir(&root()).join("release").join("pilco-host");
+            run(Command::new(exe)
+                .arg("run")
+                .arg("--plant")
+                .arg(dir.join("double_integrator.wasm"))
+                .args(&args[1..]))
+        }),
+        _ => Err(
+            "usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args]>"
+                .into(),
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

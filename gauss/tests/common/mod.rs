@@ -35,7 +35,13 @@ pub fn num(v: &Value) -> f64 {
 
 /// |a − b| <= tol · max(1, max|b|), with a readable failure.
 pub fn assert_close(what: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) {
-    assert_eq!(a.shape(), b.shape(), "{what}: shape {:?} vs golden {:?}", a.shape(), b.shape());
+    assert_eq!(
+        a.shape(),
+        b.shape(),
+        "{what}: shape {:?} vs golden {:?}",
+        a.shape(),
+        b.shape()
+    );
     let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
     let mut worst = (0.0, 0usize);
     for (k, (x, y)) in a.iter().zip(b.iter()).enumerate() {

@@ -27,7 +27,10 @@ pub struct ConformArgs {
 }
 
 fn parse_role(s: &str) -> Result<Role, String> {
-    Role::ALL.into_iter().find(|r| r.interface() == s).ok_or_else(|| format!("unknown role `{s}` (plant, policy, cost, profile)"))
+    Role::ALL
+        .into_iter()
+        .find(|r| r.interface() == s)
+        .ok_or_else(|| format!("unknown role `{s}` (plant, policy, cost, profile)"))
 }
 
 pub fn run(a: ConformArgs) -> anyhow::Result<i32> {
@@ -36,10 +39,20 @@ pub fn run(a: ConformArgs) -> anyhow::Result<i32> {
         Some(p) => Cases::from_file(p)?,
         None => Cases::default(),
     };
-    let reports = run_suites(&rt, &a.plugin, a.role, &cases, &a.sandbox.sandbox(), a.plant.as_deref())?;
+    let reports = run_suites(
+        &rt,
+        &a.plugin,
+        a.role,
+        &cases,
+        &a.sandbox.sandbox(),
+        a.plant.as_deref(),
+    )?;
     let ok = reports.iter().all(|r| r.passed());
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({"passed": ok, "reports": reports}))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({"passed": ok, "reports": reports}))?
+        );
     } else {
         for r in &reports {
             print!("{}", r.render());

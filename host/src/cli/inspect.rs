@@ -69,21 +69,49 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
         out.push(v);
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&json!({"path": file.path, "sha256": file.hash, "exports": out}))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"path": file.path, "sha256": file.hash, "exports": out})
+            )?
+        );
         return Ok(0);
     }
     println!("{}  sha256 {}", file.path.display(), file.hash);
     for v in out {
         println!("  role:        {}", v["role"].as_str().unwrap_or(""));
-        println!("  name:        {} {}", v["name"].as_str().unwrap_or(""), v["version"].as_str().unwrap_or(""));
+        println!(
+            "  name:        {} {}",
+            v["name"].as_str().unwrap_or(""),
+            v["version"].as_str().unwrap_or("")
+        );
         println!("  description: {}", v["description"].as_str().unwrap_or(""));
-        for key in ["state", "control", "dt", "control_min", "control_max", "initial_mean", "target", "horizon", "range", "note"] {
+        for key in [
+            "state",
+            "control",
+            "dt",
+            "control_min",
+            "control_max",
+            "initial_mean",
+            "target",
+            "horizon",
+            "range",
+            "note",
+        ] {
             if !v[key].is_null() {
                 println!("  {key:<12} {}", v[key]);
             }
         }
-        let list = if v["settings"].is_null() { &v["request_keys"] } else { &v["settings"] };
-        let title = if v["settings"].is_null() { "request keys" } else { "settings" };
+        let list = if v["settings"].is_null() {
+            &v["request_keys"]
+        } else {
+            &v["settings"]
+        };
+        let title = if v["settings"].is_null() {
+            "request keys"
+        } else {
+            "settings"
+        };
         println!("  {title}:");
         for s in list.as_array().into_iter().flatten() {
             println!(

@@ -41,10 +41,18 @@ pub struct SandboxArgs {
 
 impl SandboxArgs {
     pub fn sandbox(&self) -> Sandbox {
-        Sandbox { timeout: Duration::from_millis(self.timeout_ms), memory_bytes: self.memory_mib * 1024 * 1024, ..Sandbox::default() }
+        Sandbox {
+            timeout: Duration::from_millis(self.timeout_ms),
+            memory_bytes: self.memory_mib * 1024 * 1024,
+            ..Sandbox::default()
+        }
     }
     pub fn runtime(&self) -> anyhow::Result<Arc<Runtime>> {
-        Ok(Arc::new(Runtime::new(if self.no_cache { None } else { default_cache_dir() })?))
+        Ok(Arc::new(Runtime::new(if self.no_cache {
+            None
+        } else {
+            default_cache_dir()
+        })?))
     }
 }
 

@@ -127,10 +127,13 @@ impl Cases {
     /// Read case data from a TOML file over the built-in cases; unknown fields are errors
     /// naming the field.
     pub fn from_file(path: &std::path::Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let over: toml::Value = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let over: toml::Value =
+            toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let mut base: toml::Value = toml::from_str(DEFAULT).expect("built-in cases");
         merge(&mut base, over);
-        base.try_into().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+        base.try_into()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 }

@@ -19,20 +19,37 @@ pub fn suite(
 ) -> Result<Vec<Check>, LoadError> {
     let cc = &cases.cost;
     let cx = plant_ctx.unwrap_or(&cc.context);
-    let ctx = CostContext { state_dim: cx.state_dim, target: cx.target.clone() };
+    let ctx = CostContext {
+        state_dim: cx.state_dim,
+        target: cx.target.clone(),
+    };
     let d = cx.state_dim as usize;
     let mut s = Suite::new();
     let mut c = CostPlugin::new(rt, file, sandbox.clone())?;
     let info0 = c.info().clone();
-    s.check("describe.valid", || Ok(format!("{} v{}, {} settings", info0.name, info0.version, info0.settings.len())));
+    s.check("describe.valid", || {
+        Ok(format!(
+            "{} v{}, {} settings",
+            info0.name,
+            info0.version,
+            info0.settings.len()
+        ))
+    });
     {
         let mut fresh = CostPlugin::new(rt, file, sandbox.clone())?;
-        s.check("eval.before-configure", || expect_guest_error(fresh.eval(&vec![0.0; d]), "eval before configure"));
+        s.check("eval.before-configure", || {
+            expect_guest_error(fresh.eval(&vec![0.0; d]), "eval before configure")
+        });
     }
-    settings_checks(&mut s, &info0.settings, |st| c.configure(&ctx, st).map(|_| ()));
+    settings_checks(&mut s, &info0.settings, |st| {
+        c.configure(&ctx, st).map(|_| ())
+    });
     let ok = s.check("configure.context", || {
         let i = c.configure(&ctx, &[]).map_err(|e| e.to_string())?;
-        Ok(format!("bound to D={d}; declared range [{}, {}]", i.range.0, i.range.1))
+        Ok(format!(
+            "bound to D={d}; declared range [{}, {}]",
+            i.range.0, i.range.1
+        ))
     });
     if !ok {
         return Ok(s.checks);
@@ -43,16 +60,27 @@ pub fn suite(
         for x in cc.states.iter().filter(|x| x.len() == d) {
             let v = c.eval(x).map_err(|e| e.to_string())?;
             if v < lo - 1e-12 || v > hi + 1e-12 {
-                return Err(format!("eval({x:?}) = {v} is outside the declared range [{lo}, {hi}]"));
+                return Err(format!(
+                    "eval({x:?}) = {v} is outside the declared range [{lo}, {hi}]"
+                ));
             }
             vals.push(format!("{v:.4}"));
         }
         Ok(format!("{} states: {}", vals.len(), vals.join(" ")))
     });
-    s.check("eval.wrong-length", || expect_guest_error(c.eval(&vec![0.0; d + 1]), "a state of length D+1"));
-    s.check("eval.nan", || expect_guest_error(c.eval(&vec![f64::NAN; d]), "a NaN state"));
+    s.check("eval.wrong-length", || {
+        expect_guest_error(c.eval(&vec![0.0; d + 1]), "a state of length D+1")
+    });
+    s.check("eval.nan", || {
+        expect_guest_error(c.eval(&vec![f64::NAN; d]), "a NaN state")
+    });
     let mut rng = Rng::new(cases.seed ^ 0xc057);
-    for (k, g) in cc.inputs.iter().filter(|g| g.mean.len() == d && g.cov.len() == d * d).enumerate() {
+    for (k, g) in cc
+        .inputs
+        .iter()
+        .filter(|g| g.mean.len() == d && g.cov.len() == d * d)
+        .enumerate()
+    {
         let mo = match c.expected(&g.mean, &g.cov, true) {
             Ok(m) => m,
             Err(e) => {
@@ -60,24 +88,53 @@ pub fn suite(
                 continue;
             }
         };
-        s.check(&format!("expected.outputs[{k}]"), || Ok(format!("E[c] = {:.6}, Var[c] = {:.6}", mo.m[0], mo.s[(0, 0)])));
+        s.check(&format!("expected.outputs[{k}]"), || {
+            Ok(format!(
+                "E[c] = {:.6}, Var[c] = {:.6}",
+                mo.m[0],
+                mo.s[(0, 0)]
+            ))
+        });
         s.check(&format!("expected.monte-carlo[{k}]"), || {
             let n = cc.numerics.mc_samples;
             let xs = mc::sample(&g.mean, &g.cov, n, &mut rng);
-            let ys = xs.iter().map(|x| c.eval(x).map(|v| vec![v]).map_err(|e| e.to_string())).collect::<Result<Vec<_>, _>>()?;
+            let ys = xs
+                .iter()
+                .map(|x| c.eval(x).map(|v| vec![v]).map_err(|e| e.to_string()))
+                .collect::<Result<Vec<_>, _>>()?;
             let (m, v) = (mc::mean(&ys)[0], mc::cross_cov(&ys, &ys)[0]);
-            let z_m = (m - mo.m[0]).abs() / ((v.max(mo.s[(0, 0)]) / n as f64).sqrt() + cc.numerics.mc_abs);
+            let z_m = (m - mo.m[0]).abs()
+                / ((v.max(mo.s[(0, 0)]) / n as f64).sqrt() + cc.numerics.mc_abs);
             // Standard error of the sample variance from the sample's fourth central moment.
             let m4 = ys.iter().map(|y| (y[0] - m).powi(4)).sum::<f64>() / n as f64;
-            let z_v = (v - mo.s[(0, 0)]).abs() / (((m4 - v * v).max(0.0) / n as f64).sqrt() + cc.numerics.mc_abs);
-            let msg = format!("{n} samples: E {m:.6} vs {:.6} ({z_m:.2} SE), Var {v:.6} vs {:.6} ({z_v:.2} SE)", mo.m[0], mo.s[(0, 0)]);
-            if z_m.max(z_v) <= cc.numerics.mc_sigmas { Ok(msg) } else { Err(msg) }
+            let z_v = (v - mo.s[(0, 0)]).abs()
+                / (((m4 - v * v).max(0.0) / n as f64).sqrt() + cc.numerics.mc_abs);
+            let msg = format!(
+                "{n} samples: E {m:.6} vs {:.6} ({z_m:.2} SE), Var {v:.6} vs {:.6} ({z_v:.2} SE)",
+                mo.m[0],
+                mo.s[(0, 0)]
+            );
+            if z_m.max(z_v) <= cc.numerics.mc_sigmas {
+                Ok(msg)
+            } else {
+                Err(msg)
+            }
         });
         s.check(&format!("expected.point-mass[{k}]"), || {
-            let z = c.expected(&g.mean, &vec![0.0; d * d], false).map_err(|e| e.to_string())?;
+            let z = c
+                .expected(&g.mean, &vec![0.0; d * d], false)
+                .map_err(|e| e.to_string())?;
             let e = c.eval(&g.mean).map_err(|e| e.to_string())?;
-            let msg = format!("expected(m, 0) = {:.9} vs eval(m) = {e:.9}, Var = {:.1e}", z.m[0], z.s[(0, 0)]);
-            if (z.m[0] - e).abs() <= 1e-9 && z.s[(0, 0)] <= 1e-9 { Ok(msg) } else { Err(msg) }
+            let msg = format!(
+                "expected(m, 0) = {:.9} vs eval(m) = {e:.9}, Var = {:.1e}",
+                z.m[0],
+                z.s[(0, 0)]
+            );
+            if (z.m[0] - e).abs() <= 1e-9 && z.s[(0, 0)] <= 1e-9 {
+                Ok(msg)
+            } else {
+                Err(msg)
+            }
         });
         let j = mo.jac.clone().expect("validated");
         let cell = RefCell::new(&mut c);
@@ -96,13 +153,23 @@ pub fn suite(
         let num = &cc.numerics;
         s.check(&format!("expected.jacobians-m[{k}]"), || {
             let ana = stack(&j.dm_dm, &j.ds_dm);
-            fd_verdict("d(E,Var)/dm vs finite differences", num, |h| fd::check(&|m| eval(m, &g.cov), &g.mean, &ana, h))
+            fd_verdict("d(E,Var)/dm vs finite differences", num, |h| {
+                fd::check(&|m| eval(m, &g.cov), &g.mean, &ana, h)
+            })
         });
         s.check(&format!("expected.jacobians-s[{k}]"), || {
             let ana = stack(&j.dm_ds, &j.ds_ds);
-            fd_verdict("d(E,Var)/ds vs finite differences", num, |h| fd::check_sym(&|sv| eval(&g.mean, sv), &g.cov, d, &ana, h))
+            fd_verdict("d(E,Var)/ds vs finite differences", num, |h| {
+                fd::check_sym(&|sv| eval(&g.mean, sv), &g.cov, d, &ana, h)
+            })
         });
     }
-    s.check("no-traps", || if c.instances() == 1 { Ok("the instance never trapped".into()) } else { Err(format!("the plugin trapped {} times", c.instances() - 1)) });
+    s.check("no-traps", || {
+        if c.traps() == 0 {
+            Ok("no call trapped".into())
+        } else {
+            Err(format!("{} calls trapped", c.traps()))
+        }
+    });
     Ok(s.checks)
 }

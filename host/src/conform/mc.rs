@@ -11,7 +11,10 @@ pub fn sample(m: &[f64], s: &[f64], n: usize, rng: &mut Rng) -> Vec<Vec<f64>> {
     for i in 0..d {
         sm[(i, i)] += 1e-12 * scale;
     }
-    let l = sm.cholesky().map(|c| c.l()).unwrap_or_else(|| DMatrix::zeros(d, d));
+    let l = sm
+        .cholesky()
+        .map(|c| c.l())
+        .unwrap_or_else(|| DMatrix::zeros(d, d));
     (0..n)
         .map(|_| {
             let z = DVector::from_fn(d, |_, _| rng.normal());

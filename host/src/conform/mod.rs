@@ -46,10 +46,24 @@ impl Report {
         let mut s = format!("{} ({} plugin, {})\n", self.plugin, self.role, self.path);
         let w = self.checks.iter().map(|c| c.name.len()).max().unwrap_or(0);
         for c in &self.checks {
-            s += &format!("  {}  {:w$}  {}\n", if c.passed { "PASS" } else { "FAIL" }, c.name, c.detail);
+            s += &format!(
+                "  {}  {:w$}  {}\n",
+                if c.passed { "PASS" } else { "FAIL" },
+                c.name,
+                c.detail
+            );
         }
         let failed = self.failures().count();
-        s += &format!("  {} checks, {} failed: {}\n", self.checks.len(), failed, if failed == 0 { "conforms" } else { "DOES NOT CONFORM" });
+        s += &format!(
+            "  {} checks, {} failed: {}\n",
+            self.checks.len(),
+            failed,
+            if failed == 0 {
+                "conforms"
+            } else {
+                "DOES NOT CONFORM"
+            }
+        );
         s
     }
 }
@@ -68,7 +82,11 @@ impl Suite {
             Ok(d) => (true, d),
             Err(d) => (false, d),
         };
-        self.checks.push(Check { name: name.to_string(), passed, detail });
+        self.checks.push(Check {
+            name: name.to_string(),
+            passed,
+            detail,
+        });
         passed
     }
 }
@@ -109,7 +127,13 @@ pub fn run(
 }
 
 fn report(file: &PluginFile, role: Role, checks: Vec<Check>) -> Report {
-    Report { plugin: file.name.clone(), path: file.path.display().to_string(), hash: file.hash.clone(), role, checks }
+    Report {
+        plugin: file.name.clone(),
+        path: file.path.display().to_string(),
+        hash: file.hash.clone(),
+        role,
+        checks,
+    }
 }
 
 /// A value of the wrong kind for a setting with this default (to provoke `invalid-setting`).
@@ -128,13 +152,27 @@ pub(crate) fn settings_checks(
     mut configure: impl FnMut(&[Setting]) -> Result<(), CallError>,
 ) {
     suite.check("configure.defaults-accepted", || {
-        let all: Vec<Setting> = specs.iter().map(|s| Setting { key: s.key.clone(), value: s.default.clone() }).collect();
-        configure(&all).map(|_| format!("{} declared settings set to their defaults", all.len())).map_err(|e| e.to_string())
+        let all: Vec<Setting> = specs
+            .iter()
+            .map(|s| Setting {
+                key: s.key.clone(),
+                value: s.default.clone(),
+            })
+            .collect();
+        configure(&all)
+            .map(|_| format!("{} declared settings set to their defaults", all.len()))
+            .map_err(|e| e.to_string())
     });
     suite.check("configure.unknown-key", || {
         let key = "no-such-setting-for-conformance";
-        match configure(&[Setting { key: key.into(), value: SettingValue::Number(1.0) }]) {
-            Err(CallError { cause: Cause::Guest(WitError::UnknownSetting(k)), .. }) if k.contains(key) => Ok(format!("refused: unknown-setting({k})")),
+        match configure(&[Setting {
+            key: key.into(),
+            value: SettingValue::Number(1.0),
+        }]) {
+            Err(CallError {
+                cause: Cause::Guest(WitError::UnknownSetting(k)),
+                ..
+            }) if k.contains(key) => Ok(format!("refused: unknown-setting({k})")),
             Err(e) => Err(format!("expected unknown-setting naming `{key}`, got: {e}")),
             Ok(()) => Err(format!("accepted the unknown key `{key}`")),
         }
@@ -143,13 +181,31 @@ pub(crate) fn settings_checks(
         let mut n = 0;
         for spec in specs {
             let bad = wrong_kind(spec);
-            match configure(&[Setting { key: spec.key.clone(), value: bad.clone() }]) {
-                Err(CallError { cause: Cause::Guest(WitError::InvalidSetting(p)), .. }) if p.key == spec.key => n += 1,
-                Err(e) => return Err(format!("`{}` = {bad:?}: expected invalid-setting naming the key, got: {e}", spec.key)),
-                Ok(()) => return Err(format!("`{}` accepted a value of the wrong kind ({bad:?})", spec.key)),
+            match configure(&[Setting {
+                key: spec.key.clone(),
+                value: bad.clone(),
+            }]) {
+                Err(CallError {
+                    cause: Cause::Guest(WitError::InvalidSetting(p)),
+                    ..
+                }) if p.key == spec.key => n += 1,
+                Err(e) => {
+                    return Err(format!(
+                        "`{}` = {bad:?}: expected invalid-setting naming the key, got: {e}",
+                        spec.key
+                    ));
+                }
+                Ok(()) => {
+                    return Err(format!(
+                        "`{}` accepted a value of the wrong kind ({bad:?})",
+                        spec.key
+                    ));
+                }
             }
         }
-        Ok(format!("{n} settings each refused a wrongly typed value with invalid-setting"))
+        Ok(format!(
+            "{n} settings each refused a wrongly typed value with invalid-setting"
+        ))
     });
     // Leave the plugin configured with its defaults.
     let _ = configure(&[]);
@@ -158,7 +214,13 @@ pub(crate) fn settings_checks(
 /// "got a guest error (not a trap)" checks: Ok(description) when `r` is a plugin-error.
 pub(crate) fn expect_guest_error<T>(r: Result<T, CallError>, want: &str) -> Result<String, String> {
     match r {
-        Err(CallError { cause: Cause::Guest(e), .. }) => Ok(format!("refused with {}", crate::plugin::error::describe_guest_error(&e))),
+        Err(CallError {
+            cause: Cause::Guest(e),
+            ..
+        }) => Ok(format!(
+            "refused with {}",
+            crate::plugin::error::describe_guest_error(&e)
+        )),
         Err(e) => Err(format!("expected a plugin-error for {want}, got: {e}")),
         Ok(_) => Err(format!("accepted {want}")),
     }

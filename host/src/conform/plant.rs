@@ -7,7 +7,11 @@ use pilco_gauss::rng::Rng;
 use std::sync::Arc;
 
 /// The context a policy or cost is checked in, taken from a plant's description.
-pub fn context_from_plant(rt: &Arc<Runtime>, file: &Arc<PluginFile>, sandbox: &Sandbox) -> Result<Context, LoadError> {
+pub fn context_from_plant(
+    rt: &Arc<Runtime>,
+    file: &Arc<PluginFile>,
+    sandbox: &Sandbox,
+) -> Result<Context, LoadError> {
     let p = PlantPlugin::new(rt, file, sandbox.clone())?;
     let i = p.info();
     Ok(Context {
@@ -21,10 +25,17 @@ pub fn context_from_plant(rt: &Arc<Runtime>, file: &Arc<PluginFile>, sandbox: &S
 }
 
 fn controls(rng: &mut Rng, lo: &[f64], hi: &[f64], n: usize) -> Vec<Vec<f64>> {
-    (0..n).map(|_| lo.iter().zip(hi).map(|(a, b)| rng.range(*a, *b)).collect()).collect()
+    (0..n)
+        .map(|_| lo.iter().zip(hi).map(|(a, b)| rng.range(*a, *b)).collect())
+        .collect()
 }
 
-pub fn suite(rt: &Arc<Runtime>, file: &Arc<PluginFile>, cases: &Cases, sandbox: &Sandbox) -> Result<Vec<Check>, LoadError> {
+pub fn suite(
+    rt: &Arc<Runtime>,
+    file: &Arc<PluginFile>,
+    cases: &Cases,
+    sandbox: &Sandbox,
+) -> Result<Vec<Check>, LoadError> {
     let make = || PlantPlugin::new(rt, file, sandbox.clone());
     let mut s = Suite::new();
     let mut p = make()?;
@@ -53,9 +64,15 @@ pub fn suite(rt: &Arc<Runtime>, file: &Arc<PluginFile>, cases: &Cases, sandbox: 
     });
     {
         let mut fresh = make()?;
-        s.check("step.before-reset", || expect_guest_error(fresh.step(&vec![0.0; u]), "step before reset"));
+        s.check("step.before-reset", || {
+            expect_guest_error(fresh.step(&vec![0.0; u]), "step before reset")
+        });
     }
-    let steps = if cases.plant.steps == 0 { info.horizon } else { cases.plant.steps } as usize;
+    let steps = if cases.plant.steps == 0 {
+        info.horizon
+    } else {
+        cases.plant.steps
+    } as usize;
     let mut rng = Rng::new(cases.seed);
     let us = controls(&mut rng, &info.control_min, &info.control_max, steps);
     let rollout = |p: &mut PlantPlugin, seed: u64| -> Result<Vec<Vec<f64>>, String> {
@@ -64,7 +81,10 @@ pub fn suite(rt: &Arc<Runtime>, file: &Arc<PluginFile>, cases: &Cases, sandbox: 
         for (k, uk) in us.iter().enumerate() {
             let o = p.step(uk).map_err(|e| format!("step {k}: {e}"))?;
             if o.time <= last_t && k > 0 {
-                return Err(format!("observation.time did not increase at step {k} ({} after {last_t})", o.time));
+                return Err(format!(
+                    "observation.time did not increase at step {k} ({} after {last_t})",
+                    o.time
+                ));
             }
             last_t = o.time;
             xs.push(o.state);
@@ -82,14 +102,20 @@ pub fn suite(rt: &Arc<Runtime>, file: &Arc<PluginFile>, cases: &Cases, sandbox: 
         let mut other = make().map_err(|e| e.to_string())?;
         let c = rollout(&mut other, cases.seed)?;
         if a == b && a == c {
-            Ok(format!("same seed, same {} states (twice in one instance and in a fresh one)", a.len()))
+            Ok(format!(
+                "same seed, same {} states (twice in one instance and in a fresh one)",
+                a.len()
+            ))
         } else {
             Err("the same seed and controls gave different trajectories".into())
         }
     });
     s.check("step.wrong-length", || {
         p.reset(cases.seed, 0).map_err(|e| e.to_string())?;
-        expect_guest_error(p.step(&vec![0.0; u + 1]), format!("a control of length {}", u + 1).as_str())
+        expect_guest_error(
+            p.step(&vec![0.0; u + 1]),
+            format!("a control of length {}", u + 1).as_str(),
+        )
     });
     s.check("step.nan", || {
         p.reset(cases.seed, 0).map_err(|e| e.to_string())?;
@@ -98,11 +124,21 @@ pub fn suite(rt: &Arc<Runtime>, file: &Arc<PluginFile>, cases: &Cases, sandbox: 
     s.check("step.out-of-bounds", || {
         p.reset(cases.seed, 0).map_err(|e| e.to_string())?;
         let big: Vec<f64> = info.control_max.iter().map(|m| m * 10.0 + 1.0).collect();
-        p.step(&big).map(|_| "a control 10x beyond the bound was clipped, not refused".to_string()).map_err(|e| e.to_string())
+        p.step(&big)
+            .map(|_| "a control 10x beyond the bound was clipped, not refused".to_string())
+            .map_err(|e| e.to_string())
     });
-    s.check("stop", || p.stop().map(|_| "stop() succeeded".into()).map_err(|e| e.to_string()));
+    s.check("stop", || {
+        p.stop()
+            .map(|_| "stop() succeeded".into())
+            .map_err(|e| e.to_string())
+    });
     s.check("no-traps", || {
-        if p.instances() == 1 { Ok("the instance never trapped".into()) } else { Err(format!("the plugin trapped {} times", p.instances() - 1)) }
+        if p.traps() == 0 {
+            Ok("no call trapped".into())
+        } else {
+            Err(format!("{} calls trapped", p.traps()))
+        }
     });
     Ok(s.checks)
 }

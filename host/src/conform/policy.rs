@@ -15,14 +15,21 @@ pub(crate) fn policy_context(c: &Context) -> PolicyContext {
         state_dim: c.state_dim,
         control_min: c.control_min.clone(),
         control_max: c.control_max.clone(),
-        initial_state: Gaussian { mean: c.initial_mean.clone(), cov: c.initial_cov.clone() },
+        initial_state: Gaussian {
+            mean: c.initial_mean.clone(),
+            cov: c.initial_cov.clone(),
+        },
         target: c.target.clone(),
     }
 }
 
 /// vec([M; S; C]) of policy moments.
 fn flat(mo: &Moments) -> Vec<f64> {
-    mo.m.iter().chain(mo.s.iter()).chain(mo.c.iter()).copied().collect()
+    mo.m.iter()
+        .chain(mo.s.iter())
+        .chain(mo.c.iter())
+        .copied()
+        .collect()
 }
 
 /// Stack three Jacobian blocks (M, S, C rows) into one matrix.
@@ -63,33 +70,70 @@ pub(crate) fn monte_carlo(
             let se = ((sy[a + a * e] * sy[b + b * e] + sy[a + b * e].powi(2)) / n).sqrt();
             let z = (sy[a + b * e] - mo.s[(a, b)]).abs() / (se + num.mc_abs);
             if z > worst.0 {
-                worst = (z, format!("cov[{a},{b}]: MC {:.6} vs {:.6}", sy[a + b * e], mo.s[(a, b)]));
+                worst = (
+                    z,
+                    format!(
+                        "cov[{a},{b}]: MC {:.6} vs {:.6}",
+                        sy[a + b * e],
+                        mo.s[(a, b)]
+                    ),
+                );
             }
         }
         for k in 0..d {
             let se = (s[(k, k)] * sy[a + a * e] / n).sqrt();
             let z = (sxy[k + a * d] - cov_xu[(k, a)]).abs() / (se + num.mc_abs);
             if z > worst.0 {
-                worst = (z, format!("cov[x{k},y{a}]: MC {:.6} vs {:.6}", sxy[k + a * d], cov_xu[(k, a)]));
+                worst = (
+                    z,
+                    format!(
+                        "cov[x{k},y{a}]: MC {:.6} vs {:.6}",
+                        sxy[k + a * d],
+                        cov_xu[(k, a)]
+                    ),
+                );
             }
         }
     }
-    let msg = format!("{} samples, worst deviation {:.2} standard errors ({})", num.mc_samples, worst.0, worst.1);
-    if worst.0 <= num.mc_sigmas { Ok(msg) } else { Err(msg) }
+    let msg = format!(
+        "{} samples, worst deviation {:.2} standard errors ({})",
+        num.mc_samples, worst.0, worst.1
+    );
+    if worst.0 <= num.mc_sigmas {
+        Ok(msg)
+    } else {
+        Err(msg)
+    }
 }
 
 /// Run a finite-difference check at the configured step and at 10x and 0.1x of it, and judge
 /// the best: rounding noise in ill-conditioned plugins (an RBF network's weights can reach 1e4)
 /// favours larger steps, curvature smaller ones; a wrong derivative fails at every step.
-pub(crate) fn fd_verdict(what: &str, num: &Numerics, run: impl Fn(f64) -> fd::FdReport) -> Result<String, String> {
-    let best = [num.fd_step, num.fd_step * 10.0, num.fd_step / 10.0]
-        .into_iter()
-        .map(|h| (h, run(h)))
-        .min_by(|a, b| a.1.max_rel.min(a.1.max_abs / num.fd_abs * num.fd_rel).total_cmp(&b.1.max_rel.min(b.1.max_abs / num.fd_abs * num.fd_rel)))
-        .expect("three steps");
+pub(crate) fn fd_verdict(
+    what: &str,
+    num: &Numerics,
+    run: impl Fn(f64) -> fd::FdReport,
+) -> Result<String, String> {
+    let score = |r: &fd::FdReport| r.max_rel.min(r.max_abs / num.fd_abs * num.fd_rel);
+    let mut best = (num.fd_step, run(num.fd_step));
+    if !best.1.passes(num.fd_rel, num.fd_abs) {
+        for h in [num.fd_step * 10.0, num.fd_step / 10.0] {
+            let r = run(h);
+            if score(&r) < score(&best.1) {
+                best = (h, r);
+            }
+        }
+    }
     let (h, rep) = best;
-    let msg = format!("{what}: max rel {:.1e}, max abs {:.1e} at {:?} (step {h:.0e})", rep.max_rel, rep.max_abs, rep.worst);
-    if rep.passes(num.fd_rel, num.fd_abs) { Ok(msg) } else { Err(msg) }
+    let msg = format!(
+        "{what}: max rel {:.1e}, max abs {:.1e} at {:?} (step {h:.0e})",
+        rep.max_rel, rep.max_abs, rep.worst
+    );
+    if rep.passes(num.fd_rel, num.fd_abs) {
+        Ok(msg)
+    } else {
+        Err(msg)
+    }
 }
 
 pub fn suite(
@@ -106,15 +150,30 @@ pub fn suite(
     let mut s = Suite::new();
     let mut p = PolicyPlugin::new(rt, file, sandbox.clone())?;
     let info0 = p.info().clone();
-    s.check("describe.valid", || Ok(format!("{} v{}, {} settings", info0.name, info0.version, info0.settings.len())));
+    s.check("describe.valid", || {
+        Ok(format!(
+            "{} v{}, {} settings",
+            info0.name,
+            info0.version,
+            info0.settings.len()
+        ))
+    });
     {
         let mut fresh = PolicyPlugin::new(rt, file, sandbox.clone())?;
-        s.check("act.before-configure", || expect_guest_error(fresh.act(&[0.0], &vec![0.0; d]), "act before configure"));
+        s.check("act.before-configure", || {
+            expect_guest_error(fresh.act(&[0.0], &vec![0.0; d]), "act before configure")
+        });
     }
-    settings_checks(&mut s, &info0.settings, |st| p.configure(&ctx, st).map(|_| ()));
+    settings_checks(&mut s, &info0.settings, |st| {
+        p.configure(&ctx, st).map(|_| ())
+    });
     let configured = s.check("configure.context", || {
         let i = p.configure(&ctx, &[]).map_err(|e| e.to_string())?;
-        Ok(format!("bound to D={d}, U={u}: P={} parameters in {} blocks", i.param_count, i.params.len()))
+        Ok(format!(
+            "bound to D={d}, U={u}: P={} parameters in {} blocks",
+            i.param_count,
+            i.params.len()
+        ))
     });
     if !configured {
         return Ok(s.checks);
@@ -129,7 +188,11 @@ pub fn suite(
     };
     s.check("init-params.deterministic", || {
         let again = p.init_params(cases.seed).map_err(|e| e.to_string())?;
-        if again == params { Ok(format!("{np} parameters, same for the same seed")) } else { Err("init-params(seed) differs between calls".into()) }
+        if again == params {
+            Ok(format!("{np} parameters, same for the same seed"))
+        } else {
+            Err("init-params(seed) differs between calls".into())
+        }
     });
     s.check("act.outputs", || {
         let mut out = Vec::new();
@@ -144,16 +207,40 @@ pub fn suite(
             }
             out.push(format!("{a:.3?}"));
         }
-        Ok(format!("{} states, controls within bounds: {}", out.len(), out.join(" ")))
+        Ok(format!(
+            "{} states, controls within bounds: {}",
+            out.len(),
+            out.join(" ")
+        ))
     });
     let x0 = cx.initial_mean.clone();
     s.check("act.wrong-length", || {
         expect_guest_error(p.act(&params, &vec![0.0; d + 1]), "a state of length D+1")?;
-        expect_guest_error(p.act(&params[..np.saturating_sub(1)], &x0), "params of length P-1")
+        expect_guest_error(
+            p.act(&params[..np.saturating_sub(1)], &x0),
+            "params of length P-1",
+        )
     });
-    s.check("act.nan", || expect_guest_error(p.act(&params, &vec![f64::NAN; d]), "a NaN state"));
-    s.check("moments.wrong-length", || expect_guest_error(p.moments(&params, &vec![0.0; d + 1], &vec![0.0; (d + 1) * (d + 1)], false), "a Gaussian of dimension D+1"));
-    let inputs: Vec<GaussianCase> = pc.inputs.iter().filter(|g| g.mean.len() == d && g.cov.len() == d * d).cloned().collect();
+    s.check("act.nan", || {
+        expect_guest_error(p.act(&params, &vec![f64::NAN; d]), "a NaN state")
+    });
+    s.check("moments.wrong-length", || {
+        expect_guest_error(
+            p.moments(
+                &params,
+                &vec![0.0; d + 1],
+                &vec![0.0; (d + 1) * (d + 1)],
+                false,
+            ),
+            "a Gaussian of dimension D+1",
+        )
+    });
+    let inputs: Vec<GaussianCase> = pc
+        .inputs
+        .iter()
+        .filter(|g| g.mean.len() == d && g.cov.len() == d * d)
+        .cloned()
+        .collect();
     let mut rng = Rng::new(cases.seed ^ 0x5eed);
     for (k, g) in inputs.iter().enumerate() {
         let mo = match p.moments(&params, &g.mean, &g.cov, true) {
@@ -164,9 +251,17 @@ pub fn suite(
             }
         };
         s.check(&format!("moments.outputs[{k}]"), || {
-            Ok(format!("M = {:.4?}, S = {:.4?}: finite, S symmetric PSD, Jacobians of the declared shapes", mo.m.as_slice(), mo.s.as_slice()))
+            Ok(format!(
+                "M = {:.4?}, S = {:.4?}: finite, S symmetric PSD, Jacobians of the declared shapes",
+                mo.m.as_slice(),
+                mo.s.as_slice()
+            ))
         });
-        s.check(&format!("moments.monte-carlo[{k}]"), || monte_carlo(g, &mo, &pc.numerics, &mut rng, |x| p.act(&params, x).map_err(|e| e.to_string())));
+        s.check(&format!("moments.monte-carlo[{k}]"), || {
+            monte_carlo(g, &mo, &pc.numerics, &mut rng, |x| {
+                p.act(&params, x).map_err(|e| e.to_string())
+            })
+        });
         let j = mo.jac.clone().expect("validated");
         let cell = RefCell::new(&mut p);
         let eval = |pp: &[f64], m: &[f64], sv: &[f64]| -> Vec<f64> {
@@ -178,27 +273,47 @@ pub fn suite(
         let num = &pc.numerics;
         s.check(&format!("moments.jacobians-m[{k}]"), || {
             let ana = stack(&j.dm_dm, &j.ds_dm, &j.dc_dm);
-            fd_verdict("d(M,S,C)/dm vs finite differences", num, |h| fd::check(&|m| eval(&params, m, &g.cov), &g.mean, &ana, h))
+            fd_verdict("d(M,S,C)/dm vs finite differences", num, |h| {
+                fd::check(&|m| eval(&params, m, &g.cov), &g.mean, &ana, h)
+            })
         });
         s.check(&format!("moments.jacobians-s[{k}]"), || {
             let ana = stack(&j.dm_ds, &j.ds_ds, &j.dc_ds);
-            fd_verdict("d(M,S,C)/ds vs finite differences", num, |h| fd::check_sym(&|sv| eval(&params, &g.mean, sv), &g.cov, d, &ana, h))
+            fd_verdict("d(M,S,C)/ds vs finite differences", num, |h| {
+                fd::check_sym(&|sv| eval(&params, &g.mean, sv), &g.cov, d, &ana, h)
+            })
         });
         s.check(&format!("moments.jacobians-p[{k}]"), || {
             let ana = stack(&j.dm_dp, &j.ds_dp, &j.dc_dp);
-            fd_verdict(&format!("d(M,S,C)/dp ({np} parameters) vs finite differences"), num, |h| {
-                fd::check(&|pp| eval(pp, &g.mean, &g.cov), &params, &ana, h)
-            })
+            fd_verdict(
+                &format!("d(M,S,C)/dp ({np} parameters) vs finite differences"),
+                num,
+                |h| fd::check(&|pp| eval(pp, &g.mean, &g.cov), &params, &ana, h),
+            )
         });
     }
     s.check("moments.point-mass", || {
-        let mo = p.moments(&params, &x0, &vec![0.0; d * d], false).map_err(|e| e.to_string())?;
+        let mo = p
+            .moments(&params, &x0, &vec![0.0; d * d], false)
+            .map_err(|e| e.to_string())?;
         let a = p.act(&params, &x0).map_err(|e| e.to_string())?;
-        let range = (0..u).map(|i| cx.control_max[i] - cx.control_min[i]).fold(0.0, f64::max);
+        let range = (0..u)
+            .map(|i| cx.control_max[i] - cx.control_min[i])
+            .fold(0.0, f64::max);
         let diff = (0..u).map(|i| (mo.m[i] - a[i]).abs()).fold(0.0, f64::max);
         let msg = format!("|moments(x0, 0).M - act(x0)| = {diff:.2e} (control range {range})");
-        if diff <= 1e-3 * range.max(1e-12) { Ok(msg) } else { Err(msg) }
+        if diff <= 1e-3 * range.max(1e-12) {
+            Ok(msg)
+        } else {
+            Err(msg)
+        }
     });
-    s.check("no-traps", || if p.instances() == 1 { Ok("the instance never trapped".into()) } else { Err(format!("the plugin trapped {} times", p.instances() - 1)) });
+    s.check("no-traps", || {
+        if p.traps() == 0 {
+            Ok("no call trapped".into())
+        } else {
+            Err(format!("{} calls trapped", p.traps()))
+        }
+    });
     Ok(s.checks)
 }

@@ -18,14 +18,24 @@ pub struct CostPlugin {
 }
 
 impl CostPlugin {
-    pub fn new(rt: &Arc<Runtime>, file: &Arc<PluginFile>, sandbox: Sandbox) -> Result<Self, LoadError> {
+    pub fn new(
+        rt: &Arc<Runtime>,
+        file: &Arc<PluginFile>,
+        sandbox: Sandbox,
+    ) -> Result<Self, LoadError> {
         let mut slot = Slot::<Guest>::new(rt, file, sandbox)?;
-        let info = slot.call_plain("describe", |g, s| g.call_describe(s)).map_err(|e| LoadError::BadSignature {
-            path: file.path.clone(),
-            export: "cost.describe".into(),
-            detail: e.to_string(),
-        })?;
-        Ok(CostPlugin { slot, info, config: None })
+        let info = slot
+            .call_plain("describe", |g, s| g.call_describe(s))
+            .map_err(|e| LoadError::BadSignature {
+                path: file.path.clone(),
+                export: "cost.describe".into(),
+                detail: e.to_string(),
+            })?;
+        Ok(CostPlugin {
+            slot,
+            info,
+            config: None,
+        })
     }
 
     pub fn name(&self) -> &str {
@@ -40,6 +50,10 @@ impl CostPlugin {
     pub fn instances(&self) -> u64 {
         self.slot.instances
     }
+    /// Calls that trapped so far.
+    pub fn traps(&self) -> u64 {
+        self.slot.traps
+    }
 
     fn invalid(&self, func: &'static str, detail: String) -> CallError {
         self.slot.error(func, Cause::InvalidOutput { detail })
@@ -50,17 +64,31 @@ impl CostPlugin {
         if self.slot.take_replay()
             && let Some((c, s)) = self.config.clone()
         {
-            self.slot.call("configure", |g, st| g.call_configure(st, &c, &s))?;
+            self.slot
+                .call("configure", |g, st| g.call_configure(st, &c, &s))?;
         }
         Ok(())
     }
 
     /// Bind to a plant and apply settings.
-    pub fn configure(&mut self, ctx: &CostContext, settings: &[Setting]) -> Result<CostInfo, CallError> {
+    pub fn configure(
+        &mut self,
+        ctx: &CostContext,
+        settings: &[Setting],
+    ) -> Result<CostInfo, CallError> {
         self.replay("configure")?;
-        let info = self.slot.call("configure", |g, s| g.call_configure(s, ctx, settings)).map_err(|e| with_known_settings(e, &self.info.settings))?;
+        let info = self
+            .slot
+            .call("configure", |g, s| g.call_configure(s, ctx, settings))
+            .map_err(|e| with_known_settings(e, &self.info.settings))?;
         if info.state_dim != ctx.state_dim {
-            return Err(self.invalid("configure", format!("configured for state dim {}, but the plant has {}", info.state_dim, ctx.state_dim)));
+            return Err(self.invalid(
+                "configure",
+                format!(
+                    "configured for state dim {}, but the plant has {}",
+                    info.state_dim, ctx.state_dim
+                ),
+            ));
         }
         self.info = info.clone();
         self.config = Some((ctx.clone(), settings.to_vec()));
@@ -79,10 +107,20 @@ impl CostPlugin {
 
     /// Cost moments for x ~ N(m, s): `m[0]` = E[c], `s[0]` = Var[c], Jacobians in `dm_dm`,
     /// `dm_ds`, `ds_dm`, `ds_ds`.
-    pub fn expected(&mut self, m: &[f64], s: &[f64], want_jacobians: bool) -> Result<Moments, CallError> {
+    pub fn expected(
+        &mut self,
+        m: &[f64],
+        s: &[f64],
+        want_jacobians: bool,
+    ) -> Result<Moments, CallError> {
         self.replay("expected")?;
-        let g = Gaussian { mean: m.to_vec(), cov: s.to_vec() };
-        let out = self.slot.call("expected", |gu, st| gu.call_expected(st, &g, want_jacobians))?;
+        let g = Gaussian {
+            mean: m.to_vec(),
+            cov: s.to_vec(),
+        };
+        let out = self.slot.call("expected", |gu, st| {
+            gu.call_expected(st, &g, want_jacobians)
+        })?;
         let d = self.info.state_dim as usize;
         let check = || -> Result<Moments, String> {
             validate::finite("expected().mean", &[out.mean])?;
@@ -106,7 +144,12 @@ impl CostPlugin {
                     Some(jj)
                 }
             };
-            Ok(Moments { m: DVector::from_element(1, out.mean), s: DMatrix::from_element(1, 1, out.var), c: DMatrix::zeros(d, 1), jac })
+            Ok(Moments {
+                m: DVector::from_element(1, out.mean),
+                s: DMatrix::from_element(1, 1, out.var),
+                c: DMatrix::zeros(d, 1),
+                jac,
+            })
         };
         check().map_err(|e| self.invalid("expected", e))
     }

@@ -32,7 +32,12 @@ impl Role {
 
     /// The fully qualified export name, e.g. `pilco:plugin/plant@0.1.0`.
     pub fn export_name(self) -> String {
-        format!("{}/{}@{}", crate::bindings::PACKAGE, self.interface(), crate::bindings::VERSION)
+        format!(
+            "{}/{}@{}",
+            crate::bindings::PACKAGE,
+            self.interface(),
+            crate::bindings::VERSION
+        )
     }
 
     /// The world a plugin of this role is built against.
@@ -51,17 +56,39 @@ impl fmt::Display for Role {
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     #[error("cannot read plugin {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path} is not a WebAssembly component: {detail}")]
     NotAComponent { path: PathBuf, detail: String },
-    #[error("{path} exports no pilco plugin interface (expected one of {expected}); it exports: {found}")]
-    NoRole { path: PathBuf, expected: String, found: String },
+    #[error(
+        "{path} exports no pilco plugin interface (expected one of {expected}); it exports: {found}"
+    )]
+    NoRole {
+        path: PathBuf,
+        expected: String,
+        found: String,
+    },
     #[error("{path} was built against {found}, but this host speaks pilco:plugin@{host}")]
-    WrongVersion { path: PathBuf, found: String, host: String },
+    WrongVersion {
+        path: PathBuf,
+        found: String,
+        host: String,
+    },
     #[error("{path} is a {found} plugin (exports {export}), but it was given as the {wanted}")]
-    WrongRole { path: PathBuf, found: String, export: String, wanted: Role },
+    WrongRole {
+        path: PathBuf,
+        found: String,
+        export: String,
+        wanted: Role,
+    },
     #[error("{path} exports `{export}` but its functions do not match the WIT contract: {detail}")]
-    BadSignature { path: PathBuf, export: String, detail: String },
+    BadSignature {
+        path: PathBuf,
+        export: String,
+        detail: String,
+    },
     #[error("{path} imports something this host does not provide: {detail}")]
     Link { path: PathBuf, detail: String },
 }
@@ -110,11 +137,16 @@ pub fn describe_guest_error(e: &WitError) -> String {
     match e {
         WitError::UnknownSetting(k) => format!("unknown setting `{k}`"),
         WitError::InvalidSetting(p) => format!("invalid setting `{}`: {}", p.key, p.reason),
-        WitError::WrongLength(p) => format!("`{}` has length {}, expected {}", p.what, p.got, p.expected),
+        WitError::WrongLength(p) => {
+            format!("`{}` has length {}, expected {}", p.what, p.got, p.expected)
+        }
         WitError::NonFinite(w) => format!("non-finite input: {w}"),
         WitError::BadState(w) => format!("called out of order: {w}"),
         WitError::Infeasible(i) => {
-            format!("infeasible: {} (limit `{}`: requested {}, bound {})", i.reason, i.limit, i.value, i.bound)
+            format!(
+                "infeasible: {} (limit `{}`: requested {}, bound {})",
+                i.reason, i.limit, i.value, i.bound
+            )
         }
         WitError::Io(w) => format!("I/O failure: {w}"),
         WitError::Other(w) => w.clone(),
@@ -123,11 +155,19 @@ pub fn describe_guest_error(e: &WitError) -> String {
 
 impl fmt::Display for CallError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "plugin `{}` ({}) failed in `{}`: ", self.plugin, self.role, self.func)?;
+        write!(
+            f,
+            "plugin `{}` ({}) failed in `{}`: ",
+            self.plugin, self.role, self.func
+        )?;
         match &self.cause {
             Cause::Guest(e) => write!(f, "{}", describe_guest_error(e)),
             Cause::Timeout { limit } => {
-                write!(f, "timed out after {:.3} s (the sandbox's per-call limit; raise `timeout-ms` for this plugin)", limit.as_secs_f64())
+                write!(
+                    f,
+                    "timed out after {:.3} s (the sandbox's per-call limit; raise `timeout-ms` for this plugin)",
+                    limit.as_secs_f64()
+                )
             }
             Cause::MemoryCap { cap_bytes } => write!(
                 f,

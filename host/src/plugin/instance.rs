@@ -26,9 +26,15 @@ pub struct PluginFile {
 impl Runtime {
     /// Read, compile (cached) and link a component, and find which roles it exports.
     pub fn load(&self, path: &Path) -> Result<Arc<PluginFile>, LoadError> {
-        let bytes = std::fs::read(path).map_err(|source| LoadError::Read { path: path.to_path_buf(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| LoadError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         if bytes.len() < 8 || &bytes[0..4] != b"\0asm" {
-            return Err(LoadError::NotAComponent { path: path.to_path_buf(), detail: "the file does not start with the wasm magic number".into() });
+            return Err(LoadError::NotAComponent {
+                path: path.to_path_buf(),
+                detail: "the file does not start with the wasm magic number".into(),
+            });
         }
         if bytes[4..8] == [1, 0, 0, 0] {
             return Err(LoadError::NotAComponent {
@@ -39,7 +45,10 @@ impl Runtime {
         let hash = sha256_hex(&bytes);
         let component = self.compile(path, &bytes, &hash)?;
         let ty = component.component_type();
-        let exports: Vec<String> = ty.exports(self.engine()).map(|(n, _)| n.to_string()).collect();
+        let exports: Vec<String> = ty
+            .exports(self.engine())
+            .map(|(n, _)| n.to_string())
+            .collect();
         let mut roles = Vec::new();
         for r in Role::ALL {
             if exports.iter().any(|e| *e == r.export_name()) {
@@ -49,20 +58,45 @@ impl Runtime {
         if roles.is_empty() {
             let prefix = format!("{}/", crate::bindings::PACKAGE);
             if let Some(other) = exports.iter().find(|e| e.starts_with(&prefix)) {
-                return Err(LoadError::WrongVersion { path: path.to_path_buf(), found: other.clone(), host: crate::bindings::VERSION.into() });
+                return Err(LoadError::WrongVersion {
+                    path: path.to_path_buf(),
+                    found: other.clone(),
+                    host: crate::bindings::VERSION.into(),
+                });
             }
             return Err(LoadError::NoRole {
                 path: path.to_path_buf(),
-                expected: Role::ALL.iter().map(|r| r.export_name()).collect::<Vec<_>>().join(", "),
-                found: if exports.is_empty() { "nothing".into() } else { exports.join(", ") },
+                expected: Role::ALL
+                    .iter()
+                    .map(|r| r.export_name())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                found: if exports.is_empty() {
+                    "nothing".into()
+                } else {
+                    exports.join(", ")
+                },
             });
         }
         let pre = self
             .linker()
             .instantiate_pre(&component)
-            .map_err(|e| LoadError::Link { path: path.to_path_buf(), detail: format!("{e:#}") })?;
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "plugin".into());
-        Ok(Arc::new(PluginFile { path: path.to_path_buf(), name, hash, roles, pre, component }))
+            .map_err(|e| LoadError::Link {
+                path: path.to_path_buf(),
+                detail: format!("{e:#}"),
+            })?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "plugin".into());
+        Ok(Arc::new(PluginFile {
+            path: path.to_path_buf(),
+            name,
+            hash,
+            roles,
+            pre,
+            component,
+        }))
     }
 }
 
@@ -74,8 +108,18 @@ impl PluginFile {
         }
         Err(LoadError::WrongRole {
             path: self.path.clone(),
-            found: self.roles.iter().map(|r| r.to_string()).collect::<Vec<_>>().join("+"),
-            export: self.roles.iter().map(|r| r.export_name()).collect::<Vec<_>>().join(", "),
+            found: self
+                .roles
+                .iter()
+                .map(|r| r.to_string())
+                .collect::<Vec<_>>()
+                .join("+"),
+            export: self
+                .roles
+                .iter()
+                .map(|r| r.export_name())
+                .collect::<Vec<_>>()
+                .join(", "),
             wanted: role,
         })
     }
@@ -86,7 +130,11 @@ pub trait RoleGuest: Sized {
     const ROLE: Role;
     type Indices: Clone;
     fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices>;
-    fn load(ix: &Self::Indices, store: &mut Store<HostState>, inst: &Instance) -> wasmtime::Result<Self>;
+    fn load(
+        ix: &Self::Indices,
+        store: &mut Store<HostState>,
+        inst: &Instance,
+    ) -> wasmtime::Result<Self>;
 }
 
 macro_rules! role_guest {
@@ -97,7 +145,11 @@ macro_rules! role_guest {
             fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices> {
                 $m::GuestIndices::new(pre)
             }
-            fn load(ix: &Self::Indices, store: &mut Store<HostState>, inst: &Instance) -> wasmtime::Result<Self> {
+            fn load(
+                ix: &Self::Indices,
+                store: &mut Store<HostState>,
+                inst: &Instance,
+            ) -> wasmtime::Result<Self> {
                 ix.load(store, inst)
             }
         }
@@ -120,6 +172,8 @@ pub struct Slot<G: RoleGuest> {
     replay: bool,
     /// Number of instances made so far (1 + re-instantiations after traps).
     pub instances: u64,
+    /// Number of calls that trapped.
+    pub traps: u64,
 }
 
 fn instantiate<G: RoleGuest>(
@@ -136,7 +190,11 @@ fn instantiate<G: RoleGuest>(
 
 impl<G: RoleGuest> Slot<G> {
     /// Instantiate `file` in role `G::ROLE` under `sandbox`.
-    pub fn new(runtime: &Arc<Runtime>, file: &Arc<PluginFile>, sandbox: Sandbox) -> Result<Self, LoadError> {
+    pub fn new(
+        runtime: &Arc<Runtime>,
+        file: &Arc<PluginFile>,
+        sandbox: Sandbox,
+    ) -> Result<Self, LoadError> {
         file.expect_role(G::ROLE)?;
         let bad = |e: wasmtime::Error| LoadError::BadSignature {
             path: file.path.clone(),
@@ -145,7 +203,18 @@ impl<G: RoleGuest> Slot<G> {
         };
         let ix = G::indices(&file.pre).map_err(bad)?;
         let (store, guest) = instantiate::<G>(runtime, file, &sandbox, &ix).map_err(bad)?;
-        Ok(Slot { runtime: runtime.clone(), file: file.clone(), sandbox, ix, store, guest, poisoned: false, replay: false, instances: 1 })
+        Ok(Slot {
+            runtime: runtime.clone(),
+            file: file.clone(),
+            sandbox,
+            ix,
+            store,
+            guest,
+            poisoned: false,
+            replay: false,
+            instances: 1,
+            traps: 0,
+        })
     }
 
     /// The plugin's name.
@@ -155,7 +224,13 @@ impl<G: RoleGuest> Slot<G> {
 
     /// An error of this plugin in `func`.
     pub fn error(&self, func: &'static str, cause: Cause) -> CallError {
-        CallError { plugin: self.file.name.clone(), role: G::ROLE, func, cause, hint: None }
+        CallError {
+            plugin: self.file.name.clone(),
+            role: G::ROLE,
+            func,
+            cause,
+            hint: None,
+        }
     }
 
     /// True once after a re-instantiation: the role wrapper must replay its configuration.
@@ -169,7 +244,14 @@ impl<G: RoleGuest> Slot<G> {
             return Ok(());
         }
         let (store, guest) = instantiate::<G>(&self.runtime, &self.file, &self.sandbox, &self.ix)
-            .map_err(|e| self.error(func, Cause::Instantiate { detail: format!("{e:#}") }))?;
+            .map_err(|e| {
+            self.error(
+                func,
+                Cause::Instantiate {
+                    detail: format!("{e:#}"),
+                },
+            )
+        })?;
         self.store = store;
         self.guest = guest;
         self.poisoned = false;
@@ -193,6 +275,7 @@ impl<G: RoleGuest> Slot<G> {
             Ok(Err(e)) => Err(self.error(func, Cause::Guest(e))),
             Err(err) => {
                 self.poisoned = true;
+                self.traps += 1;
                 let cause = self.classify(err);
                 Err(self.error(func, cause))
             }
@@ -200,29 +283,55 @@ impl<G: RoleGuest> Slot<G> {
     }
 
     /// Like [`Slot::call`] for functions without an error result.
-    pub fn call_plain<R>(&mut self, func: &'static str, f: impl FnOnce(&G, &mut Store<HostState>) -> wasmtime::Result<R>) -> Result<R, CallError> {
+    pub fn call_plain<R>(
+        &mut self,
+        func: &'static str,
+        f: impl FnOnce(&G, &mut Store<HostState>) -> wasmtime::Result<R>,
+    ) -> Result<R, CallError> {
         self.call(func, |g, s| f(g, s).map(Ok))
     }
 
     fn classify(&self, err: wasmtime::Error) -> Cause {
         let state = self.store.data();
         if state.limiter.hit {
-            return Cause::MemoryCap { cap_bytes: state.limiter.cap };
+            return Cause::MemoryCap {
+                cap_bytes: state.limiter.cap,
+            };
         }
         let stderr = String::from_utf8_lossy(&state.stderr.contents()).into_owned();
         match err.downcast_ref::<wasmtime::Trap>() {
-            Some(wasmtime::Trap::Interrupt) | Some(wasmtime::Trap::OutOfFuel) => Cause::Timeout { limit: self.sandbox.timeout },
+            Some(wasmtime::Trap::Interrupt) | Some(wasmtime::Trap::OutOfFuel) => Cause::Timeout {
+                limit: self.sandbox.timeout,
+            },
             Some(trap) => {
                 if let Some(msg) = panic_message(&stderr) {
                     Cause::Panic { message: msg }
                 } else if stderr.contains("memory allocation of") {
-                    Cause::MemoryCap { cap_bytes: state.limiter.cap }
+                    Cause::MemoryCap {
+                        cap_bytes: state.limiter.cap,
+                    }
                 } else {
-                    let tail: String = stderr.lines().rev().take(5).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join(" | ");
-                    Cause::Trap { detail: if tail.is_empty() { trap.to_string() } else { format!("{trap} (stderr: {tail})") } }
+                    let tail: String = stderr
+                        .lines()
+                        .rev()
+                        .take(5)
+                        .collect::<Vec<_>>()
+                        .into_iter()
+                        .rev()
+                        .collect::<Vec<_>>()
+                        .join(" | ");
+                    Cause::Trap {
+                        detail: if tail.is_empty() {
+                            trap.to_string()
+                        } else {
+                            format!("{trap} (stderr: {tail})")
+                        },
+                    }
                 }
             }
-            None => Cause::Trap { detail: format!("{err:#}") },
+            None => Cause::Trap {
+                detail: format!("{err:#}"),
+            },
         }
     }
 }
@@ -236,5 +345,9 @@ pub fn panic_message(stderr: &str) -> Option<String> {
         None => (rest, ""),
     };
     let msg = msg.split("\nnote:").next().unwrap_or("").trim();
-    Some(if msg.is_empty() { format!("at {}", location.trim()) } else { format!("{msg} (at {})", location.trim()) })
+    Some(if msg.is_empty() {
+        format!("at {}", location.trim())
+    } else {
+        format!("{msg} (at {})", location.trim())
+    })
 }

@@ -25,12 +25,18 @@ pub fn check_info(info: &PlantInfo) -> Result<(), String> {
         return Err("describe().control is empty".into());
     }
     if !(info.dt.is_finite() && info.dt > 0.0) {
-        return Err(format!("describe().dt must be a finite number > 0, got {}", info.dt));
+        return Err(format!(
+            "describe().dt must be a finite number > 0, got {}",
+            info.dt
+        ));
     }
     validate::vector("describe().control-min", &info.control_min, u)?;
     validate::vector("describe().control-max", &info.control_max, u)?;
     if let Some(i) = (0..u).find(|&i| info.control_min[i] > info.control_max[i]) {
-        return Err(format!("describe(): control-min[{i}] = {} exceeds control-max[{i}] = {}", info.control_min[i], info.control_max[i]));
+        return Err(format!(
+            "describe(): control-min[{i}] = {} exceeds control-max[{i}] = {}",
+            info.control_min[i], info.control_max[i]
+        ));
     }
     validate::gaussian("describe().initial-state", &info.initial_state, d)?;
     if let Some(t) = &info.target {
@@ -44,12 +50,26 @@ pub fn check_info(info: &PlantInfo) -> Result<(), String> {
 
 impl PlantPlugin {
     /// Instantiate `file` as a plant and read its description.
-    pub fn new(rt: &Arc<Runtime>, file: &Arc<PluginFile>, sandbox: Sandbox) -> Result<Self, LoadError> {
+    pub fn new(
+        rt: &Arc<Runtime>,
+        file: &Arc<PluginFile>,
+        sandbox: Sandbox,
+    ) -> Result<Self, LoadError> {
         let mut slot = Slot::<Guest>::new(rt, file, sandbox)?;
-        let bad = |detail: String| LoadError::BadSignature { path: file.path.clone(), export: "plant.describe".into(), detail };
-        let info = slot.call_plain("describe", |g, s| g.call_describe(s)).map_err(|e| bad(e.to_string()))?;
+        let bad = |detail: String| LoadError::BadSignature {
+            path: file.path.clone(),
+            export: "plant.describe".into(),
+            detail,
+        };
+        let info = slot
+            .call_plain("describe", |g, s| g.call_describe(s))
+            .map_err(|e| bad(e.to_string()))?;
         check_info(&info).map_err(bad)?;
-        Ok(PlantPlugin { slot, info, settings: None })
+        Ok(PlantPlugin {
+            slot,
+            info,
+            settings: None,
+        })
     }
 
     pub fn name(&self) -> &str {
@@ -66,6 +86,10 @@ impl PlantPlugin {
     pub fn instances(&self) -> u64 {
         self.slot.instances
     }
+    /// Calls that trapped so far.
+    pub fn traps(&self) -> u64 {
+        self.slot.traps
+    }
 
     fn invalid(&self, func: &'static str, detail: String) -> CallError {
         self.slot.error(func, Cause::InvalidOutput { detail })
@@ -76,7 +100,8 @@ impl PlantPlugin {
         if self.slot.take_replay()
             && let Some(s) = self.settings.clone()
         {
-            self.slot.call("configure", |g, st| g.call_configure(st, &s))?;
+            self.slot
+                .call("configure", |g, st| g.call_configure(st, &s))?;
         }
         Ok(())
     }
@@ -84,7 +109,9 @@ impl PlantPlugin {
     /// Ask the plugin to describe itself again.
     pub fn describe(&mut self) -> Result<PlantInfo, CallError> {
         self.replay("describe")?;
-        let info = self.slot.call_plain("describe", |g, s| g.call_describe(s))?;
+        let info = self
+            .slot
+            .call_plain("describe", |g, s| g.call_describe(s))?;
         check_info(&info).map_err(|d| self.invalid("describe", d))?;
         Ok(info)
     }
@@ -92,7 +119,10 @@ impl PlantPlugin {
     /// Apply settings; on success the new description is kept.
     pub fn configure(&mut self, settings: &[Setting]) -> Result<PlantInfo, CallError> {
         self.replay("configure")?;
-        let info = self.slot.call("configure", |g, s| g.call_configure(s, settings)).map_err(|e| with_known_settings(e, &self.info.settings))?;
+        let info = self
+            .slot
+            .call("configure", |g, s| g.call_configure(s, settings))
+            .map_err(|e| with_known_settings(e, &self.info.settings))?;
         check_info(&info).map_err(|d| self.invalid("configure", d))?;
         self.info = info.clone();
         self.settings = Some(settings.to_vec());
@@ -114,7 +144,9 @@ impl PlantPlugin {
     /// Start an episode.
     pub fn reset(&mut self, seed: u64, episode: u32) -> Result<Observation, CallError> {
         self.replay("reset")?;
-        let o = self.slot.call("reset", |g, s| g.call_reset(s, seed, episode))?;
+        let o = self
+            .slot
+            .call("reset", |g, s| g.call_reset(s, seed, episode))?;
         self.check_obs("reset", &o)?;
         Ok(o)
     }
@@ -135,10 +167,20 @@ impl PlantPlugin {
 }
 
 /// Add the list of known settings to an unknown-setting error.
-pub(crate) fn with_known_settings(mut e: CallError, specs: &[crate::bindings::types::SettingSpec]) -> CallError {
+pub(crate) fn with_known_settings(
+    mut e: CallError,
+    specs: &[crate::bindings::types::SettingSpec],
+) -> CallError {
     if let Cause::Guest(crate::bindings::types::PluginError::UnknownSetting(_)) = &e.cause {
         let known: Vec<&str> = specs.iter().map(|s| s.key.as_str()).collect();
-        e.hint = Some(format!("this plugin's settings: {}", if known.is_empty() { "none".to_string() } else { known.join(", ") }));
+        e.hint = Some(format!(
+            "this plugin's settings: {}",
+            if known.is_empty() {
+                "none".to_string()
+            } else {
+                known.join(", ")
+            }
+        ));
     }
     e
 }

@@ -24,25 +24,40 @@ fn check_info(info: &PolicyInfo) -> Result<(), String> {
     let mut next = 0u32;
     for b in &info.params {
         if b.offset != next {
-            return Err(format!("parameter block `{}` starts at {} but the previous block ends at {next}", b.name, b.offset));
+            return Err(format!(
+                "parameter block `{}` starts at {} but the previous block ends at {next}",
+                b.name, b.offset
+            ));
         }
         next = b.offset + b.rows * b.cols;
     }
     if !info.params.is_empty() && next != p {
-        return Err(format!("parameter blocks cover {next} entries but param-count is {p}"));
+        return Err(format!(
+            "parameter blocks cover {next} entries but param-count is {p}"
+        ));
     }
     Ok(())
 }
 
 impl PolicyPlugin {
-    pub fn new(rt: &Arc<Runtime>, file: &Arc<PluginFile>, sandbox: Sandbox) -> Result<Self, LoadError> {
+    pub fn new(
+        rt: &Arc<Runtime>,
+        file: &Arc<PluginFile>,
+        sandbox: Sandbox,
+    ) -> Result<Self, LoadError> {
         let mut slot = Slot::<Guest>::new(rt, file, sandbox)?;
-        let info = slot.call_plain("describe", |g, s| g.call_describe(s)).map_err(|e| LoadError::BadSignature {
-            path: file.path.clone(),
-            export: "policy.describe".into(),
-            detail: e.to_string(),
-        })?;
-        Ok(PolicyPlugin { slot, info, config: None })
+        let info = slot
+            .call_plain("describe", |g, s| g.call_describe(s))
+            .map_err(|e| LoadError::BadSignature {
+                path: file.path.clone(),
+                export: "policy.describe".into(),
+                detail: e.to_string(),
+            })?;
+        Ok(PolicyPlugin {
+            slot,
+            info,
+            config: None,
+        })
     }
 
     pub fn name(&self) -> &str {
@@ -56,6 +71,10 @@ impl PolicyPlugin {
     }
     pub fn instances(&self) -> u64 {
         self.slot.instances
+    }
+    /// Calls that trapped so far.
+    pub fn traps(&self) -> u64 {
+        self.slot.traps
     }
     /// Number of parameters P.
     pub fn param_count(&self) -> usize {
@@ -71,15 +90,23 @@ impl PolicyPlugin {
         if self.slot.take_replay()
             && let Some((c, s)) = self.config.clone()
         {
-            self.slot.call("configure", |g, st| g.call_configure(st, &c, &s))?;
+            self.slot
+                .call("configure", |g, st| g.call_configure(st, &c, &s))?;
         }
         Ok(())
     }
 
     /// Bind to a plant and apply settings.
-    pub fn configure(&mut self, ctx: &PolicyContext, settings: &[Setting]) -> Result<PolicyInfo, CallError> {
+    pub fn configure(
+        &mut self,
+        ctx: &PolicyContext,
+        settings: &[Setting],
+    ) -> Result<PolicyInfo, CallError> {
         self.replay("configure")?;
-        let info = self.slot.call("configure", |g, s| g.call_configure(s, ctx, settings)).map_err(|e| with_known_settings(e, &self.info.settings))?;
+        let info = self
+            .slot
+            .call("configure", |g, s| g.call_configure(s, ctx, settings))
+            .map_err(|e| with_known_settings(e, &self.info.settings))?;
         check_info(&info).map_err(|d| self.invalid("configure", d))?;
         if info.state_dim != ctx.state_dim || info.control_dim as usize != ctx.control_min.len() {
             return Err(self.invalid(
@@ -101,8 +128,11 @@ impl PolicyPlugin {
     /// Initial parameters for `seed`.
     pub fn init_params(&mut self, seed: u64) -> Result<Vec<f64>, CallError> {
         self.replay("init-params")?;
-        let p = self.slot.call("init-params", |g, s| g.call_init_params(s, seed))?;
-        validate::vector("init-params()", &p, self.param_count()).map_err(|d| self.invalid("init-params", d))?;
+        let p = self
+            .slot
+            .call("init-params", |g, s| g.call_init_params(s, seed))?;
+        validate::vector("init-params()", &p, self.param_count())
+            .map_err(|d| self.invalid("init-params", d))?;
         Ok(p)
     }
 
@@ -110,13 +140,17 @@ impl PolicyPlugin {
     pub fn act(&mut self, params: &[f64], state: &[f64]) -> Result<Vec<f64>, CallError> {
         self.replay("act")?;
         let u = self.slot.call("act", |g, s| g.call_act(s, params, state))?;
-        validate::vector("act()", &u, self.info.control_dim as usize).map_err(|d| self.invalid("act", d))?;
+        validate::vector("act()", &u, self.info.control_dim as usize)
+            .map_err(|d| self.invalid("act", d))?;
         if let Some((ctx, _)) = &self.config {
             for (i, x) in u.iter().enumerate() {
                 let (lo, hi) = (ctx.control_min[i], ctx.control_max[i]);
                 let tol = 1e-9 * (hi - lo).abs().max(1.0);
                 if *x < lo - tol || *x > hi + tol {
-                    return Err(self.invalid("act", format!("act()[{i}] = {x} is outside the control bounds [{lo}, {hi}]")));
+                    return Err(self.invalid(
+                        "act",
+                        format!("act()[{i}] = {x} is outside the control bounds [{lo}, {hi}]"),
+                    ));
                 }
             }
         }
@@ -124,17 +158,38 @@ impl PolicyPlugin {
     }
 
     /// Control moments for x ~ N(m, s).
-    pub fn moments(&mut self, params: &[f64], m: &[f64], s: &[f64], want_jacobians: bool) -> Result<Moments, CallError> {
+    pub fn moments(
+        &mut self,
+        params: &[f64],
+        m: &[f64],
+        s: &[f64],
+        want_jacobians: bool,
+    ) -> Result<Moments, CallError> {
         self.replay("moments")?;
-        let g = Gaussian { mean: m.to_vec(), cov: s.to_vec() };
-        let out = self.slot.call("moments", |gu, st| gu.call_moments(st, params, &g, want_jacobians))?;
-        let (d, u, p) = (self.info.state_dim as usize, self.info.control_dim as usize, self.param_count());
+        let g = Gaussian {
+            mean: m.to_vec(),
+            cov: s.to_vec(),
+        };
+        let out = self.slot.call("moments", |gu, st| {
+            gu.call_moments(st, params, &g, want_jacobians)
+        })?;
+        let (d, u, p) = (
+            self.info.state_dim as usize,
+            self.info.control_dim as usize,
+            self.param_count(),
+        );
         convert(out, d, u, p, want_jacobians).map_err(|e| self.invalid("moments", e))
     }
 }
 
 /// Check shapes and values of policy moments and convert them.
-pub fn convert(out: PolicyMoments, d: usize, u: usize, p: usize, want: bool) -> Result<Moments, String> {
+pub fn convert(
+    out: PolicyMoments,
+    d: usize,
+    u: usize,
+    p: usize,
+    want: bool,
+) -> Result<Moments, String> {
     validate::vector("moments().m", &out.m, u)?;
     validate::covariance("moments().s", &out.s, u, 1e-8)?;
     validate::vector("moments().c", &out.c, d * u)?;

@@ -16,27 +16,43 @@ pub struct ProfilePlugin {
 /// Check that a profile has >= 2 finite breakpoints with increasing times.
 pub fn check_profile(what: &str, p: &VelocityProfile) -> Result<(), String> {
     if p.points.len() < 2 {
-        return Err(format!("{what} has {} breakpoints, needs at least 2", p.points.len()));
+        return Err(format!(
+            "{what} has {} breakpoints, needs at least 2",
+            p.points.len()
+        ));
     }
     for (i, b) in p.points.iter().enumerate() {
         if !b.t.is_finite() || !b.v.is_finite() {
-            return Err(format!("{what}.points[{i}] = ({}, {}) is not finite", b.t, b.v));
+            return Err(format!(
+                "{what}.points[{i}] = ({}, {}) is not finite",
+                b.t, b.v
+            ));
         }
         if i > 0 && b.t <= p.points[i - 1].t {
-            return Err(format!("{what}: times must increase, but points[{i}].t = {} follows {}", b.t, p.points[i - 1].t));
+            return Err(format!(
+                "{what}: times must increase, but points[{i}].t = {} follows {}",
+                b.t,
+                p.points[i - 1].t
+            ));
         }
     }
     Ok(())
 }
 
 impl ProfilePlugin {
-    pub fn new(rt: &Arc<Runtime>, file: &Arc<PluginFile>, sandbox: Sandbox) -> Result<Self, LoadError> {
+    pub fn new(
+        rt: &Arc<Runtime>,
+        file: &Arc<PluginFile>,
+        sandbox: Sandbox,
+    ) -> Result<Self, LoadError> {
         let mut slot = Slot::<Guest>::new(rt, file, sandbox)?;
-        let info = slot.call_plain("describe", |g, s| g.call_describe(s)).map_err(|e| LoadError::BadSignature {
-            path: file.path.clone(),
-            export: "profile.describe".into(),
-            detail: e.to_string(),
-        })?;
+        let info = slot
+            .call_plain("describe", |g, s| g.call_describe(s))
+            .map_err(|e| LoadError::BadSignature {
+                path: file.path.clone(),
+                export: "profile.describe".into(),
+                detail: e.to_string(),
+            })?;
         Ok(ProfilePlugin { slot, info })
     }
 
@@ -51,12 +67,22 @@ impl ProfilePlugin {
     }
 
     /// Transform `input` under `limits` as `request` asks.
-    pub fn transform(&mut self, input: &VelocityProfile, limits: ProfileLimits, request: &[Setting]) -> Result<VelocityProfile, CallError> {
+    pub fn transform(
+        &mut self,
+        input: &VelocityProfile,
+        limits: ProfileLimits,
+        request: &[Setting],
+    ) -> Result<VelocityProfile, CallError> {
         let out = self
             .slot
-            .call("transform", |g, s| g.call_transform(s, input, limits, request))
+            .call("transform", |g, s| {
+                g.call_transform(s, input, limits, request)
+            })
             .map_err(|e| super::plant::with_known_settings(e, &self.info.settings))?;
-        check_profile("transform()", &out).map_err(|detail| self.slot.error("transform", Cause::InvalidOutput { detail }))?;
+        check_profile("transform()", &out).map_err(|detail| {
+            self.slot
+                .error("transform", Cause::InvalidOutput { detail })
+        })?;
         Ok(out)
     }
 }

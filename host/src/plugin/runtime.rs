@@ -37,7 +37,12 @@ pub struct Sandbox {
 
 impl Default for Sandbox {
     fn default() -> Self {
-        Sandbox { timeout: Duration::from_secs(10), memory_bytes: 512 * 1024 * 1024, network: Vec::new(), inherit_stderr: false }
+        Sandbox {
+            timeout: Duration::from_secs(10),
+            memory_bytes: 512 * 1024 * 1024,
+            network: Vec::new(),
+            inherit_stderr: false,
+        }
     }
 }
 
@@ -55,14 +60,27 @@ pub struct Limiter {
 }
 
 impl ResourceLimiter for Limiter {
-    fn memory_growing(&mut self, _current: usize, desired: usize, _max: Option<usize>) -> wasmtime::Result<bool> {
+    fn memory_growing(
+        &mut self,
+        _current: usize,
+        desired: usize,
+        _max: Option<usize>,
+    ) -> wasmtime::Result<bool> {
         if desired > self.cap {
             self.hit = true;
-            return Err(wasmtime::format_err!("memory cap of {} bytes reached (wanted {desired})", self.cap));
+            return Err(wasmtime::format_err!(
+                "memory cap of {} bytes reached (wanted {desired})",
+                self.cap
+            ));
         }
         Ok(true)
     }
-    fn table_growing(&mut self, _current: usize, desired: usize, _max: Option<usize>) -> wasmtime::Result<bool> {
+    fn table_growing(
+        &mut self,
+        _current: usize,
+        desired: usize,
+        _max: Option<usize>,
+    ) -> wasmtime::Result<bool> {
         Ok(desired <= 1 << 20)
     }
 }
@@ -78,7 +96,10 @@ pub struct HostState {
 
 impl WasiView for HostState {
     fn ctx(&mut self) -> WasiCtxView<'_> {
-        WasiCtxView { ctx: &mut self.wasi, table: &mut self.table }
+        WasiCtxView {
+            ctx: &mut self.wasi,
+            table: &mut self.table,
+        }
     }
 }
 
@@ -111,7 +132,10 @@ pub fn default_cache_dir() -> Option<PathBuf> {
 
 /// Hex SHA-256 of some bytes.
 pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 impl Runtime {
@@ -122,9 +146,11 @@ impl Runtime {
         cfg.epoch_interruption(true);
         cfg.wasm_component_model(true);
         cfg.cranelift_opt_level(wasmtime::OptLevel::Speed);
-        let engine = Engine::new(&cfg).map_err(|e| anyhow::anyhow!("creating the wasmtime engine: {e:#}"))?;
+        let engine = Engine::new(&cfg)
+            .map_err(|e| anyhow::anyhow!("creating the wasmtime engine: {e:#}"))?;
         let mut linker = Linker::new(&engine);
-        wasmtime_wasi::p2::add_to_linker_sync(&mut linker).map_err(|e| anyhow::anyhow!("linking WASI: {e:#}"))?;
+        wasmtime_wasi::p2::add_to_linker_sync(&mut linker)
+            .map_err(|e| anyhow::anyhow!("linking WASI: {e:#}"))?;
         let stop_ticker = Arc::new(AtomicBool::new(false));
         {
             let (engine, stop) = (engine.clone(), stop_ticker.clone());
@@ -138,7 +164,13 @@ impl Runtime {
                 })
                 .context("starting the epoch ticker")?;
         }
-        Ok(Runtime { engine, linker, memory_cache: Mutex::new(HashMap::new()), disk_cache, stop_ticker })
+        Ok(Runtime {
+            engine,
+            linker,
+            memory_cache: Mutex::new(HashMap::new()),
+            disk_cache,
+            stop_ticker,
+        })
     }
 
     pub fn engine(&self) -> &Engine {
@@ -153,7 +185,9 @@ impl Runtime {
         use std::hash::{Hash, Hasher};
         let mut h = std::collections::hash_map::DefaultHasher::new();
         self.engine.precompile_compatibility_hash().hash(&mut h);
-        self.disk_cache.as_ref().map(|d| d.join(format!("{hash}-{:016x}.cwasm", h.finish())))
+        self.disk_cache
+            .as_ref()
+            .map(|d| d.join(format!("{hash}-{:016x}.cwasm", h.finish())))
     }
 
     /// Compile (or fetch from the caches) the component in `bytes`, whose SHA-256 is `hash`.
@@ -168,19 +202,27 @@ impl Runtime {
             // into the user's own cache folder; wasmtime additionally checks the header.
             #[allow(unsafe_code)]
             if let Ok(c) = unsafe { Component::deserialize_file(&self.engine, f) } {
-                self.memory_cache.lock().expect("cache lock").insert(hash.to_string(), c.clone());
+                self.memory_cache
+                    .lock()
+                    .expect("cache lock")
+                    .insert(hash.to_string(), c.clone());
                 return Ok(c);
             }
         }
-        let c = Component::new(&self.engine, bytes)
-            .map_err(|e| LoadError::NotAComponent { path: path.to_path_buf(), detail: format!("{e:#}") })?;
+        let c = Component::new(&self.engine, bytes).map_err(|e| LoadError::NotAComponent {
+            path: path.to_path_buf(),
+            detail: format!("{e:#}"),
+        })?;
         if let Some(f) = file
             && let Ok(data) = c.serialize()
         {
             // Best effort: a cache that cannot be written only costs compile time.
             let _ = write_atomic(&f, &data);
         }
-        self.memory_cache.lock().expect("cache lock").insert(hash.to_string(), c.clone());
+        self.memory_cache
+            .lock()
+            .expect("cache lock")
+            .insert(hash.to_string(), c.clone());
         Ok(c)
     }
 
@@ -213,7 +255,10 @@ impl Runtime {
         let state = HostState {
             wasi: b.build(),
             table: ResourceTable::new(),
-            limiter: Limiter { cap: sandbox.memory_bytes, hit: false },
+            limiter: Limiter {
+                cap: sandbox.memory_bytes,
+                hit: false,
+            },
             stdout,
             stderr,
         };

@@ -25,12 +25,17 @@ pub fn covariance(what: &str, cov: &[f64], n: usize, tol: f64) -> Result<(), Str
     let scale = cov.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
     for i in 0..n {
         if cov[i + i * n] < -tol * scale {
-            return Err(format!("{what} has a negative variance at ({i},{i}): {}", cov[i + i * n]));
+            return Err(format!(
+                "{what} has a negative variance at ({i},{i}): {}",
+                cov[i + i * n]
+            ));
         }
         for j in 0..i {
             let (a, b) = (cov[i + j * n], cov[j + i * n]);
             if (a - b).abs() > tol * scale {
-                return Err(format!("{what} is not symmetric: ({i},{j}) = {a} but ({j},{i}) = {b}"));
+                return Err(format!(
+                    "{what} is not symmetric: ({i},{j}) = {a} but ({j},{i}) = {b}"
+                ));
             }
         }
     }

@@ -59,18 +59,28 @@ pub fn zoh_step(x: [f64; 2], u: f64, m: f64, c: f64, dt: f64) -> [f64; 2] {
     let a = c / m;
     let (phi1, phi2, decay) = if a * dt < 1e-6 {
         // series in a·dt: φ1 = dt − a dt²/2, φ2 = dt²/2 − a dt³/6
-        (dt - a * dt * dt / 2.0, dt * dt / 2.0 - a * dt * dt * dt / 6.0, 1.0 - a * dt)
+        (
+            dt - a * dt * dt / 2.0,
+            dt * dt / 2.0 - a * dt * dt * dt / 6.0,
+            1.0 - a * dt,
+        )
     } else {
         let phi1 = -(-a * dt).exp_m1() / a;
         (phi1, (dt - phi1) / a, (-a * dt).exp())
     };
-    [x[0] + x[1] * phi1 + u / m * phi2, x[1] * decay + u / m * phi1]
+    [
+        x[0] + x[1] * phi1 + u / m * phi2,
+        x[1] * decay + u / m * phi1,
+    ]
 }
 
 fn pair(v: &SettingValue, non_negative: bool) -> Result<[f64; 2], String> {
     let xs = v.numbers()?;
     if xs.len() != 2 {
-        return Err(format!("expected [position, velocity], got {} entries", xs.len()));
+        return Err(format!(
+            "expected [position, velocity], got {} entries",
+            xs.len()
+        ));
     }
     if non_negative && xs.iter().any(|x| *x < 0.0) {
         return Err(format!("entries must be >= 0, got {xs:?}"));
@@ -115,7 +125,11 @@ impl Plant for DoubleIntegrator {
     fn set(&mut self, key: &str, v: &SettingValue) -> Result<(), String> {
         let spread = |v: &SettingValue| -> Result<f64, String> {
             let x = v.non_negative()?;
-            if x <= 0.5 { Ok(x) } else { Err(format!("must be in [0, 0.5], got {x}")) }
+            if x <= 0.5 {
+                Ok(x)
+            } else {
+                Err(format!("must be in [0, 0.5], got {x}"))
+            }
         };
         match key {
             "mass" => self.mass = v.positive()?,
@@ -165,7 +179,9 @@ impl Plant for DoubleIntegrator {
 
 impl DoubleIntegrator {
     fn observe(&mut self) -> Vec<f64> {
-        (0..2).map(|k| self.x[k] + self.obs_std[k] * self.rng.normal()).collect()
+        (0..2)
+            .map(|k| self.x[k] + self.obs_std[k] * self.rng.normal())
+            .collect()
     }
 }
 

@@ -5,9 +5,10 @@
 //! Parameters in pilco's layout (see `pilco_gauss::rbf`): `[hyp ((D+2) x U); centres (n_b x D);
 //! pseudo-targets (n_b x U)]`, all column-major; the signal and noise entries of hyp are fixed.
 
-use pilco_sdk::gauss::rbf::RbfController;
+use pilco_sdk::gauss::rbf::{Prepared, RbfController};
 use pilco_sdk::gauss::rng::Rng;
 use pilco_sdk::prelude::*;
+use std::cell::RefCell;
 
 #[derive(Clone)]
 struct RbfPolicy {
@@ -21,6 +22,9 @@ struct RbfPolicy {
     mid: Vec<f64>,
     box_lo: Vec<f64>,
     box_hi: Vec<f64>,
+    /// The network factorised for the last parameter vector (the host calls act and moments
+    /// many times with the same parameters).
+    cache: RefCell<Option<(Vec<f64>, Prepared)>>,
 }
 
 impl Default for RbfPolicy {
@@ -35,13 +39,29 @@ impl Default for RbfPolicy {
             mid: Vec::new(),
             box_lo: Vec::new(),
             box_hi: Vec::new(),
+            cache: RefCell::new(None),
         }
     }
 }
 
 impl RbfPolicy {
     fn ctrl(&self) -> Result<&RbfController, PluginError> {
-        self.ctrl.as_ref().ok_or_else(|| PluginError::BadState("configure the policy first".into()))
+        self.ctrl
+            .as_ref()
+            .ok_or_else(|| PluginError::BadState("configure the policy first".into()))
+    }
+    /// Run `f` on the network prepared for `params` (factorised once per parameter vector).
+    fn with_prepared<T>(
+        &self,
+        params: &[f64],
+        f: impl FnOnce(&Prepared) -> Result<T, PluginError>,
+    ) -> Result<T, PluginError> {
+        let mut cache = self.cache.borrow_mut();
+        if !matches!(&*cache, Some((p, _)) if p.as_slice() == params) {
+            let prepared = self.ctrl()?.prepare(params).map_err(gauss_error)?;
+            *cache = Some((params.to_vec(), prepared));
+        }
+        f(&cache.as_ref().expect("just filled").1)
     }
     /// Shift so the squash is symmetric about the middle of the control bounds.
     fn shift_moments(&self, mut mo: Moments) -> Moments {
@@ -54,7 +74,11 @@ impl RbfPolicy {
 
 impl Policy for RbfPolicy {
     fn info(&self) -> PolicyInfo {
-        let (d, e, nb) = self.ctrl.as_ref().map(|c| (c.d, c.e, c.nb)).unwrap_or((0, 0, self.basis as usize));
+        let (d, e, nb) =
+            self.ctrl
+                .as_ref()
+                .map(|c| (c.d, c.e, c.nb))
+                .unwrap_or((0, 0, self.basis as usize));
         let h = (d + 2) * e;
         let block = |name: &str, offset: usize, rows: usize, cols: usize, doc: &str| Block {
             name: name.into(),
@@ -113,44 +137,84 @@ impl Policy for RbfPolicy {
     fn bind(&mut self, ctx: &PolicyContext) -> Result<(), PluginError> {
         let d = ctx.state_dim as usize;
         let e = ctx.control_min.len();
-        let invalid = |key: &str, reason: String| PluginError::InvalidSetting(pilco_sdk::types::SettingProblem { key: key.into(), reason });
+        let invalid = |key: &str, reason: String| {
+            PluginError::InvalidSetting(pilco_sdk::types::SettingProblem {
+                key: key.into(),
+                reason,
+            })
+        };
         for (a, (lo, hi)) in ctx.control_min.iter().zip(&ctx.control_max).enumerate() {
             if !(hi > lo) {
-                return Err(invalid("context.control-max", format!("control {a}: max {hi} must exceed min {lo}")));
+                return Err(invalid(
+                    "context.control-max",
+                    format!("control {a}: max {hi} must exceed min {lo}"),
+                ));
             }
         }
         let m0 = &ctx.initial_state.mean;
         let target = ctx.target.clone().unwrap_or_else(|| m0.clone());
-        let span = (0..d).map(|k| (target[k] - m0[k]).abs()).fold(0.0, f64::max).max(1.0);
+        let span = (0..d)
+            .map(|k| (target[k] - m0[k]).abs())
+            .fold(0.0, f64::max)
+            .max(1.0);
         let (mut lo, mut hi) = (Vec::new(), Vec::new());
         for k in 0..d {
             let sd = ctx.initial_state.cov[k + k * d].sqrt();
             let (a, b) = (m0[k].min(target[k]), m0[k].max(target[k]));
             // Dimensions that do not move between start and target (e.g. velocity) still span
             // half the overall displacement either way.
-            let pad = if b - a < 1e-9 { span / 2.0 } else { 0.1 * (b - a) } + 3.0 * sd;
+            let pad = if b - a < 1e-9 {
+                span / 2.0
+            } else {
+                0.1 * (b - a)
+            } + 3.0 * sd;
             lo.push(a - pad);
             hi.push(b + pad);
         }
-        for (key, given, default) in [("init-low", &self.init_low, &mut lo), ("init-high", &self.init_high, &mut hi)] {
+        for (key, given, default) in [
+            ("init-low", &self.init_low, &mut lo),
+            ("init-high", &self.init_high, &mut hi),
+        ] {
             if !given.is_empty() {
                 if given.len() != d {
-                    return Err(invalid(key, format!("expected {d} entries (the state dimension), got {}", given.len())));
+                    return Err(invalid(
+                        key,
+                        format!(
+                            "expected {d} entries (the state dimension), got {}",
+                            given.len()
+                        ),
+                    ));
                 }
                 *default = given.clone();
             }
         }
         if let Some(k) = (0..d).find(|&k| hi[k] <= lo[k]) {
-            return Err(invalid("init-high", format!("entry {k} ({}) must exceed init-low ({})", hi[k], lo[k])));
+            return Err(invalid(
+                "init-high",
+                format!("entry {k} ({}) must exceed init-low ({})", hi[k], lo[k]),
+            ));
         }
         if !self.init_lengthscales.is_empty() && self.init_lengthscales.len() != d {
-            return Err(invalid("init-lengthscales", format!("expected {d} entries, got {}", self.init_lengthscales.len())));
+            return Err(invalid(
+                "init-lengthscales",
+                format!("expected {d} entries, got {}", self.init_lengthscales.len()),
+            ));
         }
-        let umax: Vec<f64> = (0..e).map(|a| (ctx.control_max[a] - ctx.control_min[a]) / 2.0).collect();
-        self.mid = (0..e).map(|a| (ctx.control_max[a] + ctx.control_min[a]) / 2.0).collect();
+        let umax: Vec<f64> = (0..e)
+            .map(|a| (ctx.control_max[a] - ctx.control_min[a]) / 2.0)
+            .collect();
+        self.mid = (0..e)
+            .map(|a| (ctx.control_max[a] + ctx.control_min[a]) / 2.0)
+            .collect();
         self.box_lo = lo;
         self.box_hi = hi;
-        self.ctrl = Some(RbfController { d, e, nb: self.basis as usize, umax });
+        self.ctrl = Some(RbfController {
+            d,
+            e,
+            nb: self.basis as usize,
+            umax,
+        });
+        *self.cache.borrow_mut() = None;
         Ok(())
     }
 
@@ -163,7 +227,11 @@ impl Policy for RbfPolicy {
             for k in 0..c.d {
                 // Default: twice the mean spacing of n_b centres spread over the box side.
                 let side = self.box_hi[k] - self.box_lo[k];
-                let l = self.init_lengthscales.get(k).copied().unwrap_or(2.0 * side / (c.nb as f64).powf(1.0 / c.d as f64));
+                let l = self
+                    .init_lengthscales
+                    .get(k)
+                    .copied()
+                    .unwrap_or(2.0 * side / (c.nb as f64).powf(1.0 / c.d as f64));
                 p[a * (c.d + 2) + k] = l.ln();
             }
             p[a * (c.d + 2) + c.d] = 0.0;
@@ -181,12 +249,18 @@ impl Policy for RbfPolicy {
     }
 
     fn act(&self, params: &[f64], state: &[f64]) -> Result<Vec<f64>, PluginError> {
-        let u = self.ctrl()?.act(params, state).map_err(gauss_error)?;
+        let u = self.with_prepared(params, |p| p.act(state).map_err(gauss_error))?;
         Ok(u.iter().zip(&self.mid).map(|(u, m)| u + m).collect())
     }
 
-    fn moments(&self, params: &[f64], m: &DVector<f64>, s: &DMatrix<f64>, want: bool) -> Result<Moments, PluginError> {
-        let mo = self.ctrl()?.moments(params, m, s, want).map_err(gauss_error)?;
+    fn moments(
+        &self,
+        params: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want: bool,
+    ) -> Result<Moments, PluginError> {
+        let mo = self.with_prepared(params, |p| p.moments(m, s, want).map_err(gauss_error))?;
         Ok(self.shift_moments(mo))
     }
 }

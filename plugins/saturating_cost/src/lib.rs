@@ -81,13 +81,23 @@ impl Cost for Saturating {
         if target.len() != d {
             return Err(bad_len("target", target.len()));
         }
-        let scale = if self.scale.is_empty() { vec![1.0; d] } else { self.scale.clone() };
+        let scale = if self.scale.is_empty() {
+            vec![1.0; d]
+        } else {
+            self.scale.clone()
+        };
         if scale.len() != d {
             return Err(bad_len("scale", scale.len()));
         }
         self.d = d;
         self.z = DVector::from_vec(target);
-        self.w = DMatrix::from_fn(d, d, |i, j| if i == j { 1.0 / (self.width * scale[i]).powi(2) } else { 0.0 });
+        self.w = DMatrix::from_fn(d, d, |i, j| {
+            if i == j {
+                1.0 / (self.width * scale[i]).powi(2)
+            } else {
+                0.0
+            }
+        });
         Ok(())
     }
 
@@ -95,7 +105,12 @@ impl Cost for Saturating {
         Ok(cost_sat(&DVector::from_column_slice(x), &self.z, &self.w))
     }
 
-    fn expected(&self, m: &DVector<f64>, s: &DMatrix<f64>, want: bool) -> Result<Moments, PluginError> {
+    fn expected(
+        &self,
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want: bool,
+    ) -> Result<Moments, PluginError> {
         Ok(loss_sat(m, s, &self.z, &self.w, want))
     }
 }

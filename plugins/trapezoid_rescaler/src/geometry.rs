@@ -22,7 +22,12 @@ pub struct Refusal {
 }
 
 fn refuse(reason: impl Into<String>, limit: &str, value: f64, bound: f64) -> Refusal {
-    Refusal { reason: reason.into(), limit: limit.into(), value, bound }
+    Refusal {
+        reason: reason.into(),
+        limit: limit.into(),
+        value,
+        bound,
+    }
 }
 
 /// The reference triangle for distance `l` (m) under acceleration bound `a` (m/s²).
@@ -37,8 +42,28 @@ pub struct Triangle {
 }
 
 impl Triangle {
+    /// Closed form.
     pub fn new(l: f64, a: f64) -> Self {
-        Triangle { l, a, t: 2.0 * (l / a).sqrt(), h: (a * l).sqrt() }
+        Triangle {
+            l,
+            a,
+            t: 2.0 * (l / a).sqrt(),
+            h: (a * l).sqrt(),
+        }
+    }
+    /// The Appendix's way: Newton's iteration for T from a first guess `t0` (e.g. the learned
+    /// travel time), then h = a T / 2.
+    pub fn by_newton(l: f64, a: f64, t0: f64) -> Self {
+        if !(t0 > 0.0 && t0.is_finite()) {
+            return Triangle::new(l, a);
+        }
+        let (t, _) = newton_triangle_time(l, a, t0);
+        Triangle {
+            l,
+            a,
+            t,
+            h: a * t / 2.0,
+        }
     }
 }
 
@@ -60,7 +85,10 @@ pub fn newton_triangle_time(l: f64, a: f64, t0: f64) -> (f64, usize) {
 pub fn height_from_base(lambda: f64, r_a: f64) -> Result<f64, Refusal> {
     if lambda < r_a.sqrt() {
         return Err(refuse(
-            format!("a trapezoid of area share {r_a} needs a lower base of at least sqrt(r-a) = {} triangle bases", r_a.sqrt()),
+            format!(
+                "a trapezoid of area share {r_a} needs a lower base of at least sqrt(r-a) = {} triangle bases",
+                r_a.sqrt()
+            ),
             "lambda >= sqrt(r-a)",
             lambda,
             r_a.sqrt(),
@@ -72,11 +100,19 @@ pub fn height_from_base(lambda: f64, r_a: f64) -> Result<f64, Refusal> {
 /// Lower and upper base ratios (multiples of T) of a trapezoid (r_a, r_h).
 pub fn bases(r_a: f64, r_h: f64) -> Result<(f64, f64), Refusal> {
     if !(r_h > 0.0) {
-        return Err(refuse("the height ratio must be positive", "r-h > 0", r_h, 0.0));
+        return Err(refuse(
+            "the height ratio must be positive",
+            "r-h > 0",
+            r_h,
+            0.0,
+        ));
     }
     if r_h > r_a.sqrt() * (1.0 + 1e-12) {
         return Err(refuse(
-            format!("a trapezoid with area share {r_a} and the triangle's slopes is at most sqrt(r-a) = {} times as high", r_a.sqrt()),
+            format!(
+                "a trapezoid with area share {r_a} and the triangle's slopes is at most sqrt(r-a) = {} times as high",
+                r_a.sqrt()
+            ),
             "r-h <= sqrt(r-a)",
             r_h,
             r_a.sqrt(),
@@ -92,17 +128,38 @@ pub fn t_profile(tri: &Triangle, r_h: f64) -> Result<Vec<(f64, f64)>, Refusal> {
     let v = r_h * tri.h;
     let te = lo * tri.t;
     let ramp = v / tri.a;
-    Ok(dedupe(vec![(0.0, 0.0), (ramp, v), (te - ramp, v), (te, 0.0)]))
+    Ok(dedupe(vec![
+        (0.0, 0.0),
+        (ramp, v),
+        (te - ramp, v),
+        (te, 0.0),
+    ]))
 }
 
 /// A T²-profile: lower trapezoid (r_a1, r_h1), upper trapezoid (1 − r_a1, r_h2), centred.
-pub fn t2_profile(tri: &Triangle, r_a1: f64, r_h1: f64, r_h2: f64) -> Result<Vec<(f64, f64)>, Refusal> {
+pub fn t2_profile(
+    tri: &Triangle,
+    r_a1: f64,
+    r_h1: f64,
+    r_h2: f64,
+) -> Result<Vec<(f64, f64)>, Refusal> {
     if !(r_a1 > 0.0 && r_a1 < 1.0) {
-        return Err(refuse("the area share of the lower trapezoid must be in (0, 1)", "0 < r-a1 < 1", r_a1, 1.0));
+        return Err(refuse(
+            "the area share of the lower trapezoid must be in (0, 1)",
+            "0 < r-a1 < 1",
+            r_a1,
+            1.0,
+        ));
     }
     let r_a2 = 1.0 - r_a1;
-    let (lo1, up1) = bases(r_a1, r_h1).map_err(|r| Refusal { limit: r.limit.replace("r-h", "r-h1").replace("r-a", "r-a1"), ..r })?;
-    let (lo2, _) = bases(r_a2, r_h2).map_err(|r| Refusal { limit: r.limit.replace("r-h", "r-h2").replace("r-a", "r-a2"), ..r })?;
+    let (lo1, up1) = bases(r_a1, r_h1).map_err(|r| Refusal {
+        limit: r.limit.replace("r-h", "r-h1").replace("r-a", "r-a1"),
+        ..r
+    })?;
+    let (lo2, _) = bases(r_a2, r_h2).map_err(|r| Refusal {
+        limit: r.limit.replace("r-h", "r-h2").replace("r-a", "r-a2"),
+        ..r
+    })?;
     if lo2 > up1 * (1.0 + 1e-12) {
         return Err(refuse(
             format!(
@@ -145,7 +202,10 @@ fn dedupe(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 
 /// Area under a piecewise-linear profile (m).
 pub fn area(points: &[(f64, f64)]) -> f64 {
-    points.windows(2).map(|w| (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0).sum()
+    points
+        .windows(2)
+        .map(|w| (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0)
+        .sum()
 }
 
 /// Height ratio of a T-profile that takes `lambda` times the triangle's time.
@@ -159,4 +219,30 @@ pub fn r_h_for_duration(lambda: f64) -> Result<f64, Refusal> {
         ));
     }
     height_from_base(lambda, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn newton_converges_to_the_closed_form() {
+        for (l, a, t0) in [
+            (5.0, 8.0, 3.0),
+            (1.3, 2.0, 0.1),
+            (100.0, 0.5, 50.0),
+            (5.0, 8.0, 1.58),
+        ] {
+            let exact = Triangle::new(l, a);
+            let (t, iters) = newton_triangle_time(l, a, t0);
+            assert!(
+                (t - exact.t).abs() <= 1e-14 * exact.t,
+                "L={l} a={a}: {t} vs {}",
+                exact.t
+            );
+            assert!(iters < 60, "{iters} iterations");
+            let tri = Triangle::by_newton(l, a, t0);
+            assert!((tri.h - exact.h).abs() <= 1e-13 * exact.h);
+        }
+    }
 }

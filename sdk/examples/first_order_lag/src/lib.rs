@@ -2,10 +2,20 @@
 use pilco_sdk::prelude::*;
 
 #[derive(Clone)]
-struct Lag { tau: f64, gain: f64, x: f64 }
+struct Lag {
+    tau: f64,
+    gain: f64,
+    x: f64,
+}
 
 impl Default for Lag {
-    fn default() -> Self { Lag { tau: 1.0, gain: 2.0, x: 0.0 } }
+    fn default() -> Self {
+        Lag {
+            tau: 1.0,
+            gain: 2.0,
+            x: 0.0,
+        }
+    }
 }
 
 impl Plant for Lag {
