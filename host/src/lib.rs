@@ -6,5 +6,6 @@
 pub mod bindings;
 pub mod cli;
 pub mod conform;
+pub mod pilco;
 pub mod plugin;
 pub mod settings;

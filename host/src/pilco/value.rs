@@ -1,0 +1,88 @@
+//! The policy objective (pilco `value.m`): cascade the one-step predictions over the horizon
+//! from x0 ~ N(m0, s0) and sum the discounted expected costs,
+//! `J(p) = Σ_{t=1..H} γ^t E[c(x_t)]`, with dJ/dp by forward accumulation of the state
+//! distribution's Jacobians: `dm_t/dp = dm/dm dm_{t-1}/dp + dm/ds ds_{t-1}/dp + dm/dp` (same for s).
+
+use super::models::{CostModel, Dynamics, PolicyModel};
+use super::propagate::propagate;
+use anyhow::Result;
+use pilco_gauss::{DMatrix, DVector};
+
+/// The predicted trajectory and cost.
+#[derive(Clone, Debug)]
+pub struct Prediction {
+    /// J = Σ_{t=1..H} γ^t E[c(x_t)].
+    pub j: f64,
+    /// dJ/dp (P), when asked.
+    pub djdp: Option<Vec<f64>>,
+    /// State means, covariances (t = 0..H, t = 0 is x0), expected cost and its variance
+    /// (undiscounted) per step, control means and variances (t = 0..H-1).
+    pub means: Vec<DVector<f64>>,
+    pub covs: Vec<DMatrix<f64>>,
+    pub cost_mean: Vec<f64>,
+    pub cost_var: Vec<f64>,
+    pub u_mean: Vec<DVector<f64>>,
+    pub u_cov: Vec<DMatrix<f64>>,
+}
+
+/// Evaluate J (and dJ/dp when `want_grad`).
+#[allow(clippy::too_many_arguments)]
+pub fn value(
+    p: &[f64],
+    m0: &DVector<f64>,
+    s0: &DMatrix<f64>,
+    dynamics: &Dynamics,
+    policy: &mut dyn PolicyModel,
+    cost: &mut dyn CostModel,
+    horizon: usize,
+    gamma: f64,
+    want_grad: bool,
+) -> Result<Prediction> {
+    let d = m0.len();
+    let np = p.len();
+    let (mut m, mut s) = (m0.clone(), s0.clone());
+    let mut dmdp = DMatrix::zeros(d, np);
+    let mut dsdp = DMatrix::zeros(d * d, np);
+    let mut grad = vec![0.0; np];
+    let c0 = cost.expected(&m, &s, false)?;
+    let mut out = Prediction {
+        j: 0.0,
+        djdp: None,
+        means: vec![m.clone()],
+        covs: vec![s.clone()],
+        cost_mean: vec![c0.m[0]],
+        cost_var: vec![c0.s[(0, 0)]],
+        u_mean: Vec::with_capacity(horizon),
+        u_cov: Vec::with_capacity(horizon),
+    };
+    let mut disc = 1.0;
+    for _ in 0..horizon {
+        let step = propagate(&m, &s, dynamics, policy, p, want_grad)?;
+        disc *= gamma;
+        let c = cost.expected(&step.m, &step.s, want_grad)?;
+        out.j += disc * c.m[0];
+        if let Some(sj) = &step.jac {
+            let new_dmdp = &sj.dm_dm * &dmdp + &sj.dm_ds * &dsdp + &sj.dm_dp;
+            let new_dsdp = &sj.ds_dm * &dmdp + &sj.ds_ds * &dsdp + &sj.ds_dp;
+            let cj = c.jac.as_ref().expect("cost Jacobians were asked for");
+            let g = (&cj.dm_dm * &new_dmdp + &cj.dm_ds * &new_dsdp) * disc;
+            for (gi, v) in grad.iter_mut().zip(g.iter()) {
+                *gi += v;
+            }
+            dmdp = new_dmdp;
+            dsdp = new_dsdp;
+        }
+        out.u_mean.push(step.u_mean);
+        out.u_cov.push(step.u_cov);
+        out.cost_mean.push(c.m[0]);
+        out.cost_var.push(c.s[(0, 0)]);
+        m = step.m;
+        s = step.s;
+        out.means.push(m.clone());
+        out.covs.push(s.clone());
+    }
+    if want_grad {
+        out.djdp = Some(grad);
+    }
+    Ok(out)
+}
