@@ -6,6 +6,8 @@
 pub mod bindings;
 pub mod cli;
 pub mod conform;
+pub mod gp;
+pub mod optim;
 pub mod pilco;
 pub mod plugin;
 pub mod settings;

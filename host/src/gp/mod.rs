@@ -1,0 +1,9 @@
+//! The GP dynamics model: training (marginal likelihood with pilco's curbs), the full and the
+//! sparse (FITC) model, and the dense linear algebra behind them.
+
+pub mod linalg;
+pub mod model;
+pub mod train;
+
+pub use model::{FitReport, GpConfig, check_data, fit};
+pub use train::TrainConfig;

@@ -1,0 +1,198 @@
+//! GP hyper-parameter training: minimise the negative log marginal likelihood with pilco's
+//! curbs (`gpr.m`, `hypCurb.m`, `train.m`) by L-BFGS with the analytic gradient.
+//!
+//! Per output, `lh = [log l_1..log l_D; log sf; log sn]`, kernel
+//! `k(x,x') = sf² exp(−½ Σ_d (x_d−x'_d)²/l_d²) + sn² δ`. With α = K⁻¹y and W = K⁻¹ − ααᵀ:
+//! `nlml = ½ yᵀα + ½ log|K| + (n/2) log 2π`, `∂nlml/∂θ = ½ tr(W ∂K/∂θ)`.
+//! Curbs (power 30): `((log l_d − log std_d)/log ls)^30` keeps length-scales within a factor
+//! `ls` of the data's spread, `((log sf − log sn)/log snr)^30` bounds the signal-to-noise ratio,
+//! and an optional quadratic barrier keeps sn above a noise floor.
+
+use super::linalg::chol;
+use crate::optim::{LbfgsParams, minimize};
+use pilco_gauss::rng::Rng;
+use pilco_gauss::{DMatrix, DVector, GaussError};
+
+/// The curbs against degenerate hyper-parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curb {
+    /// Largest signal-to-noise ratio (pilco: 1000).
+    pub snr: f64,
+    /// Length-scales stay within this factor of the inputs' std (pilco: 100).
+    pub ls: f64,
+    /// Sample std (n−1) of each input dimension.
+    pub std: Vec<f64>,
+    /// Smallest noise std (0 = none).
+    pub noise_floor: f64,
+}
+
+const POWER: i32 = 30;
+
+/// Negative log marginal likelihood of one output (plus curbs if given) and its gradient
+/// with respect to `lh` (written to `grad` if given).
+pub fn nlml(lh: &[f64], x: &DMatrix<f64>, y: &DVector<f64>, curb: Option<&Curb>, grad: Option<&mut [f64]>) -> Result<f64, GaussError> {
+    let (n, d) = x.shape();
+    let il2: Vec<f64> = (0..d).map(|k| (-2.0 * lh[k]).exp()).collect();
+    let (sf2, sn2) = ((2.0 * lh[d]).exp(), (2.0 * lh[d + 1]).exp());
+    let mut kf = DMatrix::zeros(n, n);
+    for j in 0..n {
+        kf[(j, j)] = sf2;
+        for i in (j + 1)..n {
+            let mut q = 0.0;
+            for k in 0..d {
+                let t = x[(i, k)] - x[(j, k)];
+                q += t * t * il2[k];
+            }
+            let v = sf2 * (-0.5 * q).exp();
+            kf[(i, j)] = v;
+            kf[(j, i)] = v;
+        }
+    }
+    let mut kn = kf.clone();
+    for i in 0..n {
+        kn[(i, i)] += sn2;
+    }
+    let (c, _) = chol("GP kernel matrix K + sn² I", &kn, 1e-10 * sf2)?;
+    let alpha = c.solve(y);
+    let mut f = 0.5 * y.dot(&alpha) + 0.5 * c.log_det() + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+    if let Some(g) = grad {
+        g.iter_mut().for_each(|v| *v = 0.0);
+        let ik = c.inverse();
+        let mut tr_w = 0.0;
+        for j in 0..n {
+            let wjj = ik[(j, j)] - alpha[j] * alpha[j];
+            tr_w += wjj;
+            g[d] += wjj * kf[(j, j)];
+            for i in (j + 1)..n {
+                // symmetric: count (i,j) and (j,i) together
+                let w = 2.0 * (ik[(i, j)] - alpha[i] * alpha[j]) * kf[(i, j)];
+                g[d] += w;
+                for k in 0..d {
+                    let t = x[(i, k)] - x[(j, k)];
+                    g[k] += 0.5 * w * t * t * il2[k];
+                }
+            }
+        }
+        g[d + 1] = sn2 * tr_w;
+        if let Some(cb) = curb {
+            curb_terms(lh, d, cb, Some(g), &mut f);
+        }
+    } else if let Some(cb) = curb {
+        curb_terms(lh, d, cb, None, &mut f);
+    }
+    Ok(f)
+}
+
+fn curb_terms(lh: &[f64], d: usize, cb: &Curb, mut g: Option<&mut [f64]>, f: &mut f64) {
+    let lls = cb.ls.ln();
+    for k in 0..d {
+        let u = lh[k] - cb.std[k].ln();
+        *f += (u / lls).powi(POWER);
+        if let Some(g) = g.as_deref_mut() {
+            g[k] += POWER as f64 * u.powi(POWER - 1) / lls.powi(POWER);
+        }
+    }
+    let lsnr = cb.snr.ln();
+    let u = lh[d] - lh[d + 1];
+    *f += (u / lsnr).powi(POWER);
+    if let Some(g) = g.as_deref_mut() {
+        let t = POWER as f64 * u.powi(POWER - 1) / lsnr.powi(POWER);
+        g[d] += t;
+        g[d + 1] -= t;
+    }
+    if cb.noise_floor > 0.0 {
+        let gap = cb.noise_floor.ln() - lh[d + 1];
+        if gap > 0.0 {
+            *f += 100.0 * gap * gap;
+            if let Some(g) = g.as_deref_mut() {
+                g[d + 1] -= 200.0 * gap;
+            }
+        }
+    }
+}
+
+/// Sample std (normalised by n−1) of each column.
+pub fn column_std(x: &DMatrix<f64>) -> Vec<f64> {
+    let n = x.nrows() as f64;
+    (0..x.ncols())
+        .map(|k| {
+            let m = x.column(k).sum() / n;
+            (x.column(k).iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1.0)).sqrt()
+        })
+        .collect()
+}
+
+/// pilco's initial hyper-parameters: log std of each input, log std(y), log std(y)/10.
+pub fn initial_hyp(x_std: &[f64], y_std: f64) -> Vec<f64> {
+    let mut lh: Vec<f64> = x_std.iter().map(|s| s.ln()).collect();
+    lh.push(y_std.ln());
+    lh.push((y_std / 10.0).ln());
+    lh
+}
+
+/// Training settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainConfig {
+    /// Objective evaluations for a cold start (pilco: 500).
+    pub max_evals: usize,
+    /// Objective evaluations when warm-started from the previous episode's hyper-parameters.
+    pub warm_max_evals: usize,
+    /// Extra random restarts (perturbing the start by N(0, 1) in log space); the best wins.
+    pub restarts: usize,
+    pub snr: f64,
+    pub ls: f64,
+    /// Smallest noise std, relative to the output's std.
+    pub noise_floor_rel: f64,
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig { max_evals: 500, warm_max_evals: 150, restarts: 0, snr: 1000.0, ls: 100.0, noise_floor_rel: 1e-4, seed: 1 }
+    }
+}
+
+/// Result for one output.
+#[derive(Clone, Debug)]
+pub struct OutputFit {
+    pub lh: Vec<f64>,
+    pub nlml: f64,
+    pub evals: usize,
+}
+
+/// Train one output's hyper-parameters from `start` (or pilco's initial values).
+pub fn train_output(x: &DMatrix<f64>, y: &DVector<f64>, x_std: &[f64], start: Option<&[f64]>, cfg: &TrainConfig, output: usize) -> Result<OutputFit, GaussError> {
+    let y_std = column_std(&DMatrix::from_column_slice(y.len(), 1, y.as_slice()))[0];
+    let curb = Curb { snr: cfg.snr, ls: cfg.ls, std: x_std.to_vec(), noise_floor: cfg.noise_floor_rel * y_std };
+    let init = initial_hyp(x_std, y_std);
+    let (first, budget) = match start {
+        Some(s) if s.len() == init.len() && s.iter().all(|v| v.is_finite()) => (s.to_vec(), cfg.warm_max_evals),
+        _ => (init.clone(), cfg.max_evals),
+    };
+    let mut rng = Rng::with_stream(cfg.seed, output as u64);
+    let mut starts = vec![first];
+    for _ in 0..cfg.restarts {
+        starts.push(init.iter().map(|v| v + rng.normal()).collect());
+    }
+    let mut best: Option<OutputFit> = None;
+    let mut last_err = None;
+    for s0 in starts {
+        let prm = LbfgsParams { max_evals: budget, max_iters: budget, gtol: 1e-6, ftol: 1e-10, ..Default::default() };
+        let out = minimize(
+            |lh, g| match nlml(lh, x, y, Some(&curb), Some(g)) {
+                Ok(v) => v,
+                Err(e) => {
+                    last_err = Some(e);
+                    f64::NAN
+                }
+            },
+            &s0,
+            &prm,
+            |_, _| {},
+        );
+        if out.f.is_finite() && best.as_ref().is_none_or(|b| out.f < b.nlml) {
+            best = Some(OutputFit { lh: out.x, nlml: out.f, evals: out.evals });
+        }
+    }
+    best.ok_or_else(|| last_err.unwrap_or(GaussError::Invalid { what: format!("GP output {output}"), reason: "training found no finite likelihood".into() }))
+}

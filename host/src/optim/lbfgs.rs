@@ -1,0 +1,257 @@
+//! L-BFGS (two-loop recursion, memory m) with the Moré–Thuente line search, for smooth
+//! objectives with analytic gradients (the policy objective J(θ), GP marginal likelihoods).
+//!
+//! Robustness: a non-finite value or gradient makes the line search back off; an objective
+//! that keeps failing stops the run with the best point found so far; an uphill direction
+//! resets the memory to steepest descent.
+
+use super::line_search::{LineSearchParams, more_thuente};
+
+/// Limits and tolerances.
+#[derive(Clone, Debug)]
+pub struct LbfgsParams {
+    /// Memory (number of correction pairs).
+    pub memory: usize,
+    /// Largest number of iterations (line searches).
+    pub max_iters: usize,
+    /// Largest number of objective evaluations in total.
+    pub max_evals: usize,
+    /// Stop when the largest gradient entry is below this.
+    pub gtol: f64,
+    /// Stop when an iteration improves f by less than this times max(|f|, 1).
+    pub ftol: f64,
+    pub line_search: LineSearchParams,
+}
+
+impl Default for LbfgsParams {
+    fn default() -> Self {
+        LbfgsParams { memory: 10, max_iters: 150, max_evals: 600, gtol: 1e-8, ftol: 1e-12, line_search: LineSearchParams::default() }
+    }
+}
+
+/// Why the optimiser stopped.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stop {
+    GradientSmall,
+    NoProgress,
+    MaxIterations,
+    MaxEvaluations,
+    LineSearchFailed,
+    NonFiniteStart,
+}
+
+/// Outcome of a minimisation.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub x: Vec<f64>,
+    pub f: f64,
+    pub iters: usize,
+    pub evals: usize,
+    pub stop: Stop,
+    /// Best f after each iteration (for progress reports and tests).
+    pub history: Vec<f64>,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Minimise `f` from `x0`. `f(x, grad)` returns the value and writes the gradient.
+/// `progress(iter, f)` is called after every iteration.
+pub fn minimize(
+    mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
+    x0: &[f64],
+    prm: &LbfgsParams,
+    mut progress: impl FnMut(usize, f64),
+) -> Outcome {
+    let n = x0.len();
+    let mut x = x0.to_vec();
+    let mut g = vec![0.0; n];
+    let mut fx = f(&x, &mut g);
+    let mut evals = 1;
+    let mut history = Vec::new();
+    if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
+        return Outcome { x, f: fx, iters: 0, evals, stop: Stop::NonFiniteStart, history };
+    }
+    let m = prm.memory.max(1);
+    let (mut ss, mut ys, mut rhos): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>) = (Vec::new(), Vec::new(), Vec::new());
+    let mut d = vec![0.0; n];
+    let mut alpha = vec![0.0; m];
+    let mut xt = vec![0.0; n];
+    let mut gt = vec![0.0; n];
+    let mut stop = Stop::MaxIterations;
+    let mut iters = 0;
+    while iters < prm.max_iters {
+        if g.iter().fold(0.0f64, |a, v| a.max(v.abs())) <= prm.gtol {
+            stop = Stop::GradientSmall;
+            break;
+        }
+        // Two-loop recursion: d = -H g.
+        d.copy_from_slice(&g);
+        for k in (0..ss.len()).rev() {
+            alpha[k] = rhos[k] * dot(&ss[k], &d);
+            for (di, yi) in d.iter_mut().zip(&ys[k]) {
+                *di -= alpha[k] * yi;
+            }
+        }
+        let gamma = match (ss.last(), ys.last()) {
+            (Some(s), Some(y)) => dot(s, y) / dot(y, y),
+            _ => 1.0 / g.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300),
+        };
+        for di in d.iter_mut() {
+            *di *= gamma;
+        }
+        for k in 0..ss.len() {
+            let beta = rhos[k] * dot(&ys[k], &d);
+            for (di, si) in d.iter_mut().zip(&ss[k]) {
+                *di += (alpha[k] - beta) * si;
+            }
+        }
+        for di in d.iter_mut() {
+            *di = -*di;
+        }
+        let mut g0 = dot(&g, &d);
+        if !(g0 < 0.0) {
+            // Not a descent direction: forget the curvature pairs.
+            ss.clear();
+            ys.clear();
+            rhos.clear();
+            let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
+            for (di, gi) in d.iter_mut().zip(&g) {
+                *di = -gi / gn;
+            }
+            g0 = dot(&g, &d);
+        }
+        let budget = prm.max_evals.saturating_sub(evals);
+        if budget == 0 {
+            stop = Stop::MaxEvaluations;
+            break;
+        }
+        let mut ls = prm.line_search;
+        ls.max_evals = ls.max_evals.min(budget);
+        let mut last_step = f64::NAN;
+        let res = more_thuente(
+            |a| {
+                for i in 0..n {
+                    xt[i] = x[i] + a * d[i];
+                }
+                let v = f(&xt, &mut gt);
+                last_step = a;
+                (v, dot(&gt, &d))
+            },
+            fx,
+            g0,
+            1.0,
+            &ls,
+        );
+        evals += res.evals;
+        if !(res.step > 0.0) || !(res.f < fx) {
+            stop = if evals >= prm.max_evals { Stop::MaxEvaluations } else { Stop::LineSearchFailed };
+            break;
+        }
+        // Make sure the gradient at the accepted step is the one in `gt`.
+        if last_step != res.step {
+            for i in 0..n {
+                xt[i] = x[i] + res.step * d[i];
+            }
+            let v = f(&xt, &mut gt);
+            evals += 1;
+            if !v.is_finite() {
+                stop = Stop::LineSearchFailed;
+                break;
+            }
+        }
+        let s: Vec<f64> = (0..n).map(|i| xt[i] - x[i]).collect();
+        let y: Vec<f64> = (0..n).map(|i| gt[i] - g[i]).collect();
+        let sy = dot(&s, &y);
+        let improvement = fx - res.f;
+        x.copy_from_slice(&xt);
+        g.copy_from_slice(&gt);
+        fx = res.f;
+        iters += 1;
+        history.push(fx);
+        progress(iters, fx);
+        if sy > 1e-12 * dot(&y, &y).sqrt() * dot(&s, &s).sqrt() {
+            if ss.len() == m {
+                ss.remove(0);
+                ys.remove(0);
+                rhos.remove(0);
+            }
+            ss.push(s);
+            ys.push(y);
+            rhos.push(1.0 / sy);
+        }
+        if improvement <= prm.ftol * fx.abs().max(1.0) {
+            stop = Stop::NoProgress;
+            break;
+        }
+        if evals >= prm.max_evals {
+            stop = Stop::MaxEvaluations;
+            break;
+        }
+    }
+    Outcome { x, f: fx, iters, evals, stop, history }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rosenbrock(x: &[f64], g: &mut [f64]) -> f64 {
+        let n = x.len();
+        let mut f = 0.0;
+        g.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..n - 1 {
+            let (a, b) = (1.0 - x[i], x[i + 1] - x[i] * x[i]);
+            f += a * a + 100.0 * b * b;
+            g[i] += -2.0 * a - 400.0 * x[i] * b;
+            g[i + 1] += 200.0 * b;
+        }
+        f
+    }
+
+    #[test]
+    fn finds_the_rosenbrock_minimum() {
+        let prm = LbfgsParams { max_iters: 1000, max_evals: 5000, ..Default::default() };
+        for n in [2, 10, 50] {
+            let x0: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { -1.2 } else { 1.0 }).collect();
+            let out = minimize(rosenbrock, &x0, &prm, |_, _| {});
+            assert!(out.f < 1e-12, "n={n}: f = {} after {} iterations ({:?})", out.f, out.iters, out.stop);
+            assert!(out.x.iter().all(|v| (v - 1.0).abs() < 1e-5));
+            assert!(out.history.windows(2).all(|w| w[1] <= w[0]), "not monotone");
+        }
+    }
+
+    #[test]
+    fn backs_off_from_non_finite_regions() {
+        // f = (x-3)^2 but undefined (NaN) beyond x > 3.5: a unit step from 0 overshoots into it.
+        let f = |x: &[f64], g: &mut [f64]| {
+            if x[0] > 3.5 {
+                g[0] = f64::NAN;
+                return f64::NAN;
+            }
+            g[0] = 2.0 * (x[0] - 3.0);
+            (x[0] - 3.0).powi(2)
+        };
+        let out = minimize(f, &[-20.0], &LbfgsParams::default(), |_, _| {});
+        assert!((out.x[0] - 3.0).abs() < 1e-6, "x = {:?} ({:?})", out.x, out.stop);
+    }
+
+    #[test]
+    fn respects_the_evaluation_budget() {
+        let prm = LbfgsParams { max_evals: 25, ..Default::default() };
+        let out = minimize(rosenbrock, &[-1.2, 1.0, -1.2, 1.0], &prm, |_, _| {});
+        assert!(out.evals <= 26, "{} evaluations", out.evals);
+        assert_eq!(out.stop, Stop::MaxEvaluations);
+    }
+
+    #[test]
+    fn reports_a_non_finite_start() {
+        let out = minimize(|_, g| {
+            g[0] = 0.0;
+            f64::INFINITY
+        }, &[1.0], &LbfgsParams::default(), |_, _| {});
+        assert_eq!(out.stop, Stop::NonFiniteStart);
+    }
+}

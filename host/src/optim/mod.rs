@@ -1,0 +1,6 @@
+//! Quasi-Newton optimisation: L-BFGS with a Moré–Thuente line search.
+
+pub mod lbfgs;
+pub mod line_search;
+
+pub use lbfgs::{LbfgsParams, Outcome, Stop, minimize};

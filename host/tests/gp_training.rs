@@ -1,0 +1,174 @@
+//! GP training: the marginal likelihood and its gradient against pilco's gpr/hypCurb (golden),
+//! the gradient against finite differences, a GP trained on a known linear system predicting
+//! held-out steps within its own error bars, the sparse model against the full one, and bad
+//! data refused with errors that name the column.
+
+use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
+use pilco_gauss::rng::Rng;
+use pilco_gauss::{DMatrix, DVector, fd};
+use pilco_host::gp::train::{Curb, nlml};
+use pilco_host::gp::{GpConfig, check_data, fit};
+use serde_json::Value;
+
+fn mat(v: &Value) -> DMatrix<f64> {
+    match v {
+        Value::Number(x) => DMatrix::from_element(1, 1, x.as_f64().unwrap()),
+        Value::Array(rows) => {
+            let c = rows[0].as_array().unwrap().len();
+            DMatrix::from_fn(rows.len(), c, |i, j| rows[i][j].as_f64().unwrap())
+        }
+        _ => panic!("not numeric"),
+    }
+}
+
+#[test]
+fn nlml_and_curbs_match_pilco() {
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../gauss/tests/golden/gpr_hypCurb.json");
+    let g: Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    let x = mat(&g["inputs"]);
+    let curb = Curb { snr: g["curb_snr"].as_f64().unwrap(), ls: g["curb_ls"].as_f64().unwrap(), std: mat(&g["curb_std"]).iter().copied().collect(), noise_floor: 0.0 };
+    for (k, o) in g["outputs"].as_array().unwrap().iter().enumerate() {
+        let lh: Vec<f64> = mat(&o["lh"]).iter().copied().collect();
+        let y = DVector::from_column_slice(mat(&o["y"]).as_slice());
+        let mut gr = vec![0.0; lh.len()];
+        let f = nlml(&lh, &x, &y, None, Some(&mut gr)).unwrap();
+        let want = o["nlml"].as_f64().unwrap();
+        assert!((f - want).abs() <= 1e-9 * want.abs().max(1.0), "case {k}: nlml {f} vs {want}");
+        let dwant: Vec<f64> = mat(&o["dnlml"]).iter().copied().collect();
+        for (a, b) in gr.iter().zip(&dwant) {
+            assert!((a - b).abs() <= 1e-9 * dwant.iter().fold(1.0f64, |m, v| m.max(v.abs())), "case {k}: dnlml {gr:?} vs {dwant:?}");
+        }
+        let fc = nlml(&lh, &x, &y, Some(&curb), Some(&mut gr)).unwrap();
+        let want = o["nlml_curb"].as_f64().unwrap();
+        assert!((fc - want).abs() <= 1e-9 * want.abs().max(1.0), "case {k}: nlml_curb {fc} vs {want}");
+        let dwant: Vec<f64> = mat(&o["dnlml_curb"]).iter().copied().collect();
+        let scale = dwant.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in gr.iter().zip(&dwant) {
+            assert!((a - b).abs() <= 1e-9 * scale, "case {k}: dnlml_curb {gr:?} vs {dwant:?}");
+        }
+    }
+}
+
+#[test]
+fn hyper_gradient_matches_finite_differences() {
+    let mut rng = Rng::new(4);
+    let (n, d) = (40, 3);
+    let x = DMatrix::from_fn(n, d, |_, _| rng.normal());
+    let y = DVector::from_fn(n, |i, _| (x[(i, 0)] + 0.5 * x[(i, 2)]).sin() + 0.05 * rng.normal());
+    let curb = Curb { snr: 1000.0, ls: 100.0, std: vec![1.0; d], noise_floor: 0.05 };
+    for lh in [vec![0.1, 0.5, -0.2, 0.0, -3.0], vec![-0.5, 1.0, 0.3, 0.4, -1.5]] {
+        let mut g = vec![0.0; lh.len()];
+        nlml(&lh, &x, &y, Some(&curb), Some(&mut g)).unwrap();
+        let ana = DMatrix::from_row_slice(1, lh.len(), &g);
+        let rep = fd::check(&|h| vec![nlml(h, &x, &y, Some(&curb), None).unwrap()], &lh, &ana, 1e-4);
+        assert!(rep.max_rel < 1e-8, "rel {:.2e} abs {:.2e}", rep.max_rel, rep.max_abs);
+    }
+}
+
+/// Transitions of x' = A x + B u + noise (2 states, 1 control); GP targets are x' − x.
+fn linear_data(n: usize, rng: &mut Rng, noise: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let a = [[0.95, 0.1], [-0.2, 0.9]];
+    let b = [0.05, 0.1];
+    let mut inputs = DMatrix::zeros(n, 3);
+    let mut targets = DMatrix::zeros(n, 2);
+    for i in 0..n {
+        let x = [rng.range(-2.0, 2.0), rng.range(-2.0, 2.0)];
+        let u = rng.range(-1.0, 1.0);
+        for r in 0..2 {
+            let next = a[r][0] * x[0] + a[r][1] * x[1] + b[r] * u + noise * rng.normal();
+            targets[(i, r)] = next - x[r];
+        }
+        inputs[(i, 0)] = x[0];
+        inputs[(i, 1)] = x[1];
+        inputs[(i, 2)] = u;
+    }
+    (inputs, targets)
+}
+
+fn predict(gp: &pilco_gauss::gp::GpSet, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let opt = MomentOptions { model_variance: true, jacobians: false, param_jacobians: false, jitter: 0.0 };
+    let (mo, _) = gp_moments(gp, &DVector::from_column_slice(x), &DMatrix::zeros(x.len(), x.len()), &opt).unwrap();
+    let e = mo.m.len();
+    (mo.m.iter().copied().collect(), (0..e).map(|a| mo.s[(a, a)]).collect())
+}
+
+#[test]
+fn learns_a_linear_system_within_its_error_bars() {
+    let mut rng = Rng::new(7);
+    let noise = 0.01;
+    let (x, y) = linear_data(150, &mut rng, noise);
+    let (gp, rep) = fit(&x, &y, None, &GpConfig::default()).unwrap();
+    assert!(!rep.sparse);
+    let (xt, yt) = linear_data(200, &mut rng, noise);
+    let (mut inside, mut sq) = (0, 0.0);
+    for i in 0..xt.nrows() {
+        let (m, v) = predict(&gp, &[xt[(i, 0)], xt[(i, 1)], xt[(i, 2)]]);
+        for a in 0..2 {
+            // predictive std of a noisy target: latent variance + learned noise variance
+            let sn2 = (2.0 * rep.hyp[a * 5 + 4]).exp();
+            let sd = (v[a] + sn2).sqrt();
+            let err = (m[a] - yt[(i, a)]).abs();
+            sq += err * err;
+            if err <= 3.0 * sd {
+                inside += 1;
+            }
+        }
+    }
+    let rmse = (sq / 400.0).sqrt();
+    assert!(rmse < 3.0 * noise, "held-out RMSE {rmse}");
+    assert!(inside >= 380, "only {inside}/400 held-out targets within 3 predictive std");
+    // The learned noise std is close to the true one.
+    for a in 0..2 {
+        let sn = rep.hyp[a * 5 + 4].exp();
+        assert!(sn > 0.5 * noise && sn < 2.0 * noise, "output {a}: noise std {sn} vs true {noise}");
+    }
+}
+
+#[test]
+fn sparse_model_agrees_with_the_full_one() {
+    let mut rng = Rng::new(9);
+    let (x, y) = linear_data(500, &mut rng, 0.01);
+    let mut cfg = GpConfig::default();
+    cfg.sparse_above = 0;
+    let (full, _) = fit(&x, &y, None, &cfg).unwrap();
+    cfg.sparse_above = 300;
+    cfg.inducing = 150;
+    let (sparse, rep) = fit(&x, &y, None, &cfg).unwrap();
+    assert!(rep.sparse && sparse.n() == 150);
+    let (xt, _) = linear_data(100, &mut rng, 0.0);
+    let mut worst: f64 = 0.0;
+    for i in 0..xt.nrows() {
+        let row = [xt[(i, 0)], xt[(i, 1)], xt[(i, 2)]];
+        let (mf, _) = predict(&full, &row);
+        let (ms, _) = predict(&sparse, &row);
+        for a in 0..2 {
+            worst = worst.max((mf[a] - ms[a]).abs());
+        }
+    }
+    assert!(worst < 0.01, "sparse and full means differ by up to {worst}");
+    // Under input uncertainty too (the moment matching is the same code).
+    let opt = MomentOptions { model_variance: true, jacobians: false, param_jacobians: false, jitter: 0.0 };
+    let m = DVector::from_vec(vec![0.5, -0.3, 0.2]);
+    let s = DMatrix::from_diagonal(&DVector::from_vec(vec![0.1, 0.1, 0.05]));
+    let (a, _) = gp_moments(&full, &m, &s, &opt).unwrap();
+    let (b, _) = gp_moments(&sparse, &m, &s, &opt).unwrap();
+    assert!((&a.m - &b.m).amax() < 0.01 && (&a.s - &b.s).amax() < 0.005, "full {a:?}\nsparse {b:?}");
+}
+
+#[test]
+fn bad_data_is_refused_with_the_column_named() {
+    let names = vec!["position".to_string(), "velocity".into(), "force".into()];
+    let outs = vec!["Δposition".to_string(), "Δvelocity".into()];
+    let mut rng = Rng::new(1);
+    let (mut x, y) = linear_data(20, &mut rng, 0.01);
+    assert!(check_data(&x, &y, &names, &outs).is_ok());
+    let e = check_data(&x.rows(0, 2).into_owned(), &y.rows(0, 2).into_owned(), &names, &outs).unwrap_err();
+    assert!(e.to_string().contains("at least 3 transitions"), "{e}");
+    x[(5, 1)] = f64::NAN;
+    let e = check_data(&x, &y, &names, &outs).unwrap_err();
+    assert!(e.to_string().contains("velocity is NaN at transition 5"), "{e}");
+    x[(5, 1)] = 0.0;
+    x.column_mut(2).fill(4.0);
+    let e = check_data(&x, &y, &names, &outs).unwrap_err();
+    assert!(e.to_string().contains("force is constant (4)"), "{e}");
+}
