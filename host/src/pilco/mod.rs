@@ -4,6 +4,7 @@
 pub mod joint;
 pub mod models;
 pub mod propagate;
+pub mod synthetic;
 pub mod value;
 
 pub use models::{CostModel, Dynamics, NativeRbf, NativeSaturating, PolicyModel};

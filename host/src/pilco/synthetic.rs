@@ -1,0 +1,61 @@
+//! Synthetic problems for tests and benchmarks: a GP learned from random transitions of the
+//! study's double integrator (native, exact zero-order hold), and a smooth RBF policy.
+
+use super::models::{Dynamics, NativeRbf};
+use crate::gp::{GpConfig, fit};
+use pilco_gauss::rbf::RbfController;
+use pilco_gauss::rng::Rng;
+use pilco_gauss::DMatrix;
+
+/// One exact zero-order-hold step of m dv/dt = −c v + u (m = 0.5, c = 0.1, dt = 0.1).
+pub fn zoh(x: [f64; 2], u: f64) -> [f64; 2] {
+    let (m, c, dt) = (0.5f64, 0.1f64, 0.1f64);
+    let a = c / m;
+    let phi1 = -(-a * dt).exp_m1() / a;
+    let phi2 = (dt - phi1) / a;
+    [x[0] + x[1] * phi1 + u / m * phi2, x[1] * (-a * dt).exp() + u / m * phi1]
+}
+
+/// `n` random transitions (inputs [x, v, u], targets Δx) with target noise `noise`.
+pub fn transitions(n: usize, seed: u64, noise: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let mut rng = Rng::new(seed);
+    let mut x = DMatrix::zeros(n, 3);
+    let mut y = DMatrix::zeros(n, 2);
+    for i in 0..n {
+        let s = [rng.range(-0.5, 5.5), rng.range(-6.0, 6.0)];
+        let u = rng.range(-4.0, 4.0);
+        let next = zoh(s, u);
+        x[(i, 0)] = s[0];
+        x[(i, 1)] = s[1];
+        x[(i, 2)] = u;
+        for a in 0..2 {
+            y[(i, a)] = next[a] - s[a] + noise * rng.normal();
+        }
+    }
+    (x, y)
+}
+
+/// A GP of the double integrator from `n` random transitions.
+pub fn dynamics(n: usize, seed: u64, noise: f64, cfg: &GpConfig) -> Dynamics {
+    let (x, y) = transitions(n, seed, noise);
+    let (gp, _) = fit(&x, &y, None, cfg).expect("synthetic data fit");
+    Dynamics { gp }
+}
+
+/// An RBF policy over [position, velocity] with smooth pseudo-targets (well conditioned),
+/// u_max = 4.
+pub fn policy(nb: usize, seed: u64) -> (NativeRbf, Vec<f64>) {
+    let c = RbfController { d: 2, e: 1, nb, umax: vec![4.0] };
+    let mut rng = Rng::new(seed);
+    let mut p = vec![0.0; c.n_params()];
+    let [_, oi, ot] = c.offsets();
+    p[0] = 1.5f64.ln();
+    p[1] = 2.0f64.ln();
+    p[3] = pilco_gauss::rbf::LOG_SN;
+    for i in 0..nb {
+        p[oi + i] = rng.range(-0.5, 5.5);
+        p[oi + nb + i] = rng.range(-4.0, 4.0);
+        p[ot + i] = 1.2 * ((2.5 - p[oi + i]) * 0.6).tanh() - 0.2 * p[oi + nb + i];
+    }
+    (NativeRbf::new(c), p)
+}

@@ -1,0 +1,65 @@
+//! The policy objective on a realistic setup (a GP learned from double-integrator data, an RBF
+//! policy, the saturating cost): dJ/dθ against finite differences of J, and one propagation
+//! step against Monte Carlo.
+
+use pilco_gauss::rng::Rng;
+use pilco_gauss::{DMatrix, DVector, fd};
+use pilco_host::gp::GpConfig;
+use pilco_host::pilco::synthetic::policy;
+use pilco_host::pilco::{Dynamics, NativeSaturating, propagate, value};
+
+fn dynamics(n: usize, seed: u64, noise: f64) -> Dynamics {
+    pilco_host::pilco::synthetic::dynamics(n, seed, noise, &GpConfig { sparse_above: 0, ..GpConfig::default() })
+}
+
+#[test]
+fn gradient_matches_finite_differences() {
+    // Noise 0.02: with much smaller noise the GP's (K + sn² I)⁻¹ reaches 1e5 and J carries
+    // rounding noise of ~1e-8 that finite differences amplify (the analytic gradient is exact,
+    // see golden_value.rs); this keeps the check meaningful at 1e-6.
+    let dynamics = dynamics(60, 3, 0.02);
+    let (mut pol, p) = policy(15, 5);
+    let mut cost = NativeSaturating { z: DVector::from_vec(vec![5.0, 0.0]), w: DMatrix::identity(2, 2) };
+    let (m0, s0) = (DVector::from_vec(vec![0.0, 0.0]), DMatrix::identity(2, 2) * 1e-4);
+    let pred = value(&p, &m0, &s0, &dynamics, &mut pol, &mut cost, 15, 1.0, true).unwrap();
+    let g = pred.djdp.unwrap();
+    let ana = DMatrix::from_row_slice(1, p.len(), &g);
+    let cell = std::cell::RefCell::new((pol, cost));
+    let j = |q: &[f64]| {
+        let (pol, cost) = &mut *cell.borrow_mut();
+        vec![value(q, &m0, &s0, &dynamics, pol, cost, 15, 1.0, false).unwrap().j]
+    };
+    let rep = fd::check(&j, &p, &ana, 1e-4);
+    assert!(rep.max_rel < 1e-6, "dJ/dp vs finite differences: rel {:.2e}, abs {:.2e} at {:?}", rep.max_rel, rep.max_abs, rep.worst);
+    assert!(pred.j > 0.0 && pred.j < 15.0);
+}
+
+#[test]
+fn one_step_matches_monte_carlo() {
+    let dynamics = dynamics(80, 11, 0.002);
+    let (mut pol, p) = policy(20, 2);
+    let m = DVector::from_vec(vec![1.0, 2.0]);
+    let s = DMatrix::from_column_slice(2, 2, &[0.01, 0.002, 0.002, 0.02]);
+    let step = propagate(&m, &s, &dynamics, &mut pol, &p, false).unwrap();
+    // Monte Carlo: x ~ N(m, s), u = π(x), Δ ~ GP posterior at (x, u).
+    let opt = pilco_gauss::gp_moments::MomentOptions { model_variance: true, jacobians: false, param_jacobians: false, jitter: 0.0 };
+    let l = s.clone().cholesky().unwrap().l();
+    let mut rng = Rng::new(99);
+    let n = 20000;
+    let mut xs = Vec::with_capacity(n);
+    for _ in 0..n {
+        let z = DVector::from_fn(2, |_, _| rng.normal());
+        let x = &m + &l * z;
+        let u = pol.act(&p, x.as_slice()).unwrap()[0];
+        let xu = DVector::from_vec(vec![x[0], x[1], u]);
+        let (pt, _) = pilco_gauss::gp_moments::gp_moments(&dynamics.gp, &xu, &DMatrix::zeros(3, 3), &opt).unwrap();
+        xs.push([x[0] + pt.m[0] + pt.s[(0, 0)].max(0.0).sqrt() * rng.normal(), x[1] + pt.m[1] + pt.s[(1, 1)].max(0.0).sqrt() * rng.normal()]);
+    }
+    let mean = [xs.iter().map(|v| v[0]).sum::<f64>() / n as f64, xs.iter().map(|v| v[1]).sum::<f64>() / n as f64];
+    for a in 0..2 {
+        let var = xs.iter().map(|v| (v[a] - mean[a]).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let se = (var / n as f64).sqrt();
+        assert!((mean[a] - step.m[a]).abs() < 5.0 * se, "mean[{a}]: MC {} vs {} (se {se:.1e})", mean[a], step.m[a]);
+        assert!((var - step.s[(a, a)]).abs() < 0.05 * var, "var[{a}]: MC {var} vs {}", step.s[(a, a)]);
+    }
+}
