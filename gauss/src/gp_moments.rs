@@ -138,91 +138,6 @@ pub(crate) fn first_moments(
     })
 }
 
-/// The n² kernel: Q_ij = exp(α_i + γ_j + u_i·ξ_j), G_ij = W_ij Q_ij, and the reductions of G.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn pair_kernel(
-    alpha: &[f64],
-    gamma: &[f64],
-    u: &DMatrix<f64>,
-    xi: &DMatrix<f64>,
-    nu: &DMatrix<f64>,
-    wa: &[f64],
-    wb: &[f64],
-    ik: Option<&DMatrix<f64>>,
-    want_reductions: bool,
-    want_qb: bool,
-) -> PairStats {
-    let n = alpha.len();
-    let d = u.ncols();
-    let mut r = DVector::zeros(n);
-    let mut cc = DVector::zeros(n);
-    let mut gnu = DMatrix::zeros(n, d);
-    let mut gtnu = DMatrix::zeros(n, d);
-    let mut qbv = DVector::zeros(n);
-    let mut qtb = DVector::zeros(n);
-    let mut buf = vec![0.0; n];
-    let mut g = vec![0.0; n];
-    let mut sum = 0.0;
-    for i in 0..n {
-        for (j, bj) in buf.iter_mut().enumerate() {
-            *bj = alpha[i] + gamma[j];
-        }
-        for k in 0..d {
-            let uik = u[(i, k)];
-            let col = xi.column(k);
-            for (bj, x) in buf.iter_mut().zip(col.iter()) {
-                *bj += uik * x;
-            }
-        }
-        fastexp::exp_in_place(&mut buf);
-        let wai = wa[i];
-        match ik {
-            Some(ik) => {
-                let ikc = ik.column(i);
-                for j in 0..n {
-                    g[j] = (wai * wb[j] - ikc[j]) * buf[j];
-                }
-            }
-            None => {
-                for j in 0..n {
-                    g[j] = wai * wb[j] * buf[j];
-                }
-            }
-        }
-        let ri: f64 = g.iter().sum();
-        r[i] = ri;
-        sum += ri;
-        if want_reductions {
-            for (c, gj) in cc.iter_mut().zip(g.iter()) {
-                *c += gj;
-            }
-            for k in 0..d {
-                let nuc = nu.column(k);
-                gnu[(i, k)] = g.iter().zip(nuc.iter()).map(|(a, b)| a * b).sum();
-                let nuik = nu[(i, k)];
-                let mut col = gtnu.column_mut(k);
-                for (c, gj) in col.iter_mut().zip(g.iter()) {
-                    *c += gj * nuik;
-                }
-            }
-        }
-        if want_qb {
-            qbv[i] = buf.iter().zip(wb.iter()).map(|(a, b)| a * b).sum();
-            for (c, qj) in qtb.iter_mut().zip(buf.iter()) {
-                *c += qj * wai;
-            }
-        }
-    }
-    PairStats {
-        sum,
-        r,
-        cc,
-        gnu,
-        gtnu,
-        qb: if want_qb { Some((qbv, qtb)) } else { None },
-    }
-}
-
 pub(crate) fn pair_moments(
     gp: &GpSet,
     nu: &DMatrix<f64>,
@@ -279,18 +194,27 @@ pub(crate) fn pair_moments(
     } else {
         None
     };
-    let stats = pair_kernel(
-        &alpha,
-        &gamma,
-        &u,
-        &xi,
+    let out = crate::kernel::pair_kernel(&crate::kernel::KernelInput {
+        alpha: &alpha,
+        gamma: &gamma,
+        u: &u,
+        xi: &xi,
         nu,
-        gp.beta.column(a).as_slice(),
-        gp.beta.column(b).as_slice(),
+        wa: gp.beta.column(a).as_slice(),
+        wb: gp.beta.column(b).as_slice(),
         ik,
-        opt.jacobians || opt.param_jacobians,
-        opt.param_jacobians,
-    );
+        symmetric: a == b,
+        reductions: opt.jacobians || opt.param_jacobians,
+        qb: opt.param_jacobians,
+    });
+    let stats = PairStats {
+        sum: out.sum,
+        r: out.r,
+        cc: out.cc,
+        gnu: out.gnu,
+        gtnu: out.gtnu,
+        qb: out.qb,
+    };
     Ok(Pair {
         a,
         b,

@@ -11,7 +11,7 @@ use crate::error::GaussError;
 use crate::gp::GpSet;
 use crate::gp_moments::{First, Pair, pair_input_derivs, weighted_gram};
 use crate::layout::vec_index;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 /// Jacobians with respect to the GP's training data and hyper-parameters. Rows as in
 /// [`crate::Jacobians`] (M: E, S: E², C: DE); columns: `*_di` vec(inputs) (n·D), `*_dt`
@@ -148,11 +148,16 @@ fn pair_partials(gp: &GpSet, nu: &DMatrix<f64>, pr: &Pair) -> Result<Partials, G
     Ok(p)
 }
 
-/// Push explicit partials through β; returns (∂o/∂X n x D, ∂o/∂y n x E, ∂o/∂hyp (D+2) x E).
-fn chain(
+/// Push the explicit partials of every output through β at once; returns per output
+/// (∂o/∂X n x D, ∂o/∂y n x E, ∂o/∂hyp (D+2) x E).
+///
+/// With w = (K_a+sn²I)⁻¹ ∂o/∂β_a and H = (w βᵀ + β wᵀ) ∘ K_a, the kernel-matrix derivatives
+/// reduce to products with K_a: `H1 = w ∘ Kβ + β ∘ Kw` and
+/// `(H X)_k = w ∘ K(β ∘ X_k) + β ∘ K(w ∘ X_k)`, so all outputs share two matrix products.
+fn chain_all(
     gp: &GpSet,
-    p: &Partials,
-) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), GaussError> {
+    parts: &[Partials],
+) -> Result<Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)>, GaussError> {
     let (n, d, e) = (gp.n(), gp.d(), gp.e());
     if gp.ik.len() != e || gp.k.len() != e {
         return Err(GaussError::Invalid {
@@ -161,34 +166,69 @@ fn chain(
         });
     }
     let x = &gp.inputs;
-    let mut dx = p.gx.clone();
-    let mut dt = DMatrix::zeros(n, e);
-    let mut dh = p.gh.clone();
+    let no = parts.len();
+    let mut out: Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> = parts
+        .iter()
+        .map(|p| (p.gx.clone(), DMatrix::zeros(n, e), p.gh.clone()))
+        .collect();
     for a in 0..e {
-        let g = p.gb.column(a);
-        if g.iter().all(|v| *v == 0.0) {
+        let used: Vec<usize> = (0..no)
+            .filter(|&o| parts[o].gb.column(a).iter().any(|v| *v != 0.0))
+            .collect();
+        if used.is_empty() {
             continue;
         }
-        let w: DVector<f64> = &gp.ik[a] * g;
-        dt.set_column(a, &w);
+        let g = DMatrix::from_fn(n, used.len(), |i, c| parts[used[c]].gb[(i, a)]);
+        let w = &gp.ik[a] * g; // n x |used|
         let beta = gp.beta.column(a);
         let ka = &gp.k[a];
-        let h = DMatrix::from_fn(n, n, |i, j| (w[i] * beta[j] + w[j] * beta[i]) * ka[(i, j)]);
-        let h1 = DVector::from_fn(n, |i, _| h.row(i).sum());
-        let hx = &h * x;
-        let lambda = gp.lambda(a);
-        for k in 0..d {
-            let mut s2 = 0.0;
-            for i in 0..n {
-                dx[(i, k)] += (x[(i, k)] * h1[i] - hx[(i, k)]) / lambda[k];
-                s2 += h1[i] * x[(i, k)] * x[(i, k)] - x[(i, k)] * hx[(i, k)];
+        // K [β, β∘X_1 .. β∘X_D]
+        let bx = DMatrix::from_fn(n, d + 1, |i, c| {
+            if c == 0 {
+                beta[i]
+            } else {
+                beta[i] * x[(i, c - 1)]
             }
-            dh[(k, a)] += -s2 / lambda[k];
+        });
+        let kb = ka * bx;
+        // K [w, w∘X_1 .. w∘X_D] for every used output
+        let wx = DMatrix::from_fn(n, used.len() * (d + 1), |i, c| {
+            let (o, k) = (c / (d + 1), c % (d + 1));
+            if k == 0 {
+                w[(i, o)]
+            } else {
+                w[(i, o)] * x[(i, k - 1)]
+            }
+        });
+        let kw = ka * wx;
+        let lambda = gp.lambda(a);
+        let sn2 = gp.sn2(a);
+        for (c, &o) in used.iter().enumerate() {
+            let (dx, dt, dh) = &mut out[o];
+            let wo = w.column(c);
+            dt.set_column(a, &wo);
+            let h1: Vec<f64> = (0..n)
+                .map(|i| wo[i] * kb[(i, 0)] + beta[i] * kw[(i, c * (d + 1))])
+                .collect();
+            for k in 0..d {
+                let mut s2 = 0.0;
+                for i in 0..n {
+                    let hx = wo[i] * kb[(i, k + 1)] + beta[i] * kw[(i, c * (d + 1) + k + 1)];
+                    dx[(i, k)] += (x[(i, k)] * h1[i] - hx) / lambda[k];
+                    s2 += h1[i] * x[(i, k)] * x[(i, k)] - x[(i, k)] * hx;
+                }
+                dh[(k, a)] += -s2 / lambda[k];
+            }
+            let (mut wkb, mut wb) = (0.0, 0.0);
+            for i in 0..n {
+                wkb += wo[i] * kb[(i, 0)];
+                wb += wo[i] * beta[i];
+            }
+            dh[(d, a)] += -2.0 * wkb;
+            dh[(d + 1, a)] += -2.0 * sn2 * wb;
         }
-        dh[(d, a)] += -2.0 * w.dot(&(ka * beta));
-        dh[(d + 1, a)] += -2.0 * gp.sn2(a) * w.dot(&beta);
     }
-    Ok((dx, dt, dh))
+    Ok(out)
 }
 
 pub(crate) fn param_jacobians(
@@ -219,19 +259,20 @@ pub(crate) fn param_jacobians(
         dst_t.row_mut(row).copy_from_slice(r.1.as_slice());
         dst_h.row_mut(row).copy_from_slice(r.2.as_slice());
     };
+    // Every scalar output's explicit partials, then one batched chain through β.
     let mean_p: Vec<Partials> = (0..e).map(|a| mean_partials(gp, &firsts[a], a)).collect();
+    let mut parts: Vec<Partials> = Vec::new();
+    let mut rows: Vec<(u8, usize, Option<usize>)> = Vec::new(); // (kind, row, mirror row)
     for a in 0..e {
-        let r = chain(gp, &mean_p[a])?;
-        put(&mut j.dm_di, &mut j.dm_dt, &mut j.dm_dh, a, &r);
+        parts.push(Partials {
+            gb: mean_p[a].gb.clone(),
+            gx: mean_p[a].gx.clone(),
+            gh: mean_p[a].gh.clone(),
+        });
+        rows.push((0, a, None));
         for dd in 0..d {
-            let r = chain(gp, &c_partials(gp, &firsts[a], a, dd))?;
-            put(
-                &mut j.dc_di,
-                &mut j.dc_dt,
-                &mut j.dc_dh,
-                vec_index(dd, a, d),
-                &r,
-            );
+            parts.push(c_partials(gp, &firsts[a], a, dd));
+            rows.push((2, vec_index(dd, a, d), None));
         }
     }
     for pr in pairs {
@@ -239,22 +280,18 @@ pub(crate) fn param_jacobians(
         let mut p = pair_partials(gp, nu, pr)?;
         p.axpy(-firsts[a].m, &mean_p[b]);
         p.axpy(-firsts[b].m, &mean_p[a]);
-        let r = chain(gp, &p)?;
-        put(
-            &mut j.ds_di,
-            &mut j.ds_dt,
-            &mut j.ds_dh,
-            vec_index(a, b, e),
-            &r,
-        );
-        if a != b {
-            put(
-                &mut j.ds_di,
-                &mut j.ds_dt,
-                &mut j.ds_dh,
-                vec_index(b, a, e),
-                &r,
-            );
+        parts.push(p);
+        rows.push((1, vec_index(a, b, e), (a != b).then(|| vec_index(b, a, e))));
+    }
+    let chained = chain_all(gp, &parts)?;
+    for ((kind, row, mirror), r) in rows.into_iter().zip(chained.iter()) {
+        let (di, dt, dh) = match kind {
+            0 => (&mut j.dm_di, &mut j.dm_dt, &mut j.dm_dh),
+            1 => (&mut j.ds_di, &mut j.ds_dt, &mut j.ds_dh),
+            _ => (&mut j.dc_di, &mut j.dc_dt, &mut j.dc_dh),
+        };
+        for rr in std::iter::once(row).chain(mirror) {
+            put(di, dt, dh, rr, r);
         }
     }
     Ok(j)

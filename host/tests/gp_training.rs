@@ -23,28 +23,48 @@ fn mat(v: &Value) -> DMatrix<f64> {
 
 #[test]
 fn nlml_and_curbs_match_pilco() {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../gauss/tests/golden/gpr_hypCurb.json");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../gauss/tests/golden/gpr_hypCurb.json"
+    );
     let g: Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
     let x = mat(&g["inputs"]);
-    let curb = Curb { snr: g["curb_snr"].as_f64().unwrap(), ls: g["curb_ls"].as_f64().unwrap(), std: mat(&g["curb_std"]).iter().copied().collect(), noise_floor: 0.0 };
+    let curb = Curb {
+        snr: g["curb_snr"].as_f64().unwrap(),
+        ls: g["curb_ls"].as_f64().unwrap(),
+        std: mat(&g["curb_std"]).iter().copied().collect(),
+        noise_floor: 0.0,
+    };
     for (k, o) in g["outputs"].as_array().unwrap().iter().enumerate() {
         let lh: Vec<f64> = mat(&o["lh"]).iter().copied().collect();
         let y = DVector::from_column_slice(mat(&o["y"]).as_slice());
         let mut gr = vec![0.0; lh.len()];
         let f = nlml(&lh, &x, &y, None, Some(&mut gr)).unwrap();
         let want = o["nlml"].as_f64().unwrap();
-        assert!((f - want).abs() <= 1e-9 * want.abs().max(1.0), "case {k}: nlml {f} vs {want}");
+        assert!(
+            (f - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "case {k}: nlml {f} vs {want}"
+        );
         let dwant: Vec<f64> = mat(&o["dnlml"]).iter().copied().collect();
         for (a, b) in gr.iter().zip(&dwant) {
-            assert!((a - b).abs() <= 1e-9 * dwant.iter().fold(1.0f64, |m, v| m.max(v.abs())), "case {k}: dnlml {gr:?} vs {dwant:?}");
+            assert!(
+                (a - b).abs() <= 1e-9 * dwant.iter().fold(1.0f64, |m, v| m.max(v.abs())),
+                "case {k}: dnlml {gr:?} vs {dwant:?}"
+            );
         }
         let fc = nlml(&lh, &x, &y, Some(&curb), Some(&mut gr)).unwrap();
         let want = o["nlml_curb"].as_f64().unwrap();
-        assert!((fc - want).abs() <= 1e-9 * want.abs().max(1.0), "case {k}: nlml_curb {fc} vs {want}");
+        assert!(
+            (fc - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "case {k}: nlml_curb {fc} vs {want}"
+        );
         let dwant: Vec<f64> = mat(&o["dnlml_curb"]).iter().copied().collect();
         let scale = dwant.iter().fold(1.0f64, |m, v| m.max(v.abs()));
         for (a, b) in gr.iter().zip(&dwant) {
-            assert!((a - b).abs() <= 1e-9 * scale, "case {k}: dnlml_curb {gr:?} vs {dwant:?}");
+            assert!(
+                (a - b).abs() <= 1e-9 * scale,
+                "case {k}: dnlml_curb {gr:?} vs {dwant:?}"
+            );
         }
     }
 }
@@ -54,14 +74,34 @@ fn hyper_gradient_matches_finite_differences() {
     let mut rng = Rng::new(4);
     let (n, d) = (40, 3);
     let x = DMatrix::from_fn(n, d, |_, _| rng.normal());
-    let y = DVector::from_fn(n, |i, _| (x[(i, 0)] + 0.5 * x[(i, 2)]).sin() + 0.05 * rng.normal());
-    let curb = Curb { snr: 1000.0, ls: 100.0, std: vec![1.0; d], noise_floor: 0.05 };
-    for lh in [vec![0.1, 0.5, -0.2, 0.0, -3.0], vec![-0.5, 1.0, 0.3, 0.4, -1.5]] {
+    let y = DVector::from_fn(n, |i, _| {
+        (x[(i, 0)] + 0.5 * x[(i, 2)]).sin() + 0.05 * rng.normal()
+    });
+    let curb = Curb {
+        snr: 1000.0,
+        ls: 100.0,
+        std: vec![1.0; d],
+        noise_floor: 0.05,
+    };
+    for lh in [
+        vec![0.1, 0.5, -0.2, 0.0, -3.0],
+        vec![-0.5, 1.0, 0.3, 0.4, -1.5],
+    ] {
         let mut g = vec![0.0; lh.len()];
         nlml(&lh, &x, &y, Some(&curb), Some(&mut g)).unwrap();
         let ana = DMatrix::from_row_slice(1, lh.len(), &g);
-        let rep = fd::check(&|h| vec![nlml(h, &x, &y, Some(&curb), None).unwrap()], &lh, &ana, 1e-4);
-        assert!(rep.max_rel < 1e-8, "rel {:.2e} abs {:.2e}", rep.max_rel, rep.max_abs);
+        let rep = fd::check(
+            &|h| vec![nlml(h, &x, &y, Some(&curb), None).unwrap()],
+            &lh,
+            &ana,
+            1e-4,
+        );
+        assert!(
+            rep.max_rel < 1e-8,
+            "rel {:.2e} abs {:.2e}",
+            rep.max_rel,
+            rep.max_abs
+        );
     }
 }
 
@@ -86,10 +126,24 @@ fn linear_data(n: usize, rng: &mut Rng, noise: f64) -> (DMatrix<f64>, DMatrix<f6
 }
 
 fn predict(gp: &pilco_gauss::gp::GpSet, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    let opt = MomentOptions { model_variance: true, jacobians: false, param_jacobians: false, jitter: 0.0 };
-    let (mo, _) = gp_moments(gp, &DVector::from_column_slice(x), &DMatrix::zeros(x.len(), x.len()), &opt).unwrap();
+    let opt = MomentOptions {
+        model_variance: true,
+        jacobians: false,
+        param_jacobians: false,
+        jitter: 0.0,
+    };
+    let (mo, _) = gp_moments(
+        gp,
+        &DVector::from_column_slice(x),
+        &DMatrix::zeros(x.len(), x.len()),
+        &opt,
+    )
+    .unwrap();
     let e = mo.m.len();
-    (mo.m.iter().copied().collect(), (0..e).map(|a| mo.s[(a, a)]).collect())
+    (
+        mo.m.iter().copied().collect(),
+        (0..e).map(|a| mo.s[(a, a)]).collect(),
+    )
 }
 
 #[test]
@@ -116,11 +170,17 @@ fn learns_a_linear_system_within_its_error_bars() {
     }
     let rmse = (sq / 400.0).sqrt();
     assert!(rmse < 3.0 * noise, "held-out RMSE {rmse}");
-    assert!(inside >= 380, "only {inside}/400 held-out targets within 3 predictive std");
+    assert!(
+        inside >= 380,
+        "only {inside}/400 held-out targets within 3 predictive std"
+    );
     // The learned noise std is close to the true one.
     for a in 0..2 {
         let sn = rep.hyp[a * 5 + 4].exp();
-        assert!(sn > 0.5 * noise && sn < 2.0 * noise, "output {a}: noise std {sn} vs true {noise}");
+        assert!(
+            sn > 0.5 * noise && sn < 2.0 * noise,
+            "output {a}: noise std {sn} vs true {noise}"
+        );
     }
 }
 
@@ -145,14 +205,25 @@ fn sparse_model_agrees_with_the_full_one() {
             worst = worst.max((mf[a] - ms[a]).abs());
         }
     }
-    assert!(worst < 0.01, "sparse and full means differ by up to {worst}");
+    assert!(
+        worst < 0.01,
+        "sparse and full means differ by up to {worst}"
+    );
     // Under input uncertainty too (the moment matching is the same code).
-    let opt = MomentOptions { model_variance: true, jacobians: false, param_jacobians: false, jitter: 0.0 };
+    let opt = MomentOptions {
+        model_variance: true,
+        jacobians: false,
+        param_jacobians: false,
+        jitter: 0.0,
+    };
     let m = DVector::from_vec(vec![0.5, -0.3, 0.2]);
     let s = DMatrix::from_diagonal(&DVector::from_vec(vec![0.1, 0.1, 0.05]));
     let (a, _) = gp_moments(&full, &m, &s, &opt).unwrap();
     let (b, _) = gp_moments(&sparse, &m, &s, &opt).unwrap();
-    assert!((&a.m - &b.m).amax() < 0.01 && (&a.s - &b.s).amax() < 0.005, "full {a:?}\nsparse {b:?}");
+    assert!(
+        (&a.m - &b.m).amax() < 0.01 && (&a.s - &b.s).amax() < 0.005,
+        "full {a:?}\nsparse {b:?}"
+    );
 }
 
 #[test]
@@ -162,11 +233,20 @@ fn bad_data_is_refused_with_the_column_named() {
     let mut rng = Rng::new(1);
     let (mut x, y) = linear_data(20, &mut rng, 0.01);
     assert!(check_data(&x, &y, &names, &outs).is_ok());
-    let e = check_data(&x.rows(0, 2).into_owned(), &y.rows(0, 2).into_owned(), &names, &outs).unwrap_err();
+    let e = check_data(
+        &x.rows(0, 2).into_owned(),
+        &y.rows(0, 2).into_owned(),
+        &names,
+        &outs,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("at least 3 transitions"), "{e}");
     x[(5, 1)] = f64::NAN;
     let e = check_data(&x, &y, &names, &outs).unwrap_err();
-    assert!(e.to_string().contains("velocity is NaN at transition 5"), "{e}");
+    assert!(
+        e.to_string().contains("velocity is NaN at transition 5"),
+        "{e}"
+    );
     x[(5, 1)] = 0.0;
     x.column_mut(2).fill(4.0);
     let e = check_data(&x, &y, &names, &outs).unwrap_err();

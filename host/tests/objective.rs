@@ -9,7 +9,15 @@ use pilco_host::pilco::synthetic::policy;
 use pilco_host::pilco::{Dynamics, NativeSaturating, propagate, value};
 
 fn dynamics(n: usize, seed: u64, noise: f64) -> Dynamics {
-    pilco_host::pilco::synthetic::dynamics(n, seed, noise, &GpConfig { sparse_above: 0, ..GpConfig::default() })
+    pilco_host::pilco::synthetic::dynamics(
+        n,
+        seed,
+        noise,
+        &GpConfig {
+            sparse_above: 0,
+            ..GpConfig::default()
+        },
+    )
 }
 
 #[test]
@@ -19,18 +27,34 @@ fn gradient_matches_finite_differences() {
     // see golden_value.rs); this keeps the check meaningful at 1e-6.
     let dynamics = dynamics(60, 3, 0.02);
     let (mut pol, p) = policy(15, 5);
-    let mut cost = NativeSaturating { z: DVector::from_vec(vec![5.0, 0.0]), w: DMatrix::identity(2, 2) };
-    let (m0, s0) = (DVector::from_vec(vec![0.0, 0.0]), DMatrix::identity(2, 2) * 1e-4);
+    let mut cost = NativeSaturating {
+        z: DVector::from_vec(vec![5.0, 0.0]),
+        w: DMatrix::identity(2, 2),
+    };
+    let (m0, s0) = (
+        DVector::from_vec(vec![0.0, 0.0]),
+        DMatrix::identity(2, 2) * 1e-4,
+    );
     let pred = value(&p, &m0, &s0, &dynamics, &mut pol, &mut cost, 15, 1.0, true).unwrap();
     let g = pred.djdp.unwrap();
     let ana = DMatrix::from_row_slice(1, p.len(), &g);
     let cell = std::cell::RefCell::new((pol, cost));
     let j = |q: &[f64]| {
         let (pol, cost) = &mut *cell.borrow_mut();
-        vec![value(q, &m0, &s0, &dynamics, pol, cost, 15, 1.0, false).unwrap().j]
+        vec![
+            value(q, &m0, &s0, &dynamics, pol, cost, 15, 1.0, false)
+                .unwrap()
+                .j,
+        ]
     };
     let rep = fd::check(&j, &p, &ana, 1e-4);
-    assert!(rep.max_rel < 1e-6, "dJ/dp vs finite differences: rel {:.2e}, abs {:.2e} at {:?}", rep.max_rel, rep.max_abs, rep.worst);
+    assert!(
+        rep.max_rel < 1e-6,
+        "dJ/dp vs finite differences: rel {:.2e}, abs {:.2e} at {:?}",
+        rep.max_rel,
+        rep.max_abs,
+        rep.worst
+    );
     assert!(pred.j > 0.0 && pred.j < 15.0);
 }
 
@@ -42,7 +66,12 @@ fn one_step_matches_monte_carlo() {
     let s = DMatrix::from_column_slice(2, 2, &[0.01, 0.002, 0.002, 0.02]);
     let step = propagate(&m, &s, &dynamics, &mut pol, &p, false).unwrap();
     // Monte Carlo: x ~ N(m, s), u = π(x), Δ ~ GP posterior at (x, u).
-    let opt = pilco_gauss::gp_moments::MomentOptions { model_variance: true, jacobians: false, param_jacobians: false, jitter: 0.0 };
+    let opt = pilco_gauss::gp_moments::MomentOptions {
+        model_variance: true,
+        jacobians: false,
+        param_jacobians: false,
+        jitter: 0.0,
+    };
     let l = s.clone().cholesky().unwrap().l();
     let mut rng = Rng::new(99);
     let n = 20000;
@@ -52,14 +81,31 @@ fn one_step_matches_monte_carlo() {
         let x = &m + &l * z;
         let u = pol.act(&p, x.as_slice()).unwrap()[0];
         let xu = DVector::from_vec(vec![x[0], x[1], u]);
-        let (pt, _) = pilco_gauss::gp_moments::gp_moments(&dynamics.gp, &xu, &DMatrix::zeros(3, 3), &opt).unwrap();
-        xs.push([x[0] + pt.m[0] + pt.s[(0, 0)].max(0.0).sqrt() * rng.normal(), x[1] + pt.m[1] + pt.s[(1, 1)].max(0.0).sqrt() * rng.normal()]);
+        let (pt, _) =
+            pilco_gauss::gp_moments::gp_moments(&dynamics.gp, &xu, &DMatrix::zeros(3, 3), &opt)
+                .unwrap();
+        xs.push([
+            x[0] + pt.m[0] + pt.s[(0, 0)].max(0.0).sqrt() * rng.normal(),
+            x[1] + pt.m[1] + pt.s[(1, 1)].max(0.0).sqrt() * rng.normal(),
+        ]);
     }
-    let mean = [xs.iter().map(|v| v[0]).sum::<f64>() / n as f64, xs.iter().map(|v| v[1]).sum::<f64>() / n as f64];
+    let mean = [
+        xs.iter().map(|v| v[0]).sum::<f64>() / n as f64,
+        xs.iter().map(|v| v[1]).sum::<f64>() / n as f64,
+    ];
     for a in 0..2 {
         let var = xs.iter().map(|v| (v[a] - mean[a]).powi(2)).sum::<f64>() / (n - 1) as f64;
         let se = (var / n as f64).sqrt();
-        assert!((mean[a] - step.m[a]).abs() < 5.0 * se, "mean[{a}]: MC {} vs {} (se {se:.1e})", mean[a], step.m[a]);
-        assert!((var - step.s[(a, a)]).abs() < 0.05 * var, "var[{a}]: MC {var} vs {}", step.s[(a, a)]);
+        assert!(
+            (mean[a] - step.m[a]).abs() < 5.0 * se,
+            "mean[{a}]: MC {} vs {} (se {se:.1e})",
+            mean[a],
+            step.m[a]
+        );
+        assert!(
+            (var - step.s[(a, a)]).abs() < 0.05 * var,
+            "var[{a}]: MC {var} vs {}",
+            step.s[(a, a)]
+        );
     }
 }

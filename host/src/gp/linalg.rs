@@ -30,7 +30,13 @@ pub fn chol(what: &str, a: &DMatrix<f64>, base: f64) -> Result<(Chol, f64), Gaus
         }
         jitter *= 10.0;
     }
-    Err(GaussError::NotPositiveDefinite { what: what.into(), detail: format!("not factorisable even with jitter {:.1e} on the diagonal", jitter / 10.0) })
+    Err(GaussError::NotPositiveDefinite {
+        what: what.into(),
+        detail: format!(
+            "not factorisable even with jitter {:.1e} on the diagonal",
+            jitter / 10.0
+        ),
+    })
 }
 
 impl Chol {

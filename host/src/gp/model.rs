@@ -23,7 +23,11 @@ pub struct GpConfig {
 
 impl Default for GpConfig {
     fn default() -> Self {
-        GpConfig { train: TrainConfig::default(), sparse_above: 400, inducing: 200 }
+        GpConfig {
+            train: TrainConfig::default(),
+            sparse_above: 400,
+            inducing: 200,
+        }
     }
 }
 
@@ -44,23 +48,46 @@ pub struct FitReport {
 
 /// Why the data cannot be modelled; names the column and the value.
 fn data_error(reason: String) -> GaussError {
-    GaussError::Invalid { what: "GP training data".into(), reason }
+    GaussError::Invalid {
+        what: "GP training data".into(),
+        reason,
+    }
 }
 
 /// Check the training data: enough points, finite, non-constant columns.
-pub fn check_data(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, input_names: &[String], output_names: &[String]) -> Result<(), GaussError> {
+pub fn check_data(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    input_names: &[String],
+    output_names: &[String],
+) -> Result<(), GaussError> {
     let n = inputs.nrows();
     if n < 3 {
         return Err(data_error(format!("needs at least 3 transitions, got {n}")));
     }
     if targets.nrows() != n {
-        return Err(data_error(format!("{n} inputs but {} targets", targets.nrows())));
+        return Err(data_error(format!(
+            "{n} inputs but {} targets",
+            targets.nrows()
+        )));
     }
-    let name = |names: &[String], k: usize, kind: &str| names.get(k).cloned().unwrap_or_else(|| format!("{kind} {k}"));
-    for (m, names, kind) in [(inputs, input_names, "input"), (targets, output_names, "target")] {
+    let name = |names: &[String], k: usize, kind: &str| {
+        names
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| format!("{kind} {k}"))
+    };
+    for (m, names, kind) in [
+        (inputs, input_names, "input"),
+        (targets, output_names, "target"),
+    ] {
         for k in 0..m.ncols() {
             if let Some(i) = m.column(k).iter().position(|v| !v.is_finite()) {
-                return Err(data_error(format!("{} is {} at transition {i}", name(names, k, kind), m[(i, k)])));
+                return Err(data_error(format!(
+                    "{} is {} at transition {i}",
+                    name(names, k, kind),
+                    m[(i, k)]
+                )));
             }
         }
         for (k, s) in column_std(m).iter().enumerate() {
@@ -77,7 +104,12 @@ pub fn check_data(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, input_names: &[
 }
 
 /// Fit the model; `warm` are the previous hyper-parameters ((D+2) x E) to start from.
-pub fn fit(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, warm: Option<&DMatrix<f64>>, cfg: &GpConfig) -> Result<(GpSet, FitReport), GaussError> {
+pub fn fit(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    warm: Option<&DMatrix<f64>>,
+    cfg: &GpConfig,
+) -> Result<(GpSet, FitReport), GaussError> {
     let (n, d) = inputs.shape();
     let e = targets.ncols();
     let sparse = cfg.sparse_above > 0 && n > cfg.sparse_above && cfg.inducing < n;
@@ -90,7 +122,10 @@ pub fn fit(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, warm: Option<&DMatrix<
         }
         idx.truncate(cfg.sparse_above);
         idx.sort_unstable();
-        (DMatrix::from_fn(idx.len(), d, |r, c| inputs[(idx[r], c)]), DMatrix::from_fn(idx.len(), e, |r, c| targets[(idx[r], c)]))
+        (
+            DMatrix::from_fn(idx.len(), d, |r, c| inputs[(idx[r], c)]),
+            DMatrix::from_fn(idx.len(), e, |r, c| targets[(idx[r], c)]),
+        )
     } else {
         (inputs.clone(), targets.clone())
     };
@@ -98,15 +133,28 @@ pub fn fit(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, warm: Option<&DMatrix<
     let fits: Vec<OutputFit> = (0..e)
         .into_par_iter()
         .map(|a| {
-            let start: Option<Vec<f64>> = warm.filter(|w| w.shape() == (d + 2, e)).map(|w| w.column(a).iter().copied().collect());
-            train_output(&tx, &ty.column(a).into_owned(), &x_std, start.as_deref(), &cfg.train, a)
+            let start: Option<Vec<f64>> = warm
+                .filter(|w| w.shape() == (d + 2, e))
+                .map(|w| w.column(a).iter().copied().collect());
+            train_output(
+                &tx,
+                &ty.column(a).into_owned(),
+                &x_std,
+                start.as_deref(),
+                &cfg.train,
+                a,
+            )
         })
         .collect::<Result<_, _>>()?;
     let mut hyp = DMatrix::zeros(d + 2, e);
     for (a, f) in fits.iter().enumerate() {
         hyp.column_mut(a).copy_from_slice(&f.lh);
     }
-    let gp = if sparse { fitc(inputs, targets, &hyp, cfg.inducing)? } else { full(inputs, targets, &hyp)? };
+    let gp = if sparse {
+        fitc(inputs, targets, &hyp, cfg.inducing)?
+    } else {
+        full(inputs, targets, &hyp)?
+    };
     let report = FitReport {
         n,
         sparse,
@@ -120,7 +168,11 @@ pub fn fit(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, warm: Option<&DMatrix<
 }
 
 /// The full GP's cached solves: β_a = (K_a + sn² I)⁻¹ y_a and the inverses.
-pub fn full(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, hyp: &DMatrix<f64>) -> Result<GpSet, GaussError> {
+pub fn full(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    hyp: &DMatrix<f64>,
+) -> Result<GpSet, GaussError> {
     let (n, d) = inputs.shape();
     let e = targets.ncols();
     let parts: Vec<(DVector<f64>, DMatrix<f64>, f64)> = (0..e)
@@ -131,7 +183,11 @@ pub fn full(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, hyp: &DMatrix<f64>) -
             for i in 0..n {
                 k[(i, i)] += sn2;
             }
-            let (c, jit) = chol(&format!("GP kernel matrix of output {a}"), &k, 1e-10 * (2.0 * hyp[(d, a)]).exp())?;
+            let (c, jit) = chol(
+                &format!("GP kernel matrix of output {a}"),
+                &k,
+                1e-10 * (2.0 * hyp[(d, a)]).exp(),
+            )?;
             Ok((c.solve(&targets.column(a).into_owned()), c.inverse(), jit))
         })
         .collect::<Result<_, GaussError>>()?;
@@ -142,17 +198,33 @@ pub fn full(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, hyp: &DMatrix<f64>) -
         ik.push(inv);
         jitter.push(j);
     }
-    Ok(GpSet { inputs: inputs.clone(), targets: targets.clone(), hyp: hyp.clone(), beta, ik, k: Vec::new(), jitter })
+    Ok(GpSet {
+        inputs: inputs.clone(),
+        targets: targets.clone(),
+        hyp: hyp.clone(),
+        beta,
+        ik,
+        k: Vec::new(),
+        jitter,
+    })
 }
 
 /// Greedy farthest-point selection of `m` rows of `x`, distances scaled by `scale` per column.
 pub fn farthest_points(x: &DMatrix<f64>, m: usize, scale: &[f64]) -> Vec<usize> {
     let (n, d) = x.shape();
-    let dist = |i: usize, j: usize| (0..d).map(|k| ((x[(i, k)] - x[(j, k)]) / scale[k]).powi(2)).sum::<f64>();
+    let dist = |i: usize, j: usize| {
+        (0..d)
+            .map(|k| ((x[(i, k)] - x[(j, k)]) / scale[k]).powi(2))
+            .sum::<f64>()
+    };
     let mut chosen = vec![0usize];
     let mut near: Vec<f64> = (0..n).map(|i| dist(i, 0)).collect();
     while chosen.len() < m.min(n) {
-        let (best, _) = near.iter().enumerate().fold((0, -1.0), |acc, (i, v)| if *v > acc.1 { (i, *v) } else { acc });
+        let (best, _) =
+            near.iter().enumerate().fold(
+                (0, -1.0),
+                |acc, (i, v)| if *v > acc.1 { (i, *v) } else { acc },
+            );
         chosen.push(best);
         for i in 0..n {
             near[i] = near[i].min(dist(i, best));
@@ -164,10 +236,17 @@ pub fn farthest_points(x: &DMatrix<f64>, m: usize, scale: &[f64]) -> Vec<usize> 
 /// FITC on `m` inducing inputs chosen by farthest-point sampling in length-scale units:
 /// Λ = diag(K_nn − Q_nn) + sn² I, Σ = (K_mm + K_mn Λ⁻¹ K_nm)⁻¹, β_m = Σ K_mn Λ⁻¹ y, and the
 /// inverse used for the predictive variance K_mm⁻¹ − Σ.
-pub fn fitc(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, hyp: &DMatrix<f64>, m: usize) -> Result<GpSet, GaussError> {
+pub fn fitc(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    hyp: &DMatrix<f64>,
+    m: usize,
+) -> Result<GpSet, GaussError> {
     let (n, d) = inputs.shape();
     let e = targets.ncols();
-    let scale: Vec<f64> = (0..d).map(|k| (0..e).map(|a| hyp[(k, a)].exp()).sum::<f64>() / e as f64).collect();
+    let scale: Vec<f64> = (0..d)
+        .map(|k| (0..e).map(|a| hyp[(k, a)].exp()).sum::<f64>() / e as f64)
+        .collect();
     let idx = farthest_points(inputs, m, &scale);
     let z = DMatrix::from_fn(idx.len(), d, |r, c| inputs[(idx[r], c)]);
     let mm = z.nrows();
@@ -178,9 +257,15 @@ pub fn fitc(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, hyp: &DMatrix<f64>, m
             let sn2 = (2.0 * hyp[(d + 1, a)]).exp();
             let kmm = kernel_matrix(&z, &z, hyp, a);
             let kmn = kernel_matrix(&z, inputs, hyp, a); // M x n
-            let (cmm, jit) = chol(&format!("inducing kernel matrix of output {a}"), &kmm, 1e-8 * sf2)?;
+            let (cmm, jit) = chol(
+                &format!("inducing kernel matrix of output {a}"),
+                &kmm,
+                1e-8 * sf2,
+            )?;
             let v = cmm.solve_mat(&kmn); // K_mm⁻¹ K_mn
-            let lam: Vec<f64> = (0..n).map(|i| (sf2 - kmn.column(i).dot(&v.column(i))).max(0.0) + sn2).collect();
+            let lam: Vec<f64> = (0..n)
+                .map(|i| (sf2 - kmn.column(i).dot(&v.column(i))).max(0.0) + sn2)
+                .collect();
             let mut kl = kmn.clone();
             for i in 0..n {
                 kl.column_mut(i).scale_mut(1.0 / lam[i]);
@@ -189,7 +274,11 @@ pub fn fitc(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, hyp: &DMatrix<f64>, m
             for i in 0..mm {
                 sinv[(i, i)] += jit;
             }
-            let (cs, _) = chol(&format!("FITC posterior precision of output {a}"), &sinv, 1e-10 * sf2)?;
+            let (cs, _) = chol(
+                &format!("FITC posterior precision of output {a}"),
+                &sinv,
+                1e-10 * sf2,
+            )?;
             let beta = cs.solve(&(&kl * targets.column(a)));
             let ik = cmm.inverse() - cs.inverse();
             Ok((beta, ik, jit))
@@ -202,5 +291,13 @@ pub fn fitc(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, hyp: &DMatrix<f64>, m
         ik.push(inv);
         jitter.push(j);
     }
-    Ok(GpSet { inputs: z, targets: DMatrix::zeros(mm, e), hyp: hyp.clone(), beta, ik, k: Vec::new(), jitter })
+    Ok(GpSet {
+        inputs: z,
+        targets: DMatrix::zeros(mm, e),
+        hyp: hyp.clone(),
+        beta,
+        ik,
+        k: Vec::new(),
+        jitter,
+    })
 }

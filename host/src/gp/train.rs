@@ -30,7 +30,13 @@ const POWER: i32 = 30;
 
 /// Negative log marginal likelihood of one output (plus curbs if given) and its gradient
 /// with respect to `lh` (written to `grad` if given).
-pub fn nlml(lh: &[f64], x: &DMatrix<f64>, y: &DVector<f64>, curb: Option<&Curb>, grad: Option<&mut [f64]>) -> Result<f64, GaussError> {
+pub fn nlml(
+    lh: &[f64],
+    x: &DMatrix<f64>,
+    y: &DVector<f64>,
+    curb: Option<&Curb>,
+    grad: Option<&mut [f64]>,
+) -> Result<f64, GaussError> {
     let (n, d) = x.shape();
     let il2: Vec<f64> = (0..d).map(|k| (-2.0 * lh[k]).exp()).collect();
     let (sf2, sn2) = ((2.0 * lh[d]).exp(), (2.0 * lh[d + 1]).exp());
@@ -54,7 +60,9 @@ pub fn nlml(lh: &[f64], x: &DMatrix<f64>, y: &DVector<f64>, curb: Option<&Curb>,
     }
     let (c, _) = chol("GP kernel matrix K + sn² I", &kn, 1e-10 * sf2)?;
     let alpha = c.solve(y);
-    let mut f = 0.5 * y.dot(&alpha) + 0.5 * c.log_det() + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+    let mut f = 0.5 * y.dot(&alpha)
+        + 0.5 * c.log_det()
+        + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
     if let Some(g) = grad {
         g.iter_mut().for_each(|v| *v = 0.0);
         let ik = c.inverse();
@@ -148,7 +156,15 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { max_evals: 500, warm_max_evals: 150, restarts: 0, snr: 1000.0, ls: 100.0, noise_floor_rel: 1e-4, seed: 1 }
+        TrainConfig {
+            max_evals: 500,
+            warm_max_evals: 150,
+            restarts: 0,
+            snr: 1000.0,
+            ls: 100.0,
+            noise_floor_rel: 1e-4,
+            seed: 1,
+        }
     }
 }
 
@@ -161,12 +177,26 @@ pub struct OutputFit {
 }
 
 /// Train one output's hyper-parameters from `start` (or pilco's initial values).
-pub fn train_output(x: &DMatrix<f64>, y: &DVector<f64>, x_std: &[f64], start: Option<&[f64]>, cfg: &TrainConfig, output: usize) -> Result<OutputFit, GaussError> {
+pub fn train_output(
+    x: &DMatrix<f64>,
+    y: &DVector<f64>,
+    x_std: &[f64],
+    start: Option<&[f64]>,
+    cfg: &TrainConfig,
+    output: usize,
+) -> Result<OutputFit, GaussError> {
     let y_std = column_std(&DMatrix::from_column_slice(y.len(), 1, y.as_slice()))[0];
-    let curb = Curb { snr: cfg.snr, ls: cfg.ls, std: x_std.to_vec(), noise_floor: cfg.noise_floor_rel * y_std };
+    let curb = Curb {
+        snr: cfg.snr,
+        ls: cfg.ls,
+        std: x_std.to_vec(),
+        noise_floor: cfg.noise_floor_rel * y_std,
+    };
     let init = initial_hyp(x_std, y_std);
     let (first, budget) = match start {
-        Some(s) if s.len() == init.len() && s.iter().all(|v| v.is_finite()) => (s.to_vec(), cfg.warm_max_evals),
+        Some(s) if s.len() == init.len() && s.iter().all(|v| v.is_finite()) => {
+            (s.to_vec(), cfg.warm_max_evals)
+        }
         _ => (init.clone(), cfg.max_evals),
     };
     let mut rng = Rng::with_stream(cfg.seed, output as u64);
@@ -177,7 +207,13 @@ pub fn train_output(x: &DMatrix<f64>, y: &DVector<f64>, x_std: &[f64], start: Op
     let mut best: Option<OutputFit> = None;
     let mut last_err = None;
     for s0 in starts {
-        let prm = LbfgsParams { max_evals: budget, max_iters: budget, gtol: 1e-6, ftol: 1e-10, ..Default::default() };
+        let prm = LbfgsParams {
+            max_evals: budget,
+            max_iters: budget,
+            gtol: 1e-6,
+            ftol: 1e-10,
+            ..Default::default()
+        };
         let out = minimize(
             |lh, g| match nlml(lh, x, y, Some(&curb), Some(g)) {
                 Ok(v) => v,
@@ -191,8 +227,17 @@ pub fn train_output(x: &DMatrix<f64>, y: &DVector<f64>, x_std: &[f64], start: Op
             |_, _| {},
         );
         if out.f.is_finite() && best.as_ref().is_none_or(|b| out.f < b.nlml) {
-            best = Some(OutputFit { lh: out.x, nlml: out.f, evals: out.evals });
+            best = Some(OutputFit {
+                lh: out.x,
+                nlml: out.f,
+                evals: out.evals,
+            });
         }
     }
-    best.ok_or_else(|| last_err.unwrap_or(GaussError::Invalid { what: format!("GP output {output}"), reason: "training found no finite likelihood".into() }))
+    best.ok_or_else(|| {
+        last_err.unwrap_or(GaussError::Invalid {
+            what: format!("GP output {output}"),
+            reason: "training found no finite likelihood".into(),
+        })
+    })
 }

@@ -25,7 +25,14 @@ pub struct LbfgsParams {
 
 impl Default for LbfgsParams {
     fn default() -> Self {
-        LbfgsParams { memory: 10, max_iters: 150, max_evals: 600, gtol: 1e-8, ftol: 1e-12, line_search: LineSearchParams::default() }
+        LbfgsParams {
+            memory: 10,
+            max_iters: 150,
+            max_evals: 600,
+            gtol: 1e-8,
+            ftol: 1e-12,
+            line_search: LineSearchParams::default(),
+        }
     }
 }
 
@@ -72,10 +79,18 @@ pub fn minimize(
     let mut evals = 1;
     let mut history = Vec::new();
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return Outcome { x, f: fx, iters: 0, evals, stop: Stop::NonFiniteStart, history };
+        return Outcome {
+            x,
+            f: fx,
+            iters: 0,
+            evals,
+            stop: Stop::NonFiniteStart,
+            history,
+        };
     }
     let m = prm.memory.max(1);
-    let (mut ss, mut ys, mut rhos): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ss, mut ys, mut rhos): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>) =
+        (Vec::new(), Vec::new(), Vec::new());
     let mut d = vec![0.0; n];
     let mut alpha = vec![0.0; m];
     let mut xt = vec![0.0; n];
@@ -147,7 +162,11 @@ pub fn minimize(
         );
         evals += res.evals;
         if !(res.step > 0.0) || !(res.f < fx) {
-            stop = if evals >= prm.max_evals { Stop::MaxEvaluations } else { Stop::LineSearchFailed };
+            stop = if evals >= prm.max_evals {
+                Stop::MaxEvaluations
+            } else {
+                Stop::LineSearchFailed
+            };
             break;
         }
         // Make sure the gradient at the accepted step is the one in `gt`.
@@ -191,7 +210,14 @@ pub fn minimize(
             break;
         }
     }
-    Outcome { x, f: fx, iters, evals, stop, history }
+    Outcome {
+        x,
+        f: fx,
+        iters,
+        evals,
+        stop,
+        history,
+    }
 }
 
 #[cfg(test)]
@@ -213,11 +239,23 @@ mod tests {
 
     #[test]
     fn finds_the_rosenbrock_minimum() {
-        let prm = LbfgsParams { max_iters: 1000, max_evals: 5000, ..Default::default() };
+        let prm = LbfgsParams {
+            max_iters: 1000,
+            max_evals: 5000,
+            ..Default::default()
+        };
         for n in [2, 10, 50] {
-            let x0: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { -1.2 } else { 1.0 }).collect();
+            let x0: Vec<f64> = (0..n)
+                .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
+                .collect();
             let out = minimize(rosenbrock, &x0, &prm, |_, _| {});
-            assert!(out.f < 1e-12, "n={n}: f = {} after {} iterations ({:?})", out.f, out.iters, out.stop);
+            assert!(
+                out.f < 1e-12,
+                "n={n}: f = {} after {} iterations ({:?})",
+                out.f,
+                out.iters,
+                out.stop
+            );
             assert!(out.x.iter().all(|v| (v - 1.0).abs() < 1e-5));
             assert!(out.history.windows(2).all(|w| w[1] <= w[0]), "not monotone");
         }
@@ -235,12 +273,20 @@ mod tests {
             (x[0] - 3.0).powi(2)
         };
         let out = minimize(f, &[-20.0], &LbfgsParams::default(), |_, _| {});
-        assert!((out.x[0] - 3.0).abs() < 1e-6, "x = {:?} ({:?})", out.x, out.stop);
+        assert!(
+            (out.x[0] - 3.0).abs() < 1e-6,
+            "x = {:?} ({:?})",
+            out.x,
+            out.stop
+        );
     }
 
     #[test]
     fn respects_the_evaluation_budget() {
-        let prm = LbfgsParams { max_evals: 25, ..Default::default() };
+        let prm = LbfgsParams {
+            max_evals: 25,
+            ..Default::default()
+        };
         let out = minimize(rosenbrock, &[-1.2, 1.0, -1.2, 1.0], &prm, |_, _| {});
         assert!(out.evals <= 26, "{} evaluations", out.evals);
         assert_eq!(out.stop, Stop::MaxEvaluations);
@@ -248,10 +294,15 @@ mod tests {
 
     #[test]
     fn reports_a_non_finite_start() {
-        let out = minimize(|_, g| {
-            g[0] = 0.0;
-            f64::INFINITY
-        }, &[1.0], &LbfgsParams::default(), |_, _| {});
+        let out = minimize(
+            |_, g| {
+                g[0] = 0.0;
+                f64::INFINITY
+            },
+            &[1.0],
+            &LbfgsParams::default(),
+            |_, _| {},
+        );
         assert_eq!(out.stop, Stop::NonFiniteStart);
     }
 }

@@ -17,7 +17,14 @@ pub struct LineSearchParams {
 
 impl Default for LineSearchParams {
     fn default() -> Self {
-        LineSearchParams { ftol: 1e-4, gtol: 0.9, xtol: 1e-12, stpmin: 1e-20, stpmax: 1e20, max_evals: 20 }
+        LineSearchParams {
+            ftol: 1e-4,
+            gtol: 0.9,
+            xtol: 1e-12,
+            stpmin: 1e-20,
+            stpmax: 1e20,
+            max_evals: 20,
+        }
     }
 }
 
@@ -61,7 +68,11 @@ fn dcstep(
         let r = p / q;
         let stpc = *stx + r * (*stp - *stx);
         let stpq = *stx + ((*dx / ((*fx - fp) / (*stp - *stx) + *dx)) / 2.0) * (*stp - *stx);
-        stpf = if (stpc - *stx).abs() < (stpq - *stx).abs() { stpc } else { stpc + (stpq - stpc) / 2.0 };
+        stpf = if (stpc - *stx).abs() < (stpq - *stx).abs() {
+            stpc
+        } else {
+            stpc + (stpq - stpc) / 2.0
+        };
         *brackt = true;
     } else if sgnd < 0.0 {
         let theta = 3.0 * (*fx - fp) / (*stp - *stx) + *dx + dp;
@@ -75,7 +86,11 @@ fn dcstep(
         let r = p / q;
         let stpc = *stp + r * (*stx - *stp);
         let stpq = *stp + (dp / (dp - *dx)) * (*stx - *stp);
-        stpf = if (stpc - *stp).abs() > (stpq - *stp).abs() { stpc } else { stpq };
+        stpf = if (stpc - *stp).abs() > (stpq - *stp).abs() {
+            stpc
+        } else {
+            stpq
+        };
         *brackt = true;
     } else if dp.abs() < dx.abs() {
         let theta = 3.0 * (*fx - fp) / (*stp - *stx) + *dx + dp;
@@ -96,11 +111,23 @@ fn dcstep(
         };
         let stpq = *stp + (dp / (dp - *dx)) * (*stx - *stp);
         if *brackt {
-            let mut f = if (stpc - *stp).abs() < (stpq - *stp).abs() { stpc } else { stpq };
-            f = if *stp > *stx { f.min(*stp + 0.66 * (*sty - *stp)) } else { f.max(*stp + 0.66 * (*sty - *stp)) };
+            let mut f = if (stpc - *stp).abs() < (stpq - *stp).abs() {
+                stpc
+            } else {
+                stpq
+            };
+            f = if *stp > *stx {
+                f.min(*stp + 0.66 * (*sty - *stp))
+            } else {
+                f.max(*stp + 0.66 * (*sty - *stp))
+            };
             stpf = f;
         } else {
-            let f = if (stpc - *stp).abs() > (stpq - *stp).abs() { stpc } else { stpq };
+            let f = if (stpc - *stp).abs() > (stpq - *stp).abs() {
+                stpc
+            } else {
+                stpq
+            };
             stpf = f.min(stpmax).max(stpmin);
         }
     } else if *brackt {
@@ -138,7 +165,13 @@ fn dcstep(
 
 /// Search along a descent direction. `phi(a)` returns (f, f') at step a; `f0`, `g0` are the
 /// values at a = 0 (`g0 < 0`); `stp` is the first trial step.
-pub fn more_thuente(mut phi: impl FnMut(f64) -> (f64, f64), f0: f64, g0: f64, stp: f64, prm: &LineSearchParams) -> LineSearchResult {
+pub fn more_thuente(
+    mut phi: impl FnMut(f64) -> (f64, f64),
+    f0: f64,
+    g0: f64,
+    stp: f64,
+    prm: &LineSearchParams,
+) -> LineSearchResult {
     let (xtrapl, xtrapu) = (1.1, 4.0);
     let mut stp = stp.clamp(prm.stpmin, prm.stpmax);
     let mut stpmax = prm.stpmax;
@@ -150,7 +183,13 @@ pub fn more_thuente(mut phi: impl FnMut(f64) -> (f64, f64), f0: f64, g0: f64, st
     let (mut stx, mut fx, mut gx) = (0.0, f0, g0);
     let (mut sty, mut fy, mut gy): (f64, f64, f64) = (0.0, f0, g0);
     let (mut stmin, mut stmax) = (0.0, stp + xtrapu * stp);
-    let mut best = LineSearchResult { step: 0.0, f: f0, g: g0, evals: 0, converged: false };
+    let mut best = LineSearchResult {
+        step: 0.0,
+        f: f0,
+        g: g0,
+        evals: 0,
+        converged: false,
+    };
     for evals in 1..=prm.max_evals {
         let (f, g) = phi(stp);
         best.evals = evals;
@@ -164,16 +203,30 @@ pub fn more_thuente(mut phi: impl FnMut(f64) -> (f64, f64), f0: f64, g0: f64, st
             continue;
         }
         if f < best.f {
-            best = LineSearchResult { step: stp, f, g, evals, converged: false };
+            best = LineSearchResult {
+                step: stp,
+                f,
+                g,
+                evals,
+                converged: false,
+            };
         }
         let ftest = f0 + stp * gtest;
         if stage1 && f <= ftest && g >= 0.0 {
             stage1 = false;
         }
         if f <= ftest && g.abs() <= prm.gtol * (-g0) {
-            return LineSearchResult { step: stp, f, g, evals, converged: true };
+            return LineSearchResult {
+                step: stp,
+                f,
+                g,
+                evals,
+                converged: true,
+            };
         }
-        if (brackt && (stp <= stmin || stp >= stmax)) || (brackt && stmax - stmin <= prm.xtol * stmax) {
+        if (brackt && (stp <= stmin || stp >= stmax))
+            || (brackt && stmax - stmin <= prm.xtol * stmax)
+        {
             break;
         }
         if stp >= stpmax && f <= ftest && g <= gtest {
@@ -186,13 +239,39 @@ pub fn more_thuente(mut phi: impl FnMut(f64) -> (f64, f64), f0: f64, g0: f64, st
             let (mut fxm, mut fym) = (fx - stx * gtest, fy - sty * gtest);
             let (mut gxm, mut gym) = (gx - gtest, gy - gtest);
             let fm = f - stp * gtest;
-            dcstep(&mut stx, &mut fxm, &mut gxm, &mut sty, &mut fym, &mut gym, &mut stp, fm, g - gtest, &mut brackt, stmin, stmax);
+            dcstep(
+                &mut stx,
+                &mut fxm,
+                &mut gxm,
+                &mut sty,
+                &mut fym,
+                &mut gym,
+                &mut stp,
+                fm,
+                g - gtest,
+                &mut brackt,
+                stmin,
+                stmax,
+            );
             fx = fxm + stx * gtest;
             fy = fym + sty * gtest;
             gx = gxm + gtest;
             gy = gym + gtest;
         } else {
-            dcstep(&mut stx, &mut fx, &mut gx, &mut sty, &mut fy, &mut gy, &mut stp, f, g, &mut brackt, stmin, stmax);
+            dcstep(
+                &mut stx,
+                &mut fx,
+                &mut gx,
+                &mut sty,
+                &mut fy,
+                &mut gy,
+                &mut stp,
+                f,
+                g,
+                &mut brackt,
+                stmin,
+                stmax,
+            );
         }
         if brackt {
             if (sty - stx).abs() >= 0.66 * width1 {
@@ -207,7 +286,9 @@ pub fn more_thuente(mut phi: impl FnMut(f64) -> (f64, f64), f0: f64, g0: f64, st
             stmax = stp + xtrapu * (stp - stx);
         }
         stp = stp.clamp(prm.stpmin, stpmax);
-        if (brackt && (stp <= stmin || stp >= stmax)) || (brackt && stmax - stmin <= prm.xtol * stmax) {
+        if (brackt && (stp <= stmin || stp >= stmax))
+            || (brackt && stmax - stmin <= prm.xtol * stmax)
+        {
             stp = stx;
         }
     }

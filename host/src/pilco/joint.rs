@@ -50,7 +50,13 @@ fn set_rows(a: &mut DMatrix<f64>, idx: &[usize], v: &DMatrix<f64>) {
 
 impl Joint {
     /// A joint vector of F entries whose first D0 are the input x0 ~ N(m0, s0).
-    pub fn new(m0: &DVector<f64>, s0: &DMatrix<f64>, f: usize, n_params: usize, want_jac: bool) -> Self {
+    pub fn new(
+        m0: &DVector<f64>,
+        s0: &DMatrix<f64>,
+        f: usize,
+        n_params: usize,
+        want_jac: bool,
+    ) -> Self {
         let d0 = m0.len();
         let mut m = DVector::zeros(f);
         let mut s = DMatrix::zeros(f, f);
@@ -82,7 +88,10 @@ impl Joint {
 
     /// The Gaussian of entries `i`.
     pub fn marginal(&self, i: &[usize]) -> (DVector<f64>, DMatrix<f64>) {
-        (DVector::from_fn(i.len(), |r, _| self.m[i[r]]), DMatrix::from_fn(i.len(), i.len(), |r, c| self.s[(i[r], i[c])]))
+        (
+            DVector::from_fn(i.len(), |r, _| self.m[i[r]]),
+            DMatrix::from_fn(i.len(), i.len(), |r, c| self.s[(i[r], i[c])]),
+        )
     }
 
     /// Append block `b`, computed from entries `i`, as entries `k`; the entries before `k`
@@ -112,13 +121,24 @@ impl Joint {
             }
         }
         let Some(jac) = self.jac.as_mut() else { return };
-        let bj = b.jac.as_ref().expect("block Jacobians are required when the joint has Jacobians");
+        let bj = b
+            .jac
+            .as_ref()
+            .expect("block Jacobians are required when the joint has Jacobians");
         let (mdm_i, mds_i) = (rows(&jac.mdm, i), rows(&jac.mds, i));
         let (sdm_ii, sds_ii) = (rows(&jac.sdm, &ii), rows(&jac.sds, &ii));
         set_rows(&mut jac.mdm, k, &(&bj.dm_dm * &mdm_i + &bj.dm_ds * &sdm_ii));
         set_rows(&mut jac.mds, k, &(&bj.dm_dm * &mds_i + &bj.dm_ds * &sds_ii));
-        set_rows(&mut jac.sdm, &kk, &(&bj.ds_dm * &mdm_i + &bj.ds_ds * &sdm_ii));
-        set_rows(&mut jac.sds, &kk, &(&bj.ds_dm * &mds_i + &bj.ds_ds * &sds_ii));
+        set_rows(
+            &mut jac.sdm,
+            &kk,
+            &(&bj.ds_dm * &mdm_i + &bj.ds_ds * &sdm_ii),
+        );
+        set_rows(
+            &mut jac.sds,
+            &kk,
+            &(&bj.ds_dm * &mds_i + &bj.ds_ds * &sds_ii),
+        );
         let dcdm = &bj.dc_dm * &mdm_i + &bj.dc_ds * &sdm_ii;
         let dcds = &bj.dc_dm * &mds_i + &bj.dc_ds * &sds_ii;
         let dcdp = if own_params {
@@ -130,13 +150,23 @@ impl Joint {
         } else {
             let (mdp_i, sdp_ii) = (rows(&jac.mdp, i), rows(&jac.sdp, &ii));
             set_rows(&mut jac.mdp, k, &(&bj.dm_dm * &mdp_i + &bj.dm_ds * &sdp_ii));
-            set_rows(&mut jac.sdp, &kk, &(&bj.ds_dm * &mdp_i + &bj.ds_ds * &sdp_ii));
+            set_rows(
+                &mut jac.sdp,
+                &kk,
+                &(&bj.ds_dm * &mdp_i + &bj.ds_ds * &sdp_ii),
+            );
             &bj.dc_dm * &mdp_i + &bj.dc_ds * &sdp_ii
         };
         // vec(q) = (I_k ⊗ S_ji) vec(C): dq = (I ⊗ S_ji) dC + (Cᵀ ⊗ I_j) d vec(S_ji)
         let ss = DMatrix::<f64>::identity(k.len(), k.len()).kronecker(&sji);
-        let cc = b.c.transpose().kronecker(&DMatrix::<f64>::identity(j.len(), j.len()));
-        for (mat, dc) in [(&mut jac.sdm, &dcdm), (&mut jac.sds, &dcds), (&mut jac.sdp, &dcdp)] {
+        let cc =
+            b.c.transpose()
+                .kronecker(&DMatrix::<f64>::identity(j.len(), j.len()));
+        for (mat, dc) in [
+            (&mut jac.sdm, &dcdm),
+            (&mut jac.sds, &dcds),
+            (&mut jac.sdp, &dcdp),
+        ] {
             let v = &ss * dc + &cc * rows(mat, &ji);
             set_rows(mat, &jk, &v);
             set_rows(mat, &kj, &v);

@@ -12,7 +12,13 @@ use pilco_gauss::{DMatrix, DVector, Moments, loss_sat};
 /// A policy's control moments for a Gaussian state, with Jacobians w.r.t. m, s and p.
 pub trait PolicyModel {
     fn n_params(&self) -> usize;
-    fn moments(&mut self, p: &[f64], m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments>;
+    fn moments(
+        &mut self,
+        p: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> Result<Moments>;
 }
 
 /// A cost's moments: `m[0]` = E[c], `s[0]` = Var[c], Jacobians `dm_dm`, `dm_ds` (and `ds_*`).
@@ -24,14 +30,31 @@ impl PolicyModel for PolicyPlugin {
     fn n_params(&self) -> usize {
         self.param_count()
     }
-    fn moments(&mut self, p: &[f64], m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments> {
-        Ok(PolicyPlugin::moments(self, p, m.as_slice(), s.as_slice(), want_jac)?)
+    fn moments(
+        &mut self,
+        p: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> Result<Moments> {
+        Ok(PolicyPlugin::moments(
+            self,
+            p,
+            m.as_slice(),
+            s.as_slice(),
+            want_jac,
+        )?)
     }
 }
 
 impl CostModel for CostPlugin {
     fn expected(&mut self, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments> {
-        Ok(CostPlugin::expected(self, m.as_slice(), s.as_slice(), want_jac)?)
+        Ok(CostPlugin::expected(
+            self,
+            m.as_slice(),
+            s.as_slice(),
+            want_jac,
+        )?)
     }
 }
 
@@ -61,7 +84,13 @@ impl PolicyModel for NativeRbf {
     fn n_params(&self) -> usize {
         self.ctrl.n_params()
     }
-    fn moments(&mut self, p: &[f64], m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments> {
+    fn moments(
+        &mut self,
+        p: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> Result<Moments> {
         Ok(self.prepared(p)?.moments(m, s, want_jac)?)
     }
 }
@@ -86,7 +115,12 @@ pub struct Dynamics {
 impl Dynamics {
     /// Moments of Δx for [x; u] ~ N(m, s), with the GP's model uncertainty (pilco gp0d).
     pub fn moments(&self, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments> {
-        let opt = MomentOptions { model_variance: true, jacobians: want_jac, param_jacobians: false, jitter: 0.0 };
+        let opt = MomentOptions {
+            model_variance: true,
+            jacobians: want_jac,
+            param_jacobians: false,
+            jitter: 0.0,
+        };
         Ok(gp_moments(&self.gp, m, s, &opt)?.0)
     }
 }

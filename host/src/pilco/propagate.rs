@@ -42,11 +42,24 @@ pub fn propagate(
 ) -> Result<Step> {
     let d = m.len();
     let np = policy.n_params();
-    ensure!(p.len() == np, "policy parameters have length {}, the policy expects {np}", p.len());
+    ensure!(
+        p.len() == np,
+        "policy parameters have length {}, the policy expects {np}",
+        p.len()
+    );
     let pol = policy.moments(p, m, s, want_jac)?;
     let u = pol.m.len();
-    ensure!(dynamics.gp.d() == d + u, "the dynamics GP takes {} inputs, but state + control is {}", dynamics.gp.d(), d + u);
-    ensure!(dynamics.gp.e() == d, "the dynamics GP predicts {} outputs, the state has {d}", dynamics.gp.e());
+    ensure!(
+        dynamics.gp.d() == d + u,
+        "the dynamics GP takes {} inputs, but state + control is {}",
+        dynamics.gp.d(),
+        d + u
+    );
+    ensure!(
+        dynamics.gp.e() == d,
+        "the dynamics GP predicts {} outputs, the state has {d}",
+        dynamics.gp.e()
+    );
     let f = 2 * d + u;
     let mut joint = Joint::new(m, s, f, np, want_jac);
     let xi: Vec<usize> = (0..d).collect();
@@ -63,7 +76,10 @@ pub fn propagate(
     let mut s_next = DMatrix::zeros(d, d);
     for a in 0..d {
         for b in 0..d {
-            s_next[(a, b)] = pick(a).iter().flat_map(|&x| pick(b).map(|y| joint.s[(x, y)])).sum();
+            s_next[(a, b)] = pick(a)
+                .iter()
+                .flat_map(|&x| pick(b).map(|y| joint.s[(x, y)]))
+                .sum();
         }
     }
     let s_next = (&s_next + s_next.transpose()) * 0.5;
@@ -107,5 +123,11 @@ pub fn propagate(
         sym_cols(&mut sj.ds_ds, d);
         sj
     });
-    Ok(Step { m: m_next, s: s_next, u_mean: pol.m.clone(), u_cov: pol.s.clone(), jac })
+    Ok(Step {
+        m: m_next,
+        s: s_next,
+        u_mean: pol.m.clone(),
+        u_cov: pol.s.clone(),
+        jac,
+    })
 }

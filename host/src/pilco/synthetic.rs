@@ -3,9 +3,9 @@
 
 use super::models::{Dynamics, NativeRbf};
 use crate::gp::{GpConfig, fit};
+use pilco_gauss::DMatrix;
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::rng::Rng;
-use pilco_gauss::DMatrix;
 
 /// One exact zero-order-hold step of m dv/dt = −c v + u (m = 0.5, c = 0.1, dt = 0.1).
 pub fn zoh(x: [f64; 2], u: f64) -> [f64; 2] {
@@ -13,7 +13,10 @@ pub fn zoh(x: [f64; 2], u: f64) -> [f64; 2] {
     let a = c / m;
     let phi1 = -(-a * dt).exp_m1() / a;
     let phi2 = (dt - phi1) / a;
-    [x[0] + x[1] * phi1 + u / m * phi2, x[1] * (-a * dt).exp() + u / m * phi1]
+    [
+        x[0] + x[1] * phi1 + u / m * phi2,
+        x[1] * (-a * dt).exp() + u / m * phi1,
+    ]
 }
 
 /// `n` random transitions (inputs [x, v, u], targets Δx) with target noise `noise`.
@@ -45,7 +48,12 @@ pub fn dynamics(n: usize, seed: u64, noise: f64, cfg: &GpConfig) -> Dynamics {
 /// An RBF policy over [position, velocity] with smooth pseudo-targets (well conditioned),
 /// u_max = 4.
 pub fn policy(nb: usize, seed: u64) -> (NativeRbf, Vec<f64>) {
-    let c = RbfController { d: 2, e: 1, nb, umax: vec![4.0] };
+    let c = RbfController {
+        d: 2,
+        e: 1,
+        nb,
+        umax: vec![4.0],
+    };
     let mut rng = Rng::new(seed);
     let mut p = vec![0.0; c.n_params()];
     let [_, oi, ot] = c.offsets();

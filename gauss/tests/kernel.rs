@@ -1,0 +1,135 @@
+//! The optimised n² kernel (chunked, symmetric, parallel row blocks) against a plain double loop.
+
+use nalgebra::{DMatrix, DVector};
+use pilco_gauss::kernel::{KernelInput, pair_kernel};
+use pilco_gauss::rng::Rng;
+
+fn naive(
+    inp: &KernelInput<'_>,
+) -> (
+    f64,
+    Vec<f64>,
+    Vec<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    Vec<f64>,
+    Vec<f64>,
+) {
+    let n = inp.alpha.len();
+    let d = inp.u.ncols();
+    let (mut r, mut c, mut qb, mut qtb) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut gnu, mut gtnu) = (DMatrix::zeros(n, d), DMatrix::zeros(n, d));
+    let mut sum = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            let e = inp.alpha[i]
+                + inp.gamma[j]
+                + (0..d).map(|k| inp.u[(i, k)] * inp.xi[(j, k)]).sum::<f64>();
+            let q = e.exp();
+            let g = (inp.wa[i] * inp.wb[j] - inp.ik.map_or(0.0, |m| m[(i, j)])) * q;
+            sum += g;
+            r[i] += g;
+            c[j] += g;
+            qb[i] += q * inp.wb[j];
+            qtb[j] += q * inp.wa[i];
+            for k in 0..d {
+                gnu[(i, k)] += g * inp.nu[(j, k)];
+                gtnu[(j, k)] += g * inp.nu[(i, k)];
+            }
+        }
+    }
+    (sum, r, c, gnu, gtnu, qb, qtb)
+}
+
+fn close(what: &str, a: &[f64], b: &[f64]) {
+    let scale = b.iter().fold(1e-300f64, |m, x| m.max(x.abs()));
+    let err = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(
+        err <= 1e-11 * scale,
+        "{what}: max diff {err:.2e} (scale {scale:.2e})"
+    );
+}
+
+#[test]
+fn optimised_kernel_matches_a_plain_loop() {
+    let mut rng = Rng::new(12);
+    for (n, d, symmetric, with_ik) in [
+        (37, 2, false, false),
+        (300, 3, true, true),
+        (301, 3, false, false),
+        (250, 2, true, false),
+        (9, 4, true, true),
+    ] {
+        let nu = DMatrix::from_fn(n, d, |_, _| rng.normal());
+        let ia: Vec<f64> = (0..d).map(|_| rng.range(0.3, 1.0)).collect();
+        let ib: Vec<f64> = if symmetric {
+            ia.clone()
+        } else {
+            (0..d).map(|_| rng.range(0.3, 1.0)).collect()
+        };
+        let zeta = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ia[k]);
+        let xi = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ib[k]);
+        let omega = DMatrix::from_fn(d, d, |i, j| if i == j { 0.3 } else { 0.05 });
+        let u = &zeta * &omega;
+        let alpha: Vec<f64> = (0..n)
+            .map(|i| -0.5 * (0..d).map(|k| nu[(i, k)].powi(2) * ia[k]).sum::<f64>())
+            .collect();
+        let gamma: Vec<f64> = if symmetric {
+            alpha.clone()
+        } else {
+            (0..n)
+                .map(|i| -0.5 * (0..d).map(|k| nu[(i, k)].powi(2) * ib[k]).sum::<f64>())
+                .collect()
+        };
+        let wa: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let wb: Vec<f64> = if symmetric {
+            wa.clone()
+        } else {
+            (0..n).map(|_| rng.normal()).collect()
+        };
+        let a = DMatrix::from_fn(n, n, |_, _| 0.1 * rng.normal());
+        let ikm = &a * a.transpose();
+        let inp = KernelInput {
+            alpha: &alpha,
+            gamma: &gamma,
+            u: &u,
+            xi: &xi,
+            nu: &nu,
+            wa: &wa,
+            wb: &wb,
+            ik: with_ik.then_some(&ikm),
+            symmetric,
+            reductions: true,
+            qb: true,
+        };
+        let out = pair_kernel(&inp);
+        let (sum, r, c, gnu, gtnu, qb, qtb) = naive(&inp);
+        let tag = format!("n={n} d={d} sym={symmetric}");
+        close(&format!("{tag} sum"), &[out.sum], &[sum]);
+        close(&format!("{tag} r"), out.r.as_slice(), &r);
+        close(&format!("{tag} c"), out.cc.as_slice(), &c);
+        close(&format!("{tag} G nu"), out.gnu.as_slice(), gnu.as_slice());
+        close(
+            &format!("{tag} G' nu"),
+            out.gtnu.as_slice(),
+            gtnu.as_slice(),
+        );
+        let (q1, q2) = out.qb.unwrap();
+        close(&format!("{tag} Q wb"), q1.as_slice(), &qb);
+        close(&format!("{tag} Q' wa"), q2.as_slice(), &qtb);
+        let plain = pair_kernel(&KernelInput {
+            reductions: false,
+            qb: false,
+            ..inp
+        });
+        close(
+            &format!("{tag} sum without reductions"),
+            &[plain.sum],
+            &[sum],
+        );
+        let _ = DVector::<f64>::zeros(0);
+    }
+}
