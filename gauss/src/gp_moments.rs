@@ -35,6 +35,9 @@ pub struct MomentOptions {
     pub param_jacobians: bool,
     /// Added to the diagonal of the output covariance (gp2d uses 1e-6; gp0d none).
     pub jitter: f64,
+    /// With `param_jacobians`: treat β as free parameters (an RBF network's weights), so the
+    /// `*_dt` Jacobians are with respect to β and nothing is chained through (K + sn² I)⁻¹.
+    pub beta_free: bool,
 }
 
 /// Per-output first-moment quantities (also used by the parameter Jacobians).
@@ -69,6 +72,8 @@ pub(crate) struct PairStats {
     pub gtnu: DMatrix<f64>,
     /// Q β_b and Qᵀ β_a (parameter Jacobians only), n each.
     pub qb: Option<(DVector<f64>, DVector<f64>)>,
+    /// Σ_ij iK_ij Q_ij of the model-uncertainty term (0 without it).
+    pub ikq: f64,
 }
 
 /// Per-pair geometry.
@@ -214,6 +219,7 @@ pub(crate) fn pair_moments(
         gnu: out.gnu,
         gtnu: out.gtnu,
         qb: out.qb,
+        ikq: out.ikq,
     };
     Ok(Pair {
         a,
@@ -261,7 +267,10 @@ pub fn gp_moments(
         let mut v = p.stats.sum;
         if p.a == p.b {
             if opt.model_variance {
-                v += gp.sf2(p.a);
+                // E[σ²(x)] = sf² − Σ iK∘Q is non-negative; rounding in the sum (iK's entries
+                // reach 1/sn²) can make it slightly negative, which is clipped to 0.
+                let model = gp.sf2(p.a) - p.stats.ikq;
+                v += gp.sf2(p.a) + (-model).max(0.0);
             }
             v += opt.jitter;
         }
@@ -275,7 +284,13 @@ pub fn gp_moments(
         None
     };
     let pjac = if opt.param_jacobians {
-        Some(crate::gp_params::param_jacobians(gp, &nu, &firsts, &pairs)?)
+        Some(crate::gp_params::param_jacobians(
+            gp,
+            &nu,
+            &firsts,
+            &pairs,
+            opt.beta_free,
+        )?)
     } else {
         None
     };

@@ -236,6 +236,7 @@ pub(crate) fn param_jacobians(
     nu: &DMatrix<f64>,
     firsts: &[First],
     pairs: &[Pair],
+    beta_free: bool,
 ) -> Result<ParamJacobians, GaussError> {
     let (n, d, e) = (gp.n(), gp.d(), gp.e());
     let (ni, nt, nh) = (n * d, n * e, (d + 2) * e);
@@ -283,7 +284,12 @@ pub(crate) fn param_jacobians(
         parts.push(p);
         rows.push((1, vec_index(a, b, e), (a != b).then(|| vec_index(b, a, e))));
     }
-    let chained = chain_all(gp, &parts)?;
+    let chained = if beta_free {
+        // β are the parameters: the explicit partials are the whole story.
+        parts.into_iter().map(|p| (p.gx, p.gb, p.gh)).collect()
+    } else {
+        chain_all(gp, &parts)?
+    };
     for ((kind, row, mirror), r) in rows.into_iter().zip(chained.iter()) {
         let (di, dt, dh) = match kind {
             0 => (&mut j.dm_di, &mut j.dm_dt, &mut j.dm_dh),

@@ -41,6 +41,8 @@ pub struct KernelOutput {
     pub gnu: DMatrix<f64>,
     pub gtnu: DMatrix<f64>,
     pub qb: Option<(DVector<f64>, DVector<f64>)>,
+    /// Σ_ij iK_ij Q_ij (0 without iK): the model-uncertainty part of the sum.
+    pub ikq: f64,
 }
 
 /// Accumulators of a block of rows.
@@ -51,6 +53,7 @@ struct Acc {
     gtnu: Vec<f64>, // n x d column-major
     qb: Vec<f64>,
     qtb: Vec<f64>,
+    ikq: f64,
 }
 
 impl Acc {
@@ -62,6 +65,7 @@ impl Acc {
             gtnu: vec![0.0; n * d],
             qb: vec![0.0; n],
             qtb: vec![0.0; n],
+            ikq: 0.0,
         }
     }
     #[cfg(feature = "parallel")]
@@ -78,6 +82,7 @@ impl Acc {
                 *x += y;
             }
         }
+        self.ikq += o.ikq;
     }
 }
 
@@ -140,6 +145,8 @@ fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &mut Acc) {
         let mut row_qb = 0.0;
         let mut row_gnu = [0.0f64; 16];
         let mut diag = (0.0, 0.0);
+        let mut row_ikq = 0.0;
+        let mut diag_ikq = 0.0;
         // Columns in tiles that stay in L1 while the loops below pass over them.
         let mut t0 = s0;
         while t0 < n {
@@ -159,6 +166,10 @@ fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &mut Acc) {
             match inp.ik {
                 Some(mat) => {
                     let c = &mat.as_slice()[i * n + t0..i * n + t1];
+                    row_ikq += dot(c, q);
+                    if t0 == i && inp.symmetric {
+                        diag_ikq = c[0] * q[0];
+                    }
                     for ((gj, qj), (wj, cj)) in
                         g.iter_mut().zip(q.iter()).zip(inp.wb[t0..t1].iter().zip(c))
                     {
@@ -212,6 +223,11 @@ fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &mut Acc) {
             t0 = t1;
         }
         acc.r[i] += row_sum;
+        acc.ikq += if inp.symmetric {
+            2.0 * row_ikq - diag_ikq
+        } else {
+            row_ikq
+        };
         if inp.symmetric {
             acc.r[i] -= diag.0; // the diagonal was counted as row and as column
         }
@@ -239,6 +255,7 @@ pub fn pair_kernel(inp: &KernelInput<'_>) -> KernelOutput {
     let n = inp.alpha.len();
     let d = inp.u.ncols();
     let acc = run_blocks(inp, n, d);
+    let acc_ikq = acc.ikq;
     let r = DVector::from_vec(acc.r);
     let sum = r.sum();
     let gnu = DMatrix::from_vec(n, d, acc.gnu);
@@ -263,19 +280,22 @@ pub fn pair_kernel(inp: &KernelInput<'_>) -> KernelOutput {
         gnu,
         gtnu,
         qb,
+        ikq: acc_ikq,
     }
 }
 
 #[cfg(feature = "parallel")]
 fn run_blocks(inp: &KernelInput<'_>, n: usize, d: usize) -> Acc {
     use rayon::prelude::*;
-    if n < 128 || rayon::current_num_threads() < 2 {
+    if n < 128 {
         let mut acc = Acc::new(n, d);
         block(inp, 0..n, &mut acc);
         return acc;
     }
     // Blocks of rows with about equal work (a symmetric pair visits n − i entries in row i).
-    let parts = 4 * rayon::current_num_threads();
+    // A fixed number of blocks, whatever the number of threads, so that sums are formed in
+    // the same order on every machine.
+    let parts = 8;
     let mut bounds = vec![0usize];
     let total: f64 = if inp.symmetric {
         (n * (n + 1) / 2) as f64
@@ -297,22 +317,22 @@ fn run_blocks(inp: &KernelInput<'_>, n: usize, d: usize) -> Acc {
         bounds.push(n);
     }
     let ranges: Vec<std::ops::Range<usize>> = bounds.windows(2).map(|w| w[0]..w[1]).collect();
-    ranges
+    // One accumulator per block, summed in block order: the result does not depend on how
+    // the blocks were scheduled (runs are reproducible bit for bit).
+    let parts: Vec<Acc> = ranges
         .into_par_iter()
-        .fold(
-            || Acc::new(n, d),
-            |mut acc, r| {
-                block(inp, r, &mut acc);
-                acc
-            },
-        )
-        .reduce(
-            || Acc::new(n, d),
-            |mut a, b| {
-                a.add(&b);
-                a
-            },
-        )
+        .map(|r| {
+            let mut acc = Acc::new(n, d);
+            block(inp, r, &mut acc);
+            acc
+        })
+        .collect();
+    let mut it = parts.into_iter();
+    let mut total = it.next().expect("at least one block");
+    for p in it {
+        total.add(&p);
+    }
+    total
 }
 
 #[cfg(not(feature = "parallel"))]

@@ -1,13 +1,19 @@
-//! The squashed RBF controller of the study: pilco's `conCat(@congp, @gSat)`.
+//! The squashed RBF controller of the study, `u = u_max (9 sin v + sin 3v)/8` with
+//! `v(x) = Σ_i w_i exp(−½ (x−c_i)ᵀ Λ⁻¹ (x−c_i))` — pilco's `conCat(@congp, @gSat)` — in two
+//! parametrisations:
 //!
-//! `v(x) = Σ_i β_i exp(−½ (x−c_i)ᵀ Λ⁻¹ (x−c_i))` is the posterior mean of a GP with unit signal
-//! variance and noise std 0.01 (both fixed, as congp forces them) trained on pseudo-inputs
-//! (the centres c_i) and pseudo-targets; `u = u_max (9 sin v + sin 3v)/8`.
+//! * [`Parametrization::Weights`] (the study's form): the weights w are parameters.
+//!   `p = [vec(log l) (D x E); vec(centres) (n_b x D); vec(weights) (n_b x E)]`.
+//! * [`Parametrization::PseudoTargets`] (pilco's congp): v is the posterior mean of a GP with
+//!   unit signal variance and noise std 0.01 (forced) on pseudo-inputs (the centres) and
+//!   pseudo-targets t, so w = (K + 0.01² I)⁻¹ t. pilco's `unwrap(policy.p)`:
+//!   `p = [vec(hyp) ((D+2) x E); vec(inputs) (n_b x D); vec(targets) (n_b x E)]`, hyp column a
+//!   = [log l_1..log l_D; log sf; log sn]; the log sf and log sn entries are ignored and their
+//!   Jacobian columns are 0.
 //!
-//! Parameter vector (pilco's `unwrap(policy.p)`, fields alphabetical, each column-major):
-//! `p = [vec(hyp) ((D+2) x E); vec(inputs) (n_b x D); vec(targets) (n_b x E)]`, hyp column a =
-//! [log l_1..log l_D; log sf; log sn]. The log sf and log sn entries are ignored (forced to 0
-//! and log 0.01) and their Jacobian columns are 0.
+//! With pseudo-targets the map t → w is ill-conditioned (w reaches 1e3–1e4 for random
+//! targets), which makes the objective rough in p; the weights form is smooth and is the
+//! default of the shipped policy.
 
 use crate::concat::concat_squash;
 use crate::error::{GaussError, check_len};
@@ -17,32 +23,75 @@ use crate::moments::{Jacobians, Moments};
 use crate::squash::sat;
 use nalgebra::{DMatrix, DVector};
 
+/// How the parameter vector describes the network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Parametrization {
+    Weights,
+    PseudoTargets,
+}
+
 /// Shape of an RBF controller: state dimension D, control dimension E, n_b basis functions,
-/// and the squash amplitudes (length E).
+/// the squash amplitudes (length E) and the parametrisation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RbfController {
     pub d: usize,
     pub e: usize,
     pub nb: usize,
     pub umax: Vec<f64>,
+    pub param: Parametrization,
 }
 
 /// log(0.01): the noise std congp forces.
 pub const LOG_SN: f64 = -4.605_170_185_988_091;
 
 impl RbfController {
-    /// Number of parameters P = (D+2)E + n_b D + n_b E.
-    pub fn n_params(&self) -> usize {
-        (self.d + 2) * self.e + self.nb * self.d + self.nb * self.e
+    /// pilco's congp layout.
+    pub fn pilco(d: usize, e: usize, nb: usize, umax: Vec<f64>) -> Self {
+        RbfController {
+            d,
+            e,
+            nb,
+            umax,
+            param: Parametrization::PseudoTargets,
+        }
     }
 
-    /// Offsets of the three blocks (hyp, inputs, targets) in p.
+    /// The study's weights layout.
+    pub fn weights(d: usize, e: usize, nb: usize, umax: Vec<f64>) -> Self {
+        RbfController {
+            d,
+            e,
+            nb,
+            umax,
+            param: Parametrization::Weights,
+        }
+    }
+
+    /// Rows of the length-scale block: D+2 (pilco's hyp) or D.
+    fn hyp_rows(&self) -> usize {
+        match self.param {
+            Parametrization::PseudoTargets => self.d + 2,
+            Parametrization::Weights => self.d,
+        }
+    }
+
+    /// Number of parameters P.
+    pub fn n_params(&self) -> usize {
+        self.hyp_rows() * self.e + self.nb * self.d + self.nb * self.e
+    }
+
+    /// Offsets of the three blocks (length-scales, centres, targets or weights) in p.
     pub fn offsets(&self) -> [usize; 3] {
-        let h = (self.d + 2) * self.e;
+        let h = self.hyp_rows() * self.e;
         [0, h, h + self.nb * self.d]
     }
 
-    /// Split p into (hyp, inputs, targets), forcing log sf = 0 and log sn = log 0.01.
+    /// Offset in p of log l_k of output a.
+    pub fn lengthscale_index(&self, k: usize, a: usize) -> usize {
+        a * self.hyp_rows() + k
+    }
+
+    /// Split p into (hyp (D+2) x E, centres, targets-or-weights); log sf = 0 and log sn = log 0.01.
     pub fn unpack(
         &self,
         p: &[f64],
@@ -50,20 +99,34 @@ impl RbfController {
         check_len("policy parameters", p, self.n_params())?;
         crate::error::check_finite("policy parameters", p)?;
         let [_, oi, ot] = self.offsets();
-        let mut hyp = DMatrix::from_column_slice(self.d + 2, self.e, &p[..oi]);
+        let mut hyp = DMatrix::zeros(self.d + 2, self.e);
         for a in 0..self.e {
+            for k in 0..self.d {
+                hyp[(k, a)] = p[self.lengthscale_index(k, a)];
+            }
             hyp[(self.d, a)] = 0.0;
             hyp[(self.d + 1, a)] = LOG_SN;
         }
         let inputs = DMatrix::from_column_slice(self.nb, self.d, &p[oi..ot]);
-        let targets = DMatrix::from_column_slice(self.nb, self.e, &p[ot..]);
-        Ok((hyp, inputs, targets))
+        let last = DMatrix::from_column_slice(self.nb, self.e, &p[ot..]);
+        Ok((hyp, inputs, last))
     }
 
-    /// The GP whose mean is the unsquashed controller.
+    /// The network as a GP set (β = the weights).
     pub fn gp(&self, p: &[f64], inverse: bool) -> Result<GpSet, GaussError> {
-        let (hyp, inputs, targets) = self.unpack(p)?;
-        GpSet::new(inputs, targets, hyp, inverse)
+        let (hyp, inputs, last) = self.unpack(p)?;
+        match self.param {
+            Parametrization::PseudoTargets => GpSet::new(inputs, last, hyp, inverse),
+            Parametrization::Weights => Ok(GpSet {
+                targets: DMatrix::zeros(self.nb, self.e),
+                inputs,
+                hyp,
+                beta: last,
+                ik: Vec::new(),
+                k: Vec::new(),
+                jitter: vec![0.0; self.e],
+            }),
+        }
     }
 
     /// Factorise the network for parameters `p` once, for many calls with the same p.
@@ -137,11 +200,13 @@ impl Prepared {
         want_jac: bool,
     ) -> Result<Moments, GaussError> {
         let ctrl = &self.ctrl;
+        let beta_free = ctrl.param == Parametrization::Weights;
         let opt = MomentOptions {
             model_variance: false,
             jacobians: want_jac,
             param_jacobians: want_jac,
             jitter: 1e-6,
+            beta_free,
         };
         let (mut mo, pj) = gp_moments(&self.gp, m, s, &opt)?;
         if let (Some(j), Some(pj)) = (mo.jac.as_mut(), pj) {
@@ -153,14 +218,15 @@ impl Prepared {
                 (&mut full.ds_dp, &pj.ds_dh, &pj.ds_di, &pj.ds_dt),
                 (&mut full.dc_dp, &pj.dc_dh, &pj.dc_di, &pj.dc_dt),
             ] {
-                dst.columns_mut(0, oi).copy_from(h);
+                // Length-scales: column a(D+2)+k of the GP's hyp Jacobian.
+                for a in 0..e {
+                    for k in 0..d {
+                        dst.column_mut(ctrl.lengthscale_index(k, a))
+                            .copy_from(&h.column(a * (d + 2) + k));
+                    }
+                }
                 dst.columns_mut(oi, ot - oi).copy_from(i);
                 dst.columns_mut(ot, np - ot).copy_from(t);
-                for a in 0..e {
-                    let base = a * (d + 2);
-                    dst.column_mut(base + d).fill(0.0);
-                    dst.column_mut(base + d + 1).fill(0.0);
-                }
             }
             j.dm_dp = full.dm_dp;
             j.ds_dp = full.ds_dp;

@@ -112,6 +112,7 @@ fn gp_moments_with_model_variance_several_shapes() {
             jacobians: true,
             param_jacobians: false,
             jitter: 0.0,
+            beta_free: false,
         };
         let m: Vec<f64> = (0..d).map(|_| rng.normal()).collect();
         let s = random_cov(d, 0.5, &mut rng);
@@ -140,12 +141,7 @@ fn gp_moments_with_model_variance_several_shapes() {
 fn rbf_controller_all_parameters() {
     let mut rng = Rng::new(5);
     for (d, e, nb) in [(2, 1, 20), (3, 2, 15)] {
-        let c = RbfController {
-            d,
-            e,
-            nb,
-            umax: vec![3.0; e],
-        };
+        let c = RbfController::pilco(d, e, nb, vec![3.0; e]);
         let mut p = vec![0.0; c.n_params()];
         let [_, oi, ot] = c.offsets();
         for a in 0..e {
@@ -183,6 +179,47 @@ fn rbf_controller_all_parameters() {
             &m,
             s.as_slice(),
             1e-6,
+        );
+    }
+}
+
+#[test]
+fn rbf_controller_weights_parametrisation() {
+    // The study's form: weights are parameters; random weights are fine (no ill-conditioning).
+    let mut rng = Rng::new(6);
+    for (d, e, nb) in [(2, 1, 30), (3, 2, 12)] {
+        let c = RbfController::weights(d, e, nb, vec![4.0; e]);
+        let [_, oi, ot] = c.offsets();
+        let mut p = vec![0.0; c.n_params()];
+        for a in 0..e {
+            for k in 0..d {
+                p[c.lengthscale_index(k, a)] = rng.range(0.0, 0.7);
+            }
+        }
+        for v in p[oi..ot].iter_mut() {
+            *v = 1.5 * rng.normal();
+        }
+        for v in p[ot..].iter_mut() {
+            *v = 0.5 * rng.normal();
+        }
+        let m: Vec<f64> = (0..d).map(|_| rng.normal()).collect();
+        let s = random_cov(d, 0.3, &mut rng);
+        let f = |pp: &[f64], mm: &[f64], ss: &[f64]| {
+            c.moments(
+                pp,
+                &DVector::from_column_slice(mm),
+                &DMatrix::from_column_slice(d, d, ss),
+                true,
+            )
+            .unwrap()
+        };
+        check_block(
+            &format!("rbf weights D={d} E={e} nb={nb}"),
+            &f,
+            &p,
+            &m,
+            s.as_slice(),
+            1e-7,
         );
     }
 }

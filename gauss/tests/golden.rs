@@ -41,6 +41,7 @@ fn gp0d_matches_pilco() {
         jacobians: true,
         param_jacobians: false,
         jitter: 0.0,
+        beta_free: false,
     };
     for (k, case) in g["cases"].as_array().unwrap().iter().enumerate() {
         let (mo, _) = gp_moments(&gp, &vector(&case["m"]), &mat(&case["s"]), &opt).unwrap();
@@ -63,6 +64,7 @@ fn gp2d_matches_pilco_including_training_data_derivatives() {
         jacobians: true,
         param_jacobians: true,
         jitter: 1e-6,
+        beta_free: false,
     };
     let (mo, pj) = gp_moments(&gp, &vector(&g["m"]), &mat(&g["s"]), &opt).unwrap();
     check_moments(
@@ -100,12 +102,7 @@ fn congp_matches_pilco() {
     let g = load("congp.json");
     for (pi, pol) in g["policies"].as_array().unwrap().iter().enumerate() {
         let e = pol["E"].as_u64().unwrap() as usize;
-        let ctrl = RbfController {
-            d: 2,
-            e,
-            nb: 10,
-            umax: vec![1.0; e],
-        };
+        let ctrl = RbfController::pilco(2, e, 10, vec![1.0; e]);
         let p = vector(&pol["p_vec"]);
         for (k, case) in pol["cases"].as_array().unwrap().iter().enumerate() {
             let tag = format!("congp policy {pi} case {k}");
@@ -146,12 +143,7 @@ fn gsat_matches_pilco() {
 #[test]
 fn concat_congp_gsat_matches_pilco() {
     let g = load("conCat_congp_gSat.json");
-    let ctrl = RbfController {
-        d: 2,
-        e: 1,
-        nb: 10,
-        umax: vec![num(&g["maxU"])],
-    };
+    let ctrl = RbfController::pilco(2, 1, 10, vec![num(&g["maxU"])]);
     let p = vector(&g["p_vec"]);
     for (k, case) in g["cases"].as_array().unwrap().iter().enumerate() {
         let tag = format!("conCat case {k}");
@@ -213,12 +205,7 @@ fn loss_sat_matches_pilco() {
 #[test]
 fn rbf_act_equals_moments_at_zero_covariance() {
     let g = load("conCat_congp_gSat.json");
-    let ctrl = RbfController {
-        d: 2,
-        e: 1,
-        nb: 10,
-        umax: vec![4.0],
-    };
+    let ctrl = RbfController::pilco(2, 1, 10, vec![4.0]);
     let p = vector(&g["p_vec"]);
     for x in [[1.0, 0.5], [3.0, -1.0], [0.0, 0.0]] {
         let u = ctrl.act(p.as_slice(), &x).unwrap();

@@ -109,6 +109,23 @@ fn optimised_kernel_matches_a_plain_loop() {
         let (sum, r, c, gnu, gtnu, qb, qtb) = naive(&inp);
         let tag = format!("n={n} d={d} sym={symmetric}");
         close(&format!("{tag} sum"), &[out.sum], &[sum]);
+        let ikq: f64 = match inp.ik {
+            Some(m) => (0..n)
+                .map(|i| {
+                    (0..n)
+                        .map(|j| {
+                            m[(i, j)]
+                                * (inp.alpha[i]
+                                    + inp.gamma[j]
+                                    + (0..d).map(|k| inp.u[(i, k)] * inp.xi[(j, k)]).sum::<f64>())
+                                .exp()
+                        })
+                        .sum::<f64>()
+                })
+                .sum(),
+            None => 0.0,
+        };
+        close(&format!("{tag} iK.Q"), &[out.ikq], &[ikq]);
         close(&format!("{tag} r"), out.r.as_slice(), &r);
         close(&format!("{tag} c"), out.cc.as_slice(), &c);
         close(&format!("{tag} G nu"), out.gnu.as_slice(), gnu.as_slice());

@@ -133,6 +133,7 @@ fn gp_with_model_uncertainty() {
         jacobians: false,
         param_jacobians: false,
         jitter: 0.0,
+        beta_free: false,
     };
     let (mo, _) = gp_moments(&gp, &DVector::from_column_slice(&m), &s, &opt).unwrap();
     check("gp0d", &mo, &m, &s, &|x| posterior(&gp, x, true));
@@ -140,12 +141,7 @@ fn gp_with_model_uncertainty() {
 
 #[test]
 fn rbf_network_unsquashed_wide_input() {
-    let c = RbfController {
-        d: 2,
-        e: 1,
-        nb: 100,
-        umax: vec![4.0],
-    };
+    let c = RbfController::pilco(2, 1, 100, vec![4.0]);
     let mut rng = Rng::new(3);
     let mut p = vec![0.0; c.n_params()];
     let [_, oi, ot] = c.offsets();
@@ -202,12 +198,7 @@ fn squashes_and_saturating_cost() {
 fn squashed_rbf_controller_narrow_input() {
     // The squashed controller's moments assume a Gaussian unsquashed control (pilco conCat);
     // that holds for a narrow input, where they must agree with Monte Carlo.
-    let c = RbfController {
-        d: 2,
-        e: 1,
-        nb: 50,
-        umax: vec![4.0],
-    };
+    let c = RbfController::pilco(2, 1, 50, vec![4.0]);
     let mut rng = Rng::new(8);
     let mut p = vec![0.0; c.n_params()];
     let [_, oi, ot] = c.offsets();

@@ -11,3 +11,4 @@ pub mod optim;
 pub mod pilco;
 pub mod plugin;
 pub mod settings;
+pub mod study;

@@ -52,12 +52,7 @@ fn setup(g: &Value) -> (Dynamics, NativeRbf, NativeSaturating, Vec<f64>) {
         true,
     )
     .unwrap();
-    let ctrl = RbfController {
-        d: 2,
-        e: 1,
-        nb: 10,
-        umax: vec![g["policy_maxU"].as_f64().unwrap()],
-    };
+    let ctrl = RbfController::pilco(2, 1, 10, vec![g["policy_maxU"].as_f64().unwrap()]);
     let cost = NativeSaturating {
         z: vecd(&g["cost_z"]),
         w: mat(&g["cost_W"]),

@@ -131,6 +131,7 @@ fn predict(gp: &pilco_gauss::gp::GpSet, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
         jacobians: false,
         param_jacobians: false,
         jitter: 0.0,
+        beta_free: false,
     };
     let (mo, _) = gp_moments(
         gp,
@@ -215,6 +216,7 @@ fn sparse_model_agrees_with_the_full_one() {
         jacobians: false,
         param_jacobians: false,
         jitter: 0.0,
+        beta_free: false,
     };
     let m = DVector::from_vec(vec![0.5, -0.3, 0.2]);
     let s = DMatrix::from_diagonal(&DVector::from_vec(vec![0.1, 0.1, 0.05]));

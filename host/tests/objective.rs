@@ -47,7 +47,9 @@ fn gradient_matches_finite_differences() {
                 .j,
         ]
     };
-    let rep = fd::check(&j, &p, &ana, 1e-4);
+    // Step 1e-3: the discrepancy scales as 1/h below it (rounding noise of J ~1e-11), so this
+    // is where finite differences are most accurate here.
+    let rep = fd::check(&j, &p, &ana, 1e-3);
     assert!(
         rep.max_rel < 1e-6,
         "dJ/dp vs finite differences: rel {:.2e}, abs {:.2e} at {:?}",
@@ -71,6 +73,7 @@ fn one_step_matches_monte_carlo() {
         jacobians: false,
         param_jacobians: false,
         jitter: 0.0,
+        beta_free: false,
     };
     let l = s.clone().cholesky().unwrap().l();
     let mut rng = Rng::new(99);

@@ -63,12 +63,7 @@ fn benches(c: &mut Criterion) {
     let mut pol = PolicyPlugin::new(&rt, &file, sb.clone()).unwrap();
     pol.configure(&ctx(), &[]).unwrap();
     let p = pol.init_params(3).unwrap();
-    let native = RbfController {
-        d: 2,
-        e: 1,
-        nb: 100,
-        umax: vec![4.0],
-    };
+    let native = RbfController::weights(2, 1, 100, vec![4.0]);
     let prepared = native.prepare(&p).unwrap();
     let (m, s) = (vec![2.0, 1.0], vec![0.05, 0.01, 0.01, 0.08]);
     let (mv, sm) = (

@@ -2,6 +2,8 @@
 
 mod conform;
 mod inspect;
+mod optimum;
+pub mod run;
 
 use crate::plugin::{Runtime, Sandbox, default_cache_dir};
 use clap::{Args, Parser, Subcommand};
@@ -23,6 +25,12 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Check a plugin against its WIT interface's conformance suite.
     Conform(conform::ConformArgs),
+    /// Learn a policy for a plant (the seed study with only --plant).
+    Run(run::RunArgs),
+    /// Continue a run that was interrupted.
+    Resume(run::ResumeArgs),
+    /// The time optimum of the double integrator with friction, and its discrete-time minimum.
+    Optimum(optimum::OptimumArgs),
 }
 
 /// Sandbox and cache options shared by the commands that load plugins.
@@ -48,12 +56,17 @@ impl SandboxArgs {
         }
     }
     pub fn runtime(&self) -> anyhow::Result<Arc<Runtime>> {
-        Ok(Arc::new(Runtime::new(if self.no_cache {
-            None
-        } else {
-            default_cache_dir()
-        })?))
+        runtime(self.no_cache)
     }
+}
+
+/// The runtime, with the on-disk component cache unless `no_cache`.
+pub fn runtime(no_cache: bool) -> anyhow::Result<Arc<Runtime>> {
+    Ok(Arc::new(Runtime::new(if no_cache {
+        None
+    } else {
+        default_cache_dir()
+    })?))
 }
 
 /// Run the command; the exit code is 0 on success, 1 on errors, 2 when a check failed.
@@ -61,6 +74,9 @@ pub fn main(cli: Cli) -> i32 {
     let result = match cli.command {
         Command::Inspect(a) => inspect::run(a),
         Command::Conform(a) => conform::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Resume(a) => run::resume(a),
+        Command::Optimum(a) => optimum::run(a),
     };
     match result {
         Ok(code) => code,

@@ -120,6 +120,7 @@ impl Dynamics {
             jacobians: want_jac,
             param_jacobians: false,
             jitter: 0.0,
+            beta_free: false,
         };
         Ok(gp_moments(&self.gp, m, s, &opt)?.0)
     }

@@ -32,6 +32,31 @@ pub struct Step {
     pub jac: Option<StepJac>,
 }
 
+/// `s` itself if it is positive semi-definite, else with its negative eigenvalues set to 0.
+/// Long predictions accumulate rounding in tiny variances; a covariance that is not PSD
+/// would make the next step's moments meaningless. (The Jacobians treat the repair as the
+/// identity: it only changes values at rounding level.)
+pub fn repair_psd(s: &DMatrix<f64>) -> std::borrow::Cow<'_, DMatrix<f64>> {
+    let d = s.nrows();
+    if s.clone().cholesky().is_some() {
+        return std::borrow::Cow::Borrowed(s);
+    }
+    let eig = s.clone().symmetric_eigen();
+    if eig.eigenvalues.iter().all(|v| *v >= 0.0) {
+        return std::borrow::Cow::Borrowed(s);
+    }
+    let lam = eig.eigenvalues.map(|v| v.max(0.0));
+    let mut r = &eig.eigenvectors * DMatrix::from_diagonal(&lam) * eig.eigenvectors.transpose();
+    for i in 0..d {
+        for j in 0..i {
+            let v = 0.5 * (r[(i, j)] + r[(j, i)]);
+            r[(i, j)] = v;
+            r[(j, i)] = v;
+        }
+    }
+    std::borrow::Cow::Owned(r)
+}
+
 pub fn propagate(
     m: &DVector<f64>,
     s: &DMatrix<f64>,
@@ -40,6 +65,7 @@ pub fn propagate(
     p: &[f64],
     want_jac: bool,
 ) -> Result<Step> {
+    let s = &*repair_psd(s);
     let d = m.len();
     let np = policy.n_params();
     ensure!(
@@ -83,6 +109,7 @@ pub fn propagate(
         }
     }
     let s_next = (&s_next + s_next.transpose()) * 0.5;
+    let s_next = repair_psd(&s_next).into_owned();
     let jac = joint.jac.as_ref().map(|jj| {
         let mrow = |mat: &DMatrix<f64>, a: usize| mat.row(a) + mat.row(d + u + a);
         let srow = |mat: &DMatrix<f64>, a: usize, b: usize| {

@@ -45,25 +45,19 @@ pub fn dynamics(n: usize, seed: u64, noise: f64, cfg: &GpConfig) -> Dynamics {
     Dynamics { gp }
 }
 
-/// An RBF policy over [position, velocity] with smooth pseudo-targets (well conditioned),
-/// u_max = 4.
+/// An RBF policy (weights form) over [position, velocity], u_max = 4, that roughly drives the
+/// car towards 2.5 m.
 pub fn policy(nb: usize, seed: u64) -> (NativeRbf, Vec<f64>) {
-    let c = RbfController {
-        d: 2,
-        e: 1,
-        nb,
-        umax: vec![4.0],
-    };
+    let c = RbfController::weights(2, 1, nb, vec![4.0]);
     let mut rng = Rng::new(seed);
     let mut p = vec![0.0; c.n_params()];
     let [_, oi, ot] = c.offsets();
     p[0] = 1.5f64.ln();
     p[1] = 2.0f64.ln();
-    p[3] = pilco_gauss::rbf::LOG_SN;
     for i in 0..nb {
         p[oi + i] = rng.range(-0.5, 5.5);
         p[oi + nb + i] = rng.range(-4.0, 4.0);
-        p[ot + i] = 1.2 * ((2.5 - p[oi + i]) * 0.6).tanh() - 0.2 * p[oi + nb + i];
+        p[ot + i] = 0.3 * ((2.5 - p[oi + i]) * 0.6).tanh() - 0.05 * p[oi + nb + i];
     }
     (NativeRbf::new(c), p)
 }

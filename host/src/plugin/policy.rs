@@ -229,9 +229,14 @@ pub fn convert(
         }
     };
     let s = DMatrix::from_column_slice(u, u, &out.s);
+    let mut s = (&s + s.transpose()) * 0.5;
+    for i in 0..u {
+        // rounding noise around a zero variance (accepted above) is zero
+        s[(i, i)] = s[(i, i)].max(0.0);
+    }
     Ok(Moments {
         m: DVector::from_vec(out.m),
-        s: (&s + s.transpose()) * 0.5,
+        s,
         c: DMatrix::from_column_slice(d, u, &out.c),
         jac,
     })

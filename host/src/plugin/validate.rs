@@ -18,11 +18,12 @@ pub fn finite(what: &str, x: &[f64]) -> Result<(), String> {
     }
 }
 
-/// An n x n covariance: finite, symmetric to `tol` relative, non-negative diagonal, and PSD
-/// up to `tol` times its largest entry (checked by a Cholesky of cov + tol·scale·I).
+/// An n x n covariance: finite, symmetric and with a non-negative diagonal to `tol` times
+/// max(1, its largest entry) (so rounding noise around a zero variance passes), and PSD to the
+/// same tolerance (checked by a Cholesky of cov + tol·scale·I).
 pub fn covariance(what: &str, cov: &[f64], n: usize, tol: f64) -> Result<(), String> {
     vector(what, cov, n * n)?;
-    let scale = cov.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    let scale = cov.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
     for i in 0..n {
         if cov[i + i * n] < -tol * scale {
             return Err(format!(

@@ -5,7 +5,7 @@
 //! Parameters in pilco's layout (see `pilco_gauss::rbf`): `[hyp ((D+2) x U); centres (n_b x D);
 //! pseudo-targets (n_b x U)]`, all column-major; the signal and noise entries of hyp are fixed.
 
-use pilco_sdk::gauss::rbf::{Prepared, RbfController};
+use pilco_sdk::gauss::rbf::{Parametrization, Prepared, RbfController};
 use pilco_sdk::gauss::rng::Rng;
 use pilco_sdk::prelude::*;
 use std::cell::RefCell;
@@ -13,6 +13,7 @@ use std::cell::RefCell;
 #[derive(Clone)]
 struct RbfPolicy {
     basis: u32,
+    param: Parametrization,
     init_low: Vec<f64>,
     init_high: Vec<f64>,
     init_lengthscales: Vec<f64>,
@@ -31,6 +32,7 @@ impl Default for RbfPolicy {
     fn default() -> Self {
         RbfPolicy {
             basis: 100,
+            param: Parametrization::Weights,
             init_low: Vec::new(),
             init_high: Vec::new(),
             init_lengthscales: Vec::new(),
@@ -79,7 +81,12 @@ impl Policy for RbfPolicy {
                 .as_ref()
                 .map(|c| (c.d, c.e, c.nb))
                 .unwrap_or((0, 0, self.basis as usize));
-        let h = (d + 2) * e;
+        let hr = if self.param == Parametrization::Weights {
+            d
+        } else {
+            d + 2
+        };
+        let h = hr * e;
         let block = |name: &str, offset: usize, rows: usize, cols: usize, doc: &str| Block {
             name: name.into(),
             offset: offset as u32,
@@ -87,26 +94,40 @@ impl Policy for RbfPolicy {
             cols: cols as u32,
             doc: doc.into(),
         };
+        let (hyp_doc, last_name, last_doc) = match self.param {
+            Parametrization::Weights => (
+                "per control: log length-scales (state units)",
+                "weights",
+                "weights w_i of the basis functions (unsquashed control units)",
+            ),
+            Parametrization::PseudoTargets => (
+                "per control: log length-scales (D, state units), log sf = 0 and log sn = log 0.01 (fixed)",
+                "targets",
+                "pseudo-targets of the network (pilco congp; unsquashed control units)",
+            ),
+        };
         PolicyInfo {
             name: "rbf-policy".into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            description: "Gaussian RBF network (the mean of a GP with unit signal variance) squashed into the control bounds \
-                          by (9 sin v + sin 3v)/8; exact moments and Jacobians (pilco conCat(congp, gSat))."
+            description: "Gaussian RBF network u(x) = sat(sum_i w_i exp(-(x-c_i)' L^-1 (x-c_i)/2)), squashed into the control bounds \
+                          by (9 sin v + sin 3v)/8; exact moments and Jacobians (pilco conCat(congp, gSat)). Parameters: weights (or \
+                          pilco's pseudo-targets), centres, shared length-scales per control."
                 .into(),
             state_dim: d as u32,
             control_dim: e as u32,
             param_count: (h + nb * d + nb * e) as u32,
             params: vec![
-                block("hyp", 0, d + 2, e, "per control: log length-scales (D, state units), log sf = 0 and log sn = log 0.01 (fixed)"),
+                block("log-lengthscales", 0, hr, e, hyp_doc),
                 block("centres", h, nb, d, "basis-function centres (state units)"),
-                block("targets", h + nb * d, nb, e, "pseudo-targets of the network (unsquashed control units)"),
+                block(last_name, h + nb * d, nb, e, last_doc),
             ],
             settings: vec![
                 settings::integer("basis", 100, "number of basis functions n_b, >= 1"),
+                settings::text("parametrization", "weights", "weights (the study's form, smooth in the parameters) or pseudo-targets (pilco's congp)"),
                 settings::numbers("init-low", &[], "state units", "lower corner of the box the initial centres are drawn from (default: from start and target)"),
                 settings::numbers("init-high", &[], "state units", "upper corner of that box"),
                 settings::numbers("init-lengthscales", &[], "state units", "initial length-scales (default: twice the mean centre spacing, side / n_b^(1/D))"),
-                settings::number("init-target-std", 0.1, "", "std of the initial pseudo-targets, >= 0"),
+                settings::number("init-std", 0.1, "", "std of the initial weights (or pseudo-targets), >= 0"),
             ],
         }
     }
@@ -128,7 +149,18 @@ impl Policy for RbfPolicy {
                 }
                 self.init_lengthscales = l;
             }
-            "init-target-std" => self.init_target_std = v.non_negative()?,
+            "init-std" => self.init_target_std = v.non_negative()?,
+            "parametrization" => {
+                self.param = match v.text()?.as_str() {
+                    "weights" => Parametrization::Weights,
+                    "pseudo-targets" => Parametrization::PseudoTargets,
+                    other => {
+                        return Err(format!(
+                            "expected \"weights\" or \"pseudo-targets\", got {other:?}"
+                        ));
+                    }
+                }
+            }
             _ => return Err("not a setting of this policy".into()),
         }
         Ok(())
@@ -213,6 +245,7 @@ impl Policy for RbfPolicy {
             e,
             nb: self.basis as usize,
             umax,
+            param: self.param,
         });
         *self.cache.borrow_mut() = None;
         Ok(())
@@ -232,10 +265,12 @@ impl Policy for RbfPolicy {
                     .get(k)
                     .copied()
                     .unwrap_or(2.0 * side / (c.nb as f64).powf(1.0 / c.d as f64));
-                p[a * (c.d + 2) + k] = l.ln();
+                p[c.lengthscale_index(k, a)] = l.ln();
             }
-            p[a * (c.d + 2) + c.d] = 0.0;
-            p[a * (c.d + 2) + c.d + 1] = pilco_sdk::gauss::rbf::LOG_SN;
+            if c.param == Parametrization::PseudoTargets {
+                p[a * (c.d + 2) + c.d] = 0.0;
+                p[a * (c.d + 2) + c.d + 1] = pilco_sdk::gauss::rbf::LOG_SN;
+            }
         }
         for k in 0..c.d {
             for i in 0..c.nb {

@@ -1,0 +1,207 @@
+//! `pilco-host run` and `pilco-host resume`.
+
+use crate::study::learn::episode_line;
+use crate::study::runfolder::default_dir;
+use crate::study::{PluginPaths, Study, StudyConfig};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The plant plugin (e.g. double_integrator.wasm).
+    #[arg(long)]
+    pub plant: PathBuf,
+    /// The policy plugin (default: rbf_policy.wasm next to the plant or in the plugin folder).
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// The cost plugin (default: saturating_cost.wasm, found likewise).
+    #[arg(long)]
+    pub cost: Option<PathBuf>,
+    /// Run configuration (TOML); every field optional.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Learning episodes after the random one(s) (overrides the configuration).
+    #[arg(long)]
+    pub episodes: Option<u32>,
+    /// Seed (overrides the configuration).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run folder (default: runs/<date>-<time>-seed<S>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Only the summary line at the end.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Do not keep compiled components on disk between runs.
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ResumeArgs {
+    /// The run folder to continue.
+    pub dir: PathBuf,
+    #[arg(long)]
+    pub quiet: bool,
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+/// Where shipped plugins are looked for, in order.
+pub fn plugin_search_path(near: &Path) -> Vec<PathBuf> {
+    let mut dirs = Vec::new();
+    if let Some(p) = near.parent() {
+        dirs.push(if p.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            p.to_path_buf()
+        });
+    }
+    if let Some(d) = std::env::var_os("PILCO_PLUGIN_DIR") {
+        dirs.push(PathBuf::from(d));
+    }
+    if let Ok(exe) = std::env::current_exe()
+        && let Some(bin) = exe.parent()
+    {
+        dirs.push(bin.join("plugins"));
+        if let Some(up) = bin.parent() {
+            dirs.push(up.join("plugins"));
+        }
+    }
+    dirs.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/plugins"));
+    dirs
+}
+
+/// Find a shipped plugin by file name; the error lists every place looked in.
+pub fn find_plugin(file: &str, near: &Path) -> Result<PathBuf> {
+    let dirs = plugin_search_path(near);
+    for d in &dirs {
+        let p = d.join(file);
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    bail!(
+        "cannot find the default plugin {file}; looked in:\n{}\nbuild the plugins with `cargo plugins`, set PILCO_PLUGIN_DIR, or pass its path explicitly",
+        dirs.iter()
+            .map(|d| format!("  {}", d.display()))
+            .collect::<Vec<_>>()
+            .join("\n")
+    )
+}
+
+fn finish(study: &Study) -> Result<i32> {
+    let s = study.summary();
+    crate::study::figures::write_all(study).context("drawing the figures")?;
+    let best = s
+        .best_episode
+        .and_then(|b| s.episodes.iter().find(|e| e.index == b));
+    if let Some(b) = best {
+        let opt = s
+            .optimum
+            .as_ref()
+            .map(|o| {
+                format!(
+                    "; optimum T* = {:.4} s ({:.2} steps), fewest steps into the region {}",
+                    o.t_star,
+                    o.t_star_steps,
+                    o.discrete_min_steps_region
+                        .map(|n| n.to_string())
+                        .unwrap_or("-".into())
+                )
+            })
+            .unwrap_or_default();
+        println!(
+            "best episode {} (cost {:.3}): target at step {}, settled from {}{opt}",
+            b.index,
+            b.cost,
+            b.steps_to_target
+                .map(|v| v.to_string())
+                .unwrap_or("never".into()),
+            b.settle_step
+                .map(|v| v.to_string())
+                .unwrap_or("never".into())
+        );
+    }
+    println!(
+        "run folder: {} ({:.1} s of learning)",
+        study.folder.dir.display(),
+        s.total_wall_s
+    );
+    Ok(0)
+}
+
+pub fn run(a: RunArgs) -> Result<i32> {
+    let mut cfg = match &a.config {
+        Some(p) => StudyConfig::from_toml(
+            &std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read the configuration {}", p.display()))?,
+            &p.display().to_string(),
+        )
+        .map_err(anyhow::Error::msg)?,
+        None => StudyConfig::default(),
+    };
+    if let Some(e) = a.episodes {
+        cfg.learning_episodes = e;
+    }
+    if let Some(s) = a.seed {
+        cfg.seed = s;
+    }
+    if !a.plant.is_file() {
+        bail!("cannot read plugin {}: no such file", a.plant.display());
+    }
+    let paths = PluginPaths {
+        plant: a.plant.clone(),
+        policy: match a.policy {
+            Some(p) => p,
+            None => find_plugin("rbf_policy.wasm", &a.plant)?,
+        },
+        cost: match a.cost {
+            Some(p) => p,
+            None => find_plugin("saturating_cost.wasm", &a.plant)?,
+        },
+    };
+    let rt = crate::cli::runtime(a.no_cache)?;
+    let dir = a.out.unwrap_or_else(|| default_dir(cfg.seed));
+    let mut study = Study::create(&rt, cfg, &paths, &dir)?;
+    study.quiet = a.quiet;
+    if !a.quiet {
+        println!(
+            "pilco-host: {} episodes ({} random) of {} steps on {} -> {}",
+            study.total_episodes(),
+            study.cfg.random_episodes,
+            study.horizon,
+            study.info.name,
+            dir.display()
+        );
+    }
+    let quiet = a.quiet;
+    study.run(|s, e| {
+        if !quiet {
+            println!("{}", episode_line(s, e));
+        }
+    })?;
+    finish(&study)
+}
+
+pub fn resume(a: ResumeArgs) -> Result<i32> {
+    let rt = crate::cli::runtime(a.no_cache)?;
+    let mut study = Study::resume(&rt, &a.dir)?;
+    study.quiet = a.quiet;
+    if !a.quiet {
+        println!(
+            "resuming {} at episode {} of {}",
+            a.dir.display(),
+            study.episodes.len(),
+            study.total_episodes()
+        );
+    }
+    let quiet = a.quiet;
+    study.run(|s, e| {
+        if !quiet {
+            println!("{}", episode_line(s, e));
+        }
+    })?;
+    finish(&study)
+}

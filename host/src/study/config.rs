@@ -1,0 +1,338 @@
+//! The run configuration (TOML). Every field is optional; an unknown field or a value of the
+//! wrong type is an error naming it (with its line). The `[plant]`, `[policy]` and `[cost]`
+//! tables are handed to the plugins as settings, which check their own keys.
+
+use crate::gp::{GpConfig, TrainConfig};
+use crate::plugin::Sandbox;
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// The whole configuration of a study.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct StudyConfig {
+    /// Seed of every random draw (plant noise, initial policy, random episode).
+    pub seed: u64,
+    /// Episodes with random controls before learning starts.
+    pub random_episodes: u32,
+    /// Learning episodes after them.
+    pub learning_episodes: u32,
+    /// Settings of the plant plugin (its own keys; see `pilco-host inspect`).
+    pub plant: toml::Table,
+    /// Settings of the policy plugin.
+    pub policy: toml::Table,
+    /// Settings of the cost plugin.
+    pub cost: toml::Table,
+    pub learning: Learning,
+    pub gp: GpSection,
+    pub target_region: TargetRegion,
+    pub stabilizer: Stabilizer,
+    pub sandbox: SandboxSection,
+}
+
+/// Policy learning.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct Learning {
+    /// Steps of every episode and of the long-term prediction (0: the plant's horizon).
+    pub horizon: u32,
+    /// Discount γ of J = Σ_{t=1..H} γ^t E[c(x_t)], in (0, 1].
+    pub gamma: f64,
+    /// Largest number of L-BFGS iterations per policy optimisation.
+    pub max_iters: usize,
+    /// Largest number of J + dJ/dθ evaluations per policy optimisation.
+    pub max_evals: usize,
+}
+
+/// The GP dynamics model.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct GpSection {
+    /// Likelihood evaluations of a cold hyper-parameter fit (pilco: 500).
+    pub max_evals: usize,
+    /// ... and of a fit warm-started from the previous episode.
+    pub warm_max_evals: usize,
+    /// Extra random restarts of the hyper-parameter fit.
+    pub restarts: usize,
+    /// Signal-to-noise curb (pilco: 1000).
+    pub snr: f64,
+    /// Length-scale curb: within this factor of the data's spread (pilco: 100).
+    pub ls: f64,
+    /// Switch to the sparse (FITC) model above this many transitions (0: never).
+    pub sparse_above: usize,
+    /// Inducing inputs of the sparse model.
+    pub inducing: usize,
+}
+
+/// The target region used for `steps_to_target` and `settle_step`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct TargetRegion {
+    /// Half-widths per state entry: in the region when |x_d − target_d| <= tolerance[d].
+    pub tolerance: Vec<f64>,
+}
+
+/// The study's suggested cure for residual oscillation: near the target, hand over to a linear
+/// (LQR) controller identified from the data.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct Stabilizer {
+    pub enabled: bool,
+    /// Hand over when |x_d − target_d| <= radius[d] for every d (empty: twice the target region).
+    pub radius: Vec<f64>,
+    /// State weights of the LQR cost (empty: 1 / tolerance²).
+    pub q: Vec<f64>,
+    /// Control weight of the LQR cost (relative to 1 / u_max²).
+    pub r: f64,
+}
+
+/// Per-plugin sandbox limits and grants.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct SandboxConfig {
+    /// Per-call time limit (ms).
+    pub timeout_ms: u64,
+    /// Memory cap (MiB).
+    pub memory_mib: usize,
+    /// TCP addresses ("host:port") the plugin may connect to; empty: no network.
+    pub network: Vec<String>,
+    /// Pass the plugin's stderr through (debugging).
+    pub inherit_stderr: bool,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct SandboxSection {
+    pub plant: SandboxConfig,
+    pub policy: SandboxConfig,
+    pub cost: SandboxConfig,
+}
+
+impl Default for StudyConfig {
+    fn default() -> Self {
+        let mut cost = toml::Table::new();
+        cost.insert("width".into(), toml::Value::Float(DEFAULT_WIDTH));
+        StudyConfig {
+            seed: 1,
+            random_episodes: 1,
+            learning_episodes: 15,
+            plant: toml::Table::new(),
+            policy: toml::Table::new(),
+            cost,
+            learning: Learning::default(),
+            gp: GpSection::default(),
+            target_region: TargetRegion::default(),
+            stabilizer: Stabilizer::default(),
+            sandbox: SandboxSection::default(),
+        }
+    }
+}
+
+/// The saturating cost's default width in the study (see the README for the choice).
+pub const DEFAULT_WIDTH: f64 = 1.0;
+
+impl Default for Learning {
+    fn default() -> Self {
+        Learning {
+            horizon: 0,
+            gamma: 1.0,
+            max_iters: 100,
+            max_evals: 150,
+        }
+    }
+}
+
+impl Default for GpSection {
+    fn default() -> Self {
+        let t = TrainConfig::default();
+        let g = GpConfig::default();
+        GpSection {
+            max_evals: t.max_evals,
+            warm_max_evals: t.warm_max_evals,
+            restarts: t.restarts,
+            snr: t.snr,
+            ls: t.ls,
+            sparse_above: g.sparse_above,
+            inducing: g.inducing,
+        }
+    }
+}
+
+impl Default for TargetRegion {
+    fn default() -> Self {
+        TargetRegion {
+            tolerance: vec![0.1, 0.3],
+        }
+    }
+}
+
+impl Default for Stabilizer {
+    fn default() -> Self {
+        Stabilizer {
+            enabled: false,
+            radius: Vec::new(),
+            q: Vec::new(),
+            r: 1.0,
+        }
+    }
+}
+
+impl Default for SandboxConfig {
+    fn default() -> Self {
+        let s = Sandbox::default();
+        SandboxConfig {
+            timeout_ms: s.timeout.as_millis() as u64,
+            memory_mib: s.memory_bytes >> 20,
+            network: Vec::new(),
+            inherit_stderr: false,
+        }
+    }
+}
+
+impl SandboxConfig {
+    /// The sandbox for this plugin; `role` names it in errors.
+    pub fn sandbox(&self, role: &str) -> Result<Sandbox, String> {
+        let network = self
+            .network
+            .iter()
+            .map(|a| {
+                a.parse().map_err(|e| {
+                    format!(
+                        "sandbox.{role}.network: `{a}` is not an address like 127.0.0.1:7777 ({e})"
+                    )
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        if self.timeout_ms == 0 {
+            return Err(format!("sandbox.{role}.timeout-ms must be > 0"));
+        }
+        if self.memory_mib < 16 {
+            return Err(format!(
+                "sandbox.{role}.memory-mib must be at least 16, got {}",
+                self.memory_mib
+            ));
+        }
+        Ok(Sandbox {
+            timeout: Duration::from_millis(self.timeout_ms),
+            memory_bytes: self.memory_mib << 20,
+            network,
+            inherit_stderr: self.inherit_stderr,
+        })
+    }
+}
+
+impl StudyConfig {
+    /// Parse a configuration file's text; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, String> {
+        let cfg: StudyConfig = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
+        cfg.validate().map_err(|e| format!("{origin}: {e}"))?;
+        Ok(cfg)
+    }
+
+    /// Checks that serde cannot express.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.learning.gamma > 0.0 && self.learning.gamma <= 1.0) {
+            return Err(format!(
+                "learning.gamma must be in (0, 1], got {}",
+                self.learning.gamma
+            ));
+        }
+        if self.random_episodes == 0 {
+            return Err(
+                "random-episodes must be at least 1 (the GP needs data to start from)".into(),
+            );
+        }
+        if self.learning.max_evals == 0 || self.learning.max_iters == 0 {
+            return Err("learning.max-evals and learning.max-iters must be > 0".into());
+        }
+        if let Some(t) = self.target_region.tolerance.iter().find(|t| !(**t > 0.0)) {
+            return Err(format!(
+                "target-region.tolerance entries must be > 0, got {t}"
+            ));
+        }
+        if !(self.gp.snr > 1.0 && self.gp.ls > 1.0) {
+            return Err(format!(
+                "gp.snr and gp.ls must exceed 1, got {} and {}",
+                self.gp.snr, self.gp.ls
+            ));
+        }
+        if self.gp.sparse_above > 0 && self.gp.inducing < 10 {
+            return Err(format!(
+                "gp.inducing must be at least 10, got {}",
+                self.gp.inducing
+            ));
+        }
+        if self.stabilizer.enabled && !(self.stabilizer.r > 0.0) {
+            return Err(format!(
+                "stabilizer.r must be > 0, got {}",
+                self.stabilizer.r
+            ));
+        }
+        for (role, s) in [
+            ("plant", &self.sandbox.plant),
+            ("policy", &self.sandbox.policy),
+            ("cost", &self.sandbox.cost),
+        ] {
+            s.sandbox(role)?;
+        }
+        Ok(())
+    }
+
+    /// The GP settings.
+    pub fn gp_config(&self) -> GpConfig {
+        let g = &self.gp;
+        GpConfig {
+            train: TrainConfig {
+                max_evals: g.max_evals,
+                warm_max_evals: g.warm_max_evals,
+                restarts: g.restarts,
+                snr: g.snr,
+                ls: g.ls,
+                seed: self.seed,
+                ..TrainConfig::default()
+            },
+            sparse_above: g.sparse_above,
+            inducing: g.inducing,
+        }
+    }
+
+    /// The configuration as TOML (every field, defaults filled in).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a study configuration serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_and_errors_name_the_field() {
+        let c = StudyConfig::from_toml("", "x.toml").unwrap();
+        assert_eq!(c, StudyConfig::default());
+        let again = StudyConfig::from_toml(&c.to_toml(), "y.toml").unwrap();
+        assert_eq!(again, c);
+        let e = StudyConfig::from_toml("seeed = 3", "x.toml").unwrap_err();
+        assert!(e.contains("unknown field `seeed`"), "{e}");
+        let e = StudyConfig::from_toml("[learning]\ngamma = \"high\"", "x.toml").unwrap_err();
+        assert!(e.contains("gamma") && e.contains("invalid type"), "{e}");
+        let e = StudyConfig::from_toml("[learning]\ngamma = 1.5", "x.toml").unwrap_err();
+        assert!(
+            e.contains("learning.gamma must be in (0, 1], got 1.5"),
+            "{e}"
+        );
+        let e = StudyConfig::from_toml("[sandbox.plant]\nnetwork = [\"car:80\"]", "x.toml")
+            .unwrap_err();
+        assert!(
+            e.contains("sandbox.plant.network") && e.contains("car:80"),
+            "{e}"
+        );
+        let c = StudyConfig::from_toml(
+            "seed = 9\n[plant]\nmass = 0.6\n[cost]\nwidth = 0.5",
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(c.seed, 9);
+        assert_eq!(c.plant["mass"].as_float(), Some(0.6));
+    }
+}

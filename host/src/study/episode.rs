@@ -1,0 +1,166 @@
+//! One episode's record (what the run folder stores per episode) and the metrics computed
+//! from it.
+
+use serde::{Deserialize, Serialize};
+
+/// Who chose the controls.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Controller {
+    /// Uniform random controls within the bounds (the first episode).
+    Random,
+    /// The learned policy.
+    Policy,
+}
+
+/// The model and the optimisation that produced a policy episode.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Learned {
+    /// GP hyper-parameters after training on all earlier episodes, (D+2) x D column-major.
+    pub gp_hyp: Vec<f64>,
+    pub gp_nlml: Vec<f64>,
+    pub gp_sparse: bool,
+    pub gp_points: usize,
+    /// Policy parameters the episode ran with.
+    pub policy_params: Vec<f64>,
+    /// J of the initial and of the final parameters under the model.
+    pub j_start: f64,
+    pub j_final: f64,
+    pub opt_iters: usize,
+    pub opt_evals: usize,
+    pub opt_stop: String,
+    /// Predicted state means (H+1 x D) and variances (diagonal, H+1 x D), expected costs.
+    pub predicted_mean: Vec<Vec<f64>>,
+    pub predicted_var: Vec<Vec<f64>>,
+    pub predicted_cost: Vec<f64>,
+    pub gp_seconds: f64,
+    pub opt_seconds: f64,
+}
+
+/// Everything about one episode.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Episode {
+    pub index: u32,
+    pub controller: Controller,
+    /// Seed passed to the plant's `reset`.
+    pub seed: u64,
+    pub dt: f64,
+    /// Observed states x_0..x_H.
+    pub states: Vec<Vec<f64>>,
+    /// Noise-free states, if the plant reports them.
+    pub truth: Option<Vec<Vec<f64>>>,
+    /// Controls u_0..u_{H-1} as applied.
+    pub controls: Vec<Vec<f64>>,
+    /// Whether the stabilising controller chose u_t.
+    pub stabilized: Vec<bool>,
+    /// Plant clock at each observation (s).
+    pub times: Vec<f64>,
+    /// Immediate cost c(x_t) of each observed state, t = 0..H.
+    pub costs: Vec<f64>,
+    /// Σ_{t=1..H} γ^t c(x_t), comparable with the predicted J.
+    pub cost: f64,
+    /// First step in the target region (None: never).
+    pub steps_to_target: Option<usize>,
+    /// First step from which the state stays in the region to the end (None: never).
+    pub settle_step: Option<usize>,
+    /// The policy run and how it was learned (None for random episodes).
+    pub learned: Option<Learned>,
+    pub rollout_seconds: f64,
+    pub wall_seconds: f64,
+}
+
+/// In the region: |x_d − target_d| <= tol_d for every d.
+pub fn in_region(x: &[f64], target: &[f64], tol: &[f64]) -> bool {
+    x.iter()
+        .zip(target)
+        .zip(tol)
+        .all(|((x, t), e)| (x - t).abs() <= *e)
+}
+
+/// (first step in the region, first step from which it stays there).
+pub fn region_steps(
+    states: &[Vec<f64>],
+    target: &[f64],
+    tol: &[f64],
+) -> (Option<usize>, Option<usize>) {
+    let inside: Vec<bool> = states.iter().map(|x| in_region(x, target, tol)).collect();
+    let first = inside.iter().position(|b| *b);
+    let settle = match inside.iter().rposition(|b| !*b) {
+        None => Some(0),
+        Some(last_out) if last_out + 1 < inside.len() => Some(last_out + 1),
+        Some(_) => None,
+    };
+    (first, settle)
+}
+
+/// Σ_{t=1..H} γ^t c_t.
+pub fn discounted(costs: &[f64], gamma: f64) -> f64 {
+    let mut d = 1.0;
+    costs
+        .iter()
+        .skip(1)
+        .map(|c| {
+            d *= gamma;
+            d * c
+        })
+        .sum()
+}
+
+/// Is the control bang-bang with one switch: within `tol` of a bound except for at most
+/// `transition` steps around a single change from one bound to the other (up to the step
+/// where the target is reached)?
+pub fn bang_bang_switches(
+    controls: &[f64],
+    lo: f64,
+    hi: f64,
+    until: usize,
+    tol: f64,
+) -> (usize, bool) {
+    let side = |u: f64| {
+        if u >= hi - tol * (hi - lo) {
+            1
+        } else if u <= lo + tol * (hi - lo) {
+            -1
+        } else {
+            0
+        }
+    };
+    let sides: Vec<i32> = controls.iter().take(until).map(|u| side(*u)).collect();
+    let saturated: Vec<i32> = sides.iter().copied().filter(|s| *s != 0).collect();
+    let switches = saturated.windows(2).filter(|w| w[0] != w[1]).count();
+    let unsaturated = sides.iter().filter(|s| **s == 0).count();
+    (
+        switches,
+        switches == 1 && unsaturated <= 2 && saturated.first() == Some(&1),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn region_metrics() {
+        let s = |v: &[f64]| v.iter().map(|x| vec![*x, 0.0]).collect::<Vec<_>>();
+        let (t, tol) = ([5.0, 0.0], [0.1, 0.3]);
+        assert_eq!(
+            region_steps(&s(&[0.0, 4.95, 5.2, 5.05, 5.0]), &t, &tol),
+            (Some(1), Some(3))
+        );
+        assert_eq!(region_steps(&s(&[0.0, 1.0, 5.2]), &t, &tol), (None, None));
+        assert_eq!(
+            region_steps(&s(&[0.0, 5.0, 5.3]), &t, &tol),
+            (Some(1), None)
+        );
+        assert_eq!(region_steps(&s(&[5.0, 5.0]), &t, &tol), (Some(0), Some(0)));
+    }
+
+    #[test]
+    fn bang_bang() {
+        let u = [4.0, 4.0, 4.0, 2.0, -4.0, -4.0, -3.99, 0.5, 0.0];
+        assert_eq!(bang_bang_switches(&u, -4.0, 4.0, 7, 0.01), (1, true));
+        let u = [4.0, -4.0, 4.0, -4.0];
+        assert_eq!(bang_bang_switches(&u, -4.0, 4.0, 4, 0.01), (3, false));
+        assert!((discounted(&[9.0, 1.0, 1.0], 0.5) - 0.75).abs() < 1e-15);
+    }
+}

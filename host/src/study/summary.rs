@@ -1,0 +1,132 @@
+//! `summary.json`: per-episode results next to the time optimum.
+
+use super::episode::{Controller, Episode, bang_bang_switches};
+use super::optimum::{Params, continuous, discrete_min_steps};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct EpisodeSummary {
+    pub index: u32,
+    pub controller: Controller,
+    /// Σ_{t=1..H} γ^t c(x_t) of the executed episode.
+    pub cost: f64,
+    /// J the model predicted for the policy before it ran.
+    pub predicted_cost: Option<f64>,
+    pub steps_to_target: Option<usize>,
+    pub settle_step: Option<usize>,
+    /// Control saturation switches before reaching the target, and whether the input was
+    /// bang-bang with one switch.
+    pub switches: usize,
+    pub bang_bang: bool,
+    pub wall_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct OptimumSummary {
+    pub t_switch: f64,
+    pub t_star: f64,
+    pub peak_speed: f64,
+    /// T* in steps of dt.
+    pub t_star_steps: f64,
+    /// Fewest zero-order-hold steps that reach exactly [L, 0] (zonotope test).
+    pub discrete_min_steps: Option<usize>,
+    /// Fewest steps that reach the target region.
+    pub discrete_min_steps_region: Option<usize>,
+    pub params: Params,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RegionSummary {
+    pub target: Vec<f64>,
+    pub tolerance: Vec<f64>,
+    /// "truth" (the plant's noise-free state) or "observation".
+    pub measured_on: String,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Timing {
+    pub gp_s: f64,
+    pub optimisation_s: f64,
+    pub rollout_s: f64,
+    pub other_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Summary {
+    pub episodes: Vec<EpisodeSummary>,
+    pub optimum: Option<OptimumSummary>,
+    /// Policy episode with the lowest cost.
+    pub best_episode: Option<u32>,
+    pub total_wall_s: f64,
+    pub timing: Timing,
+    pub target_region: RegionSummary,
+    /// All configured episodes are done.
+    pub complete: bool,
+}
+
+/// The optimum for plant parameters, if they make sense.
+pub fn optimum(p: Params, tol: [f64; 2]) -> Option<OptimumSummary> {
+    let o = continuous(&p).ok()?;
+    Some(OptimumSummary {
+        t_switch: o.t_switch,
+        t_star: o.t_star,
+        peak_speed: o.peak_speed,
+        t_star_steps: o.t_star / p.dt,
+        discrete_min_steps: discrete_min_steps(&p, [0.0, 0.0], 100_000),
+        discrete_min_steps_region: discrete_min_steps(&p, tol, 100_000),
+        params: p,
+    })
+}
+
+/// Build the summary of `episodes`.
+pub fn build(
+    episodes: &[Episode],
+    optimum: Option<OptimumSummary>,
+    region: RegionSummary,
+    u_bounds: (f64, f64),
+    total: usize,
+) -> Summary {
+    let mut timing = Timing::default();
+    let eps: Vec<EpisodeSummary> = episodes
+        .iter()
+        .map(|e| {
+            let u: Vec<f64> = e.controls.iter().map(|c| c[0]).collect();
+            let until = e.steps_to_target.unwrap_or(u.len()).min(u.len());
+            let (switches, bang_bang) = bang_bang_switches(&u, u_bounds.0, u_bounds.1, until, 0.02);
+            let (gp, opt) = e
+                .learned
+                .as_ref()
+                .map(|l| (l.gp_seconds, l.opt_seconds))
+                .unwrap_or((0.0, 0.0));
+            timing.gp_s += gp;
+            timing.optimisation_s += opt;
+            timing.rollout_s += e.rollout_seconds;
+            timing.other_s += (e.wall_seconds - gp - opt - e.rollout_seconds).max(0.0);
+            EpisodeSummary {
+                index: e.index,
+                controller: e.controller,
+                cost: e.cost,
+                predicted_cost: e.learned.as_ref().map(|l| l.j_final),
+                steps_to_target: e.steps_to_target,
+                settle_step: e.settle_step,
+                switches,
+                bang_bang: e.controller == Controller::Policy && bang_bang,
+                wall_s: e.wall_seconds,
+            }
+        })
+        .collect();
+    let best = eps
+        .iter()
+        .filter(|e| e.controller == Controller::Policy)
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .map(|e| e.index);
+    Summary {
+        total_wall_s: episodes.iter().map(|e| e.wall_seconds).sum(),
+        episodes: eps,
+        optimum,
+        best_episode: best,
+        timing,
+        target_region: region,
+        complete: episodes.len() >= total,
+    }
+}
