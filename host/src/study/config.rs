@@ -42,6 +42,10 @@ pub struct Learning {
     pub max_iters: usize,
     /// Largest number of J + dJ/dθ evaluations per policy optimisation.
     pub max_evals: usize,
+    /// Cost settings for a warm-up optimisation (with half the evaluations) before the real one,
+    /// used while the policy has not yet reached the target region: a wide cost has gradients
+    /// where a narrow one is flat. Empty: no warm-up.
+    pub warmup_cost: toml::Table,
 }
 
 /// The GP dynamics model.
@@ -129,15 +133,20 @@ impl Default for StudyConfig {
 }
 
 /// The saturating cost's default width in the study (see the README for the choice).
-pub const DEFAULT_WIDTH: f64 = 1.0;
+pub const DEFAULT_WIDTH: f64 = 0.5;
+/// The width of the warm-up cost.
+pub const DEFAULT_WARMUP_WIDTH: f64 = 1.5;
 
 impl Default for Learning {
     fn default() -> Self {
+        let mut warmup_cost = toml::Table::new();
+        warmup_cost.insert("width".into(), toml::Value::Float(DEFAULT_WARMUP_WIDTH));
         Learning {
             horizon: 0,
             gamma: 1.0,
             max_iters: 100,
             max_evals: 150,
+            warmup_cost,
         }
     }
 }
