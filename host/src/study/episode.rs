@@ -106,9 +106,11 @@ pub fn discounted(costs: &[f64], gamma: f64) -> f64 {
         .sum()
 }
 
-/// Is the control bang-bang with one switch: within `tol` of a bound except for at most
-/// `transition` steps around a single change from one bound to the other (up to the step
-/// where the target is reached)?
+/// Is the control bang-bang with one switch: within `tol` (a fraction of the control range) of
+/// a bound, starting at the upper one and changing bound once, up to the step the target is
+/// reached, with at most 3 steps in between bounds? (A zero-order-hold time optimum itself has
+/// an intermediate value in the step that contains the switch and in the last braking step.)
+/// Returns (number of bound changes, verdict).
 pub fn bang_bang_switches(
     controls: &[f64],
     lo: f64,
@@ -159,6 +161,8 @@ mod tests {
     fn bang_bang() {
         let u = [4.0, 4.0, 4.0, 2.0, -4.0, -4.0, -3.99, 0.5, 0.0];
         assert_eq!(bang_bang_switches(&u, -4.0, 4.0, 7, 0.01), (1, true));
+        let u = [4.0, 4.0, 3.7, -1.0, -4.0, -3.9, -1.9, 0.2];
+        assert_eq!(bang_bang_switches(&u, -4.0, 4.0, 7, 0.1), (1, true));
         let u = [4.0, -4.0, 4.0, -4.0];
         assert_eq!(bang_bang_switches(&u, -4.0, 4.0, 4, 0.01), (3, false));
         assert!((discounted(&[9.0, 1.0, 1.0], 0.5) - 0.75).abs() < 1e-15);

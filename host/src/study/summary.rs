@@ -92,7 +92,7 @@ pub fn build(
         .map(|e| {
             let u: Vec<f64> = e.controls.iter().map(|c| c[0]).collect();
             let until = e.steps_to_target.unwrap_or(u.len()).min(u.len());
-            let (switches, bang_bang) = bang_bang_switches(&u, u_bounds.0, u_bounds.1, until, 0.02);
+            let (switches, bang_bang) = bang_bang_switches(&u, u_bounds.0, u_bounds.1, until, 0.1);
             let (gp, opt) = e
                 .learned
                 .as_ref()

@@ -1,0 +1,219 @@
+//! End-to-end tests of `pilco-host run`, `resume` and `optimum` on a short study: the run folder
+//! and summary are complete and consistent, a run killed with SIGKILL mid-episode resumes with
+//! no episode lost or repeated and ends identical to an uninterrupted run, and bad input gives
+//! clear errors.
+
+use pilco_tests::{host_bin, plugin, run_host, scratch_dir};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A short study: 2 learning episodes, a small policy, few evaluations.
+const SMALL: &str = r#"
+seed = 4
+learning-episodes = 2
+[policy]
+basis = 20
+[learning]
+max-evals = 30
+max-iters = 30
+"#;
+
+fn write_config(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn read(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+}
+
+fn run_small(out: &Path, cfg: &Path) -> (i32, String, String) {
+    run_host(&["run", "--plant", plugin("double_integrator").to_str().unwrap(), "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+}
+
+/// Episodes without their timings (which differ between runs).
+fn episodes_without_timing(dir: &Path) -> Vec<Value> {
+    let mut out = Vec::new();
+    for i in 0.. {
+        let p = dir.join(format!("episodes/ep-{i:03}.json"));
+        if !p.exists() {
+            break;
+        }
+        let mut v = read(&p);
+        for k in ["wall_seconds", "rollout_seconds"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
+            l.remove("gp_seconds");
+            l.remove("opt_seconds");
+        }
+        out.push(v);
+    }
+    out
+}
+
+#[test]
+fn a_short_study_leaves_a_complete_consistent_run_folder() {
+    let dir = scratch_dir("study-complete");
+    let cfg = write_config(&dir, "small.toml", SMALL);
+    let out = dir.join("run");
+    let (code, stdout, stderr) = run_small(&out, &cfg);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(stdout.contains("best episode") && stdout.contains("run folder"), "{stdout}");
+    // configuration and manifest
+    let used = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(used.contains("learning-episodes = 2") && used.contains("basis = 20"), "{used}");
+    let man = read(&out.join("run.json"));
+    for role in ["plant", "policy", "cost"] {
+        let path = PathBuf::from(man[role]["path"].as_str().unwrap());
+        let hash = pilco_host::plugin::runtime::sha256_hex(&std::fs::read(&path).unwrap());
+        assert_eq!(man[role]["sha256"].as_str().unwrap(), hash, "{role} hash");
+    }
+    // episodes and summary agree
+    let eps = episodes_without_timing(&out);
+    assert_eq!(eps.len(), 3);
+    let s = read(&out.join("summary.json"));
+    assert_eq!(s["complete"], true);
+    let se = s["episodes"].as_array().unwrap();
+    assert_eq!(se.len(), 3);
+    for (e, sum) in eps.iter().zip(se) {
+        assert_eq!(e["index"], sum["index"]);
+        assert_eq!(e["cost"], sum["cost"]);
+        assert_eq!(e["steps_to_target"], sum["steps_to_target"]);
+        assert_eq!(e["settle_step"], sum["settle_step"]);
+        assert!(sum["wall_s"].as_f64().unwrap() >= 0.0);
+        let states = e["truth"].as_array().or(e["states"].as_array()).unwrap();
+        assert_eq!(states.len(), e["controls"].as_array().unwrap().len() + 1);
+        // the summary's steps_to_target is the first state inside the region
+        let first = states.iter().position(|x| (x[0].as_f64().unwrap() - 5.0).abs() <= 0.1 && x[1].as_f64().unwrap().abs() <= 0.3);
+        assert_eq!(sum["steps_to_target"].as_u64().map(|v| v as usize), first);
+    }
+    assert!(se[0]["predicted_cost"].is_null() && se[1]["predicted_cost"].is_number());
+    assert!(eps[1]["learned"]["policy_params"].as_array().unwrap().len() > 10);
+    assert!(eps[1]["learned"]["gp_hyp"].as_array().unwrap().len() == 10);
+    let opt = &s["optimum"];
+    assert!((opt["t_switch"].as_f64().unwrap() - 0.854717).abs() < 1e-6);
+    assert!((opt["t_star"].as_f64().unwrap() - 1.58443).abs() < 1e-5);
+    assert_eq!(opt["discrete_min_steps"], 16);
+    assert!(s["best_episode"].as_u64().unwrap() >= 1);
+    assert!(s["total_wall_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(s["target_region"]["tolerance"], serde_json::json!([0.1, 0.3]));
+    for f in ["cost", "position", "phase", "best"] {
+        for ext in ["svg", "png"] {
+            let p = out.join(format!("figures/{f}.{ext}"));
+            assert!(std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
+        }
+    }
+    // The same folder cannot be reused for a new run.
+    let (code, _, err) = run_small(&out, &cfg);
+    assert_eq!(code, 1);
+    assert!(err.contains("already holds a run") && err.contains("pilco-host resume"), "{err}");
+    // Resuming a finished run changes nothing.
+    let before = episodes_without_timing(&out);
+    let (code, stdout, err) = run_host(&["resume", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{stdout}{err}");
+    assert_eq!(episodes_without_timing(&out), before);
+}
+
+#[test]
+fn a_run_killed_mid_episode_resumes_without_losing_or_repeating_episodes() {
+    let dir = scratch_dir("study-kill");
+    let cfg = write_config(&dir, "small.toml", SMALL);
+    // Reference: uninterrupted.
+    let reference = dir.join("reference");
+    let (code, o, e) = run_small(&reference, &cfg);
+    assert_eq!(code, 0, "{o}{e}");
+    // Killed: SIGKILL once the first learning episode is on disk, i.e. during the second.
+    let killed = dir.join("killed");
+    let mut child = Command::new(host_bin())
+        .args(["run", "--plant", plugin("double_integrator").to_str().unwrap(), "--config", cfg.to_str().unwrap(), "--out", killed.to_str().unwrap(), "--quiet"])
+        .env("PILCO_CACHE_DIR", scratch_dir("cache"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !killed.join("episodes/ep-001.json").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "the run never wrote episode 1");
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended before it could be killed: {status}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(150));
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+    let partial = episodes_without_timing(&killed);
+    assert!(partial.len() >= 2 && partial.len() < 3, "killed too late: {} episodes", partial.len());
+    assert_eq!(partial[..], episodes_without_timing(&reference)[..partial.len()]);
+    let (code, o, e) = run_host(&["resume", killed.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{o}{e}");
+    let resumed = episodes_without_timing(&killed);
+    let full = episodes_without_timing(&reference);
+    assert_eq!(resumed.len(), full.len(), "an episode was lost or repeated");
+    for (i, (a, b)) in resumed.iter().zip(&full).enumerate() {
+        assert_eq!(a, b, "episode {i} differs between the resumed and the uninterrupted run");
+    }
+    let s = read(&killed.join("summary.json"));
+    assert_eq!(s["complete"], true);
+    assert!(!std::fs::read_dir(killed.join("episodes")).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
+}
+
+#[test]
+fn bad_configuration_and_plugins_give_clear_errors() {
+    let dir = scratch_dir("study-bad");
+    let plant = plugin("double_integrator");
+    let p = plant.to_str().unwrap();
+    let cases: Vec<(&str, Vec<&str>)> = vec![
+        ("seeed = 3\n", vec!["unknown field `seeed`"]),
+        ("[learning]\ngamma = 2.0\n", vec!["learning.gamma must be in (0, 1], got 2"]),
+        ("[learning]\nmax-evals = \"many\"\n", vec!["max-evals", "invalid type"]),
+        ("[plant]\nmass = -1.0\n", vec!["mass", "must be > 0, got -1", "configuring the plant"]),
+        ("[plant]\nmasss = 1.0\n", vec!["unknown setting `masss`", "this plugin's settings: mass"]),
+        ("[policy]\nbasis = \"ten\"\n", vec!["basis", "expected a whole number"]),
+        ("[target-region]\ntolerance = [0.1]\n", vec!["target-region.tolerance has 1 entries", "position, velocity"]),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let cfg = write_config(&dir, &format!("bad{i}.toml"), text);
+        let out = dir.join(format!("out{i}"));
+        let (code, _, err) = run_host(&["run", "--plant", p, "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(code, 1, "{text}: {err}");
+        for w in want {
+            assert!(err.contains(w), "{text:?}: expected {w:?} in {err}");
+        }
+    }
+    let (code, _, err) = run_host(&["run", "--plant", "/no/such/plant.wasm"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("cannot read plugin /no/such/plant.wasm"), "{err}");
+    let (code, _, err) = run_host(&["run", "--plant", plugin("saturating_cost").to_str().unwrap(), "--out", dir.join("x").to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("is a cost plugin") && err.contains("given as the plant"), "{err}");
+    let (code, _, err) = run_host(&["run", "--plant", p, "--policy", plugin("double_integrator").to_str().unwrap(), "--out", dir.join("y").to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("is a plant plugin") && err.contains("given as the policy"), "{err}");
+    let (code, _, err) = run_host(&["resume", dir.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("is not a run folder"), "{err}");
+    let e = pilco_host::cli::run::find_plugin("no_such_policy.wasm", &plant).unwrap_err().to_string();
+    assert!(e.contains("cannot find the default plugin no_such_policy.wasm; looked in:") && e.contains("cargo plugins"), "{e}");
+}
+
+#[test]
+fn optimum_command_reports_the_study_values() {
+    let (code, out, err) = run_host(&["optimum", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert!((v["t_switch"].as_f64().unwrap() - 0.854717).abs() < 1e-6);
+    assert!((v["t_star"].as_f64().unwrap() - 1.58443).abs() < 1e-5);
+    assert_eq!(v["discrete_min_steps"], 16);
+    assert_eq!(v["deviations"].as_array().unwrap().len(), 9);
+    let (code, out, _) = run_host(&["optimum", "--c", "0"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("t_sw = 0.790569") && out.contains("T* = 1.581139"), "{out}");
+    let (code, _, err) = run_host(&["optimum", "--m=-1"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("m = -1 is not valid"), "{err}");
+}
