@@ -27,11 +27,23 @@ fn write_config(dir: &Path, name: &str, text: &str) -> PathBuf {
 }
 
 fn read(p: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+    serde_json::from_str(
+        &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+    )
+    .unwrap()
 }
 
 fn run_small(out: &Path, cfg: &Path) -> (i32, String, String) {
-    run_host(&["run", "--plant", plugin("double_integrator").to_str().unwrap(), "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+    run_host(&[
+        "run",
+        "--plant",
+        plugin("double_integrator").to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ])
 }
 
 /// Episodes without their timings (which differ between runs).
@@ -47,8 +59,9 @@ fn episodes_without_timing(dir: &Path) -> Vec<Value> {
             v.as_object_mut().unwrap().remove(k);
         }
         if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
-            l.remove("gp_seconds");
-            l.remove("opt_seconds");
+            for k in ["gp_seconds", "opt_seconds", "policy_call_seconds", "cost_call_seconds"] {
+                l.remove(k);
+            }
         }
         out.push(v);
     }
@@ -62,10 +75,16 @@ fn a_short_study_leaves_a_complete_consistent_run_folder() {
     let out = dir.join("run");
     let (code, stdout, stderr) = run_small(&out, &cfg);
     assert_eq!(code, 0, "{stdout}{stderr}");
-    assert!(stdout.contains("best episode") && stdout.contains("run folder"), "{stdout}");
+    assert!(
+        stdout.contains("best episode") && stdout.contains("run folder"),
+        "{stdout}"
+    );
     // configuration and manifest
     let used = std::fs::read_to_string(out.join("config.toml")).unwrap();
-    assert!(used.contains("learning-episodes = 2") && used.contains("basis = 20"), "{used}");
+    assert!(
+        used.contains("learning-episodes = 2") && used.contains("basis = 20"),
+        "{used}"
+    );
     let man = read(&out.join("run.json"));
     for role in ["plant", "policy", "cost"] {
         let path = PathBuf::from(man[role]["path"].as_str().unwrap());
@@ -88,7 +107,9 @@ fn a_short_study_leaves_a_complete_consistent_run_folder() {
         let states = e["truth"].as_array().or(e["states"].as_array()).unwrap();
         assert_eq!(states.len(), e["controls"].as_array().unwrap().len() + 1);
         // the summary's steps_to_target is the first state inside the region
-        let first = states.iter().position(|x| (x[0].as_f64().unwrap() - 5.0).abs() <= 0.1 && x[1].as_f64().unwrap().abs() <= 0.3);
+        let first = states.iter().position(|x| {
+            (x[0].as_f64().unwrap() - 5.0).abs() <= 0.1 && x[1].as_f64().unwrap().abs() <= 0.3
+        });
         assert_eq!(sum["steps_to_target"].as_u64().map(|v| v as usize), first);
     }
     assert!(se[0]["predicted_cost"].is_null() && se[1]["predicted_cost"].is_number());
@@ -100,17 +121,29 @@ fn a_short_study_leaves_a_complete_consistent_run_folder() {
     assert_eq!(opt["discrete_min_steps"], 16);
     assert!(s["best_episode"].as_u64().unwrap() >= 1);
     assert!(s["total_wall_s"].as_f64().unwrap() > 0.0);
-    assert_eq!(s["target_region"]["tolerance"], serde_json::json!([0.1, 0.3]));
+    assert_eq!(
+        s["target_region"]["tolerance"],
+        serde_json::json!([0.1, 0.3])
+    );
     for f in ["cost", "position", "phase", "best"] {
         for ext in ["svg", "png"] {
             let p = out.join(format!("figures/{f}.{ext}"));
-            assert!(std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
+            assert!(
+                std::fs::metadata(&p)
+                    .map(|m| m.len() > 1000)
+                    .unwrap_or(false),
+                "{} missing or empty",
+                p.display()
+            );
         }
     }
     // The same folder cannot be reused for a new run.
     let (code, _, err) = run_small(&out, &cfg);
     assert_eq!(code, 1);
-    assert!(err.contains("already holds a run") && err.contains("pilco-host resume"), "{err}");
+    assert!(
+        err.contains("already holds a run") && err.contains("pilco-host resume"),
+        "{err}"
+    );
     // Resuming a finished run changes nothing.
     let before = episodes_without_timing(&out);
     let (code, stdout, err) = run_host(&["resume", out.to_str().unwrap(), "--quiet"]);
@@ -129,7 +162,16 @@ fn a_run_killed_mid_episode_resumes_without_losing_or_repeating_episodes() {
     // Killed: SIGKILL once the first learning episode is on disk, i.e. during the second.
     let killed = dir.join("killed");
     let mut child = Command::new(host_bin())
-        .args(["run", "--plant", plugin("double_integrator").to_str().unwrap(), "--config", cfg.to_str().unwrap(), "--out", killed.to_str().unwrap(), "--quiet"])
+        .args([
+            "run",
+            "--plant",
+            plugin("double_integrator").to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            killed.to_str().unwrap(),
+            "--quiet",
+        ])
         .env("PILCO_CACHE_DIR", scratch_dir("cache"))
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -137,29 +179,45 @@ fn a_run_killed_mid_episode_resumes_without_losing_or_repeating_episodes() {
         .unwrap();
     let t0 = Instant::now();
     while !killed.join("episodes/ep-001.json").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(120), "the run never wrote episode 1");
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the run never wrote episode 1"
+        );
         if let Some(status) = child.try_wait().unwrap() {
             panic!("the run ended before it could be killed: {status}");
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(150));
-    child.kill().unwrap(); // SIGKILL on Unix
+    child.kill().unwrap(); // SIGKILL on Unix, while episode 2 is being learned
     child.wait().unwrap();
     let partial = episodes_without_timing(&killed);
-    assert!(partial.len() >= 2 && partial.len() < 3, "killed too late: {} episodes", partial.len());
-    assert_eq!(partial[..], episodes_without_timing(&reference)[..partial.len()]);
+    assert!(
+        partial.len() >= 2 && partial.len() < 3,
+        "killed too late: {} episodes",
+        partial.len()
+    );
+    assert_eq!(
+        partial[..],
+        episodes_without_timing(&reference)[..partial.len()]
+    );
     let (code, o, e) = run_host(&["resume", killed.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 0, "{o}{e}");
     let resumed = episodes_without_timing(&killed);
     let full = episodes_without_timing(&reference);
     assert_eq!(resumed.len(), full.len(), "an episode was lost or repeated");
     for (i, (a, b)) in resumed.iter().zip(&full).enumerate() {
-        assert_eq!(a, b, "episode {i} differs between the resumed and the uninterrupted run");
+        assert_eq!(
+            a, b,
+            "episode {i} differs between the resumed and the uninterrupted run"
+        );
     }
     let s = read(&killed.join("summary.json"));
     assert_eq!(s["complete"], true);
-    assert!(!std::fs::read_dir(killed.join("episodes")).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
+    assert!(
+        !std::fs::read_dir(killed.join("episodes"))
+            .unwrap()
+            .any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+    );
 }
 
 #[test]
@@ -169,17 +227,46 @@ fn bad_configuration_and_plugins_give_clear_errors() {
     let p = plant.to_str().unwrap();
     let cases: Vec<(&str, Vec<&str>)> = vec![
         ("seeed = 3\n", vec!["unknown field `seeed`"]),
-        ("[learning]\ngamma = 2.0\n", vec!["learning.gamma must be in (0, 1], got 2"]),
-        ("[learning]\nmax-evals = \"many\"\n", vec!["max-evals", "invalid type"]),
-        ("[plant]\nmass = -1.0\n", vec!["mass", "must be > 0, got -1", "configuring the plant"]),
-        ("[plant]\nmasss = 1.0\n", vec!["unknown setting `masss`", "this plugin's settings: mass"]),
-        ("[policy]\nbasis = \"ten\"\n", vec!["basis", "expected a whole number"]),
-        ("[target-region]\ntolerance = [0.1]\n", vec!["target-region.tolerance has 1 entries", "position, velocity"]),
+        (
+            "[learning]\ngamma = 2.0\n",
+            vec!["learning.gamma must be in (0, 1], got 2"],
+        ),
+        (
+            "[learning]\nmax-evals = \"many\"\n",
+            vec!["max-evals", "invalid type"],
+        ),
+        (
+            "[plant]\nmass = -1.0\n",
+            vec!["mass", "must be > 0, got -1", "configuring the plant"],
+        ),
+        (
+            "[plant]\nmasss = 1.0\n",
+            vec!["unknown setting `masss`", "this plugin's settings: mass"],
+        ),
+        (
+            "[policy]\nbasis = \"ten\"\n",
+            vec!["basis", "expected a whole number"],
+        ),
+        (
+            "[target-region]\ntolerance = [0.1]\n",
+            vec![
+                "target-region.tolerance has 1 entries",
+                "position, velocity",
+            ],
+        ),
     ];
     for (i, (text, want)) in cases.iter().enumerate() {
         let cfg = write_config(&dir, &format!("bad{i}.toml"), text);
         let out = dir.join(format!("out{i}"));
-        let (code, _, err) = run_host(&["run", "--plant", p, "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let (code, _, err) = run_host(&[
+            "run",
+            "--plant",
+            p,
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert_eq!(code, 1, "{text}: {err}");
         for w in want {
             assert!(err.contains(w), "{text:?}: expected {w:?} in {err}");
@@ -187,18 +274,47 @@ fn bad_configuration_and_plugins_give_clear_errors() {
     }
     let (code, _, err) = run_host(&["run", "--plant", "/no/such/plant.wasm"]);
     assert_eq!(code, 1);
-    assert!(err.contains("cannot read plugin /no/such/plant.wasm"), "{err}");
-    let (code, _, err) = run_host(&["run", "--plant", plugin("saturating_cost").to_str().unwrap(), "--out", dir.join("x").to_str().unwrap()]);
+    assert!(
+        err.contains("cannot read plugin /no/such/plant.wasm"),
+        "{err}"
+    );
+    let (code, _, err) = run_host(&[
+        "run",
+        "--plant",
+        plugin("saturating_cost").to_str().unwrap(),
+        "--out",
+        dir.join("x").to_str().unwrap(),
+    ]);
     assert_eq!(code, 1);
-    assert!(err.contains("is a cost plugin") && err.contains("given as the plant"), "{err}");
-    let (code, _, err) = run_host(&["run", "--plant", p, "--policy", plugin("double_integrator").to_str().unwrap(), "--out", dir.join("y").to_str().unwrap()]);
+    assert!(
+        err.contains("is a cost plugin") && err.contains("given as the plant"),
+        "{err}"
+    );
+    let (code, _, err) = run_host(&[
+        "run",
+        "--plant",
+        p,
+        "--policy",
+        plugin("double_integrator").to_str().unwrap(),
+        "--out",
+        dir.join("y").to_str().unwrap(),
+    ]);
     assert_eq!(code, 1);
-    assert!(err.contains("is a plant plugin") && err.contains("given as the policy"), "{err}");
+    assert!(
+        err.contains("is a plant plugin") && err.contains("given as the policy"),
+        "{err}"
+    );
     let (code, _, err) = run_host(&["resume", dir.to_str().unwrap()]);
     assert_eq!(code, 1);
     assert!(err.contains("is not a run folder"), "{err}");
-    let e = pilco_host::cli::run::find_plugin("no_such_policy.wasm", &plant).unwrap_err().to_string();
-    assert!(e.contains("cannot find the default plugin no_such_policy.wasm; looked in:") && e.contains("cargo plugins"), "{e}");
+    let e = pilco_host::cli::run::find_plugin("no_such_policy.wasm", &plant)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("cannot find the default plugin no_such_policy.wasm; looked in:")
+            && e.contains("cargo plugins"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -212,8 +328,33 @@ fn optimum_command_reports_the_study_values() {
     assert_eq!(v["deviations"].as_array().unwrap().len(), 9);
     let (code, out, _) = run_host(&["optimum", "--c", "0"]);
     assert_eq!(code, 0);
-    assert!(out.contains("t_sw = 0.790569") && out.contains("T* = 1.581139"), "{out}");
+    assert!(
+        out.contains("t_sw = 0.790569") && out.contains("T* = 1.581139"),
+        "{out}"
+    );
     let (code, _, err) = run_host(&["optimum", "--m=-1"]);
     assert_eq!(code, 1);
     assert!(err.contains("m = -1 is not valid"), "{err}");
+}
+
+#[test]
+fn the_linear_stabiliser_takes_over_near_the_target() {
+    let dir = scratch_dir("study-stab");
+    let cfg = write_config(&dir, "stab.toml", &format!("{SMALL}\n[stabilizer]\nenabled = true\nradius = [0.5, 1.0]\n"));
+    let out = dir.join("run");
+    let (code, o, e) = run_small(&out, &cfg);
+    assert_eq!(code, 0, "{o}{e}");
+    let eps = episodes_without_timing(&out);
+    let last = eps.last().unwrap();
+    let stabilized: Vec<bool> = last["stabilized"].as_array().unwrap().iter().map(|b| b.as_bool().unwrap()).collect();
+    // Whenever the (observed) state was within the radius, the stabiliser chose the control.
+    let states = last["states"].as_array().unwrap();
+    for (t, s) in stabilized.iter().enumerate() {
+        let x = &states[t];
+        let near = (x[0].as_f64().unwrap() - 5.0).abs() <= 0.5 && x[1].as_f64().unwrap().abs() <= 1.0;
+        assert_eq!(*s, near, "step {t}: stabilised {s} but near = {near}");
+    }
+    assert!(stabilized.iter().filter(|s| **s).count() >= 5, "the stabiliser never took over: {stabilized:?}");
+    assert!(last["settle_step"].is_number(), "the stabilised episode did not settle");
+    assert!(eps[0]["stabilized"].as_array().unwrap().iter().all(|b| b == false), "the random episode is never stabilised");
 }

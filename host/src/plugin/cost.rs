@@ -54,6 +54,10 @@ impl CostPlugin {
     pub fn traps(&self) -> u64 {
         self.slot.traps
     }
+    /// (number of calls, seconds spent in them) so far.
+    pub fn call_stats(&self) -> (u64, f64) {
+        (self.slot.calls, self.slot.call_seconds)
+    }
 
     fn invalid(&self, func: &'static str, detail: String) -> CallError {
         self.slot.error(func, Cause::InvalidOutput { detail })

@@ -174,6 +174,10 @@ pub struct Slot<G: RoleGuest> {
     pub instances: u64,
     /// Number of calls that trapped.
     pub traps: u64,
+    /// Wall time spent inside calls of this plugin (s).
+    pub call_seconds: f64,
+    /// Number of calls made.
+    pub calls: u64,
 }
 
 fn instantiate<G: RoleGuest>(
@@ -214,6 +218,8 @@ impl<G: RoleGuest> Slot<G> {
             replay: false,
             instances: 1,
             traps: 0,
+            call_seconds: 0.0,
+            calls: 0,
         })
     }
 
@@ -270,7 +276,11 @@ impl<G: RoleGuest> Slot<G> {
         self.recover(func)?;
         self.store.set_epoch_deadline(self.sandbox.deadline_ticks());
         self.store.data_mut().limiter.hit = false;
-        match f(&self.guest, &mut self.store) {
+        let t0 = std::time::Instant::now();
+        let result = f(&self.guest, &mut self.store);
+        self.call_seconds += t0.elapsed().as_secs_f64();
+        self.calls += 1;
+        match result {
             Ok(Ok(r)) => Ok(r),
             Ok(Err(e)) => Err(self.error(func, Cause::Guest(e))),
             Err(err) => {

@@ -76,6 +76,10 @@ impl PolicyPlugin {
     pub fn traps(&self) -> u64 {
         self.slot.traps
     }
+    /// (number of calls, seconds spent in them) so far.
+    pub fn call_stats(&self) -> (u64, f64) {
+        (self.slot.calls, self.slot.call_seconds)
+    }
     /// Number of parameters P.
     pub fn param_count(&self) -> usize {
         self.info.param_count as usize

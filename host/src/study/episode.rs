@@ -35,6 +35,11 @@ pub struct Learned {
     pub predicted_cost: Vec<f64>,
     pub gp_seconds: f64,
     pub opt_seconds: f64,
+    /// Of `opt_seconds`: time inside the policy and cost plugins' calls.
+    #[serde(default)]
+    pub policy_call_seconds: f64,
+    #[serde(default)]
+    pub cost_call_seconds: f64,
 }
 
 /// Everything about one episode.

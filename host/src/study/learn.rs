@@ -467,6 +467,7 @@ impl Study {
         let s0 = DMatrix::from_column_slice(d, d, &self.info.initial_state.cov);
         let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
         let t_opt = Instant::now();
+        let (pol0, cost0) = (self.policy.call_stats().1, self.cost.call_stats().1);
         // Warm-up: while the policy has not brought the plant into the target region, a narrow
         // cost is flat where the predictions are (its gradient vanishes far from the target);
         // optimise under the warm-up cost settings first, then under the configured ones.
@@ -511,6 +512,10 @@ impl Study {
         }
         let _ = stages;
         let opt_seconds = t_opt.elapsed().as_secs_f64();
+        let (policy_call_seconds, cost_call_seconds) = (
+            self.policy.call_stats().1 - pol0,
+            self.cost.call_stats().1 - cost0,
+        );
         let pred = value(
             &out.x,
             &m0,
@@ -546,6 +551,8 @@ impl Study {
             predicted_cost: pred.cost_mean.clone(),
             gp_seconds,
             opt_seconds,
+            policy_call_seconds,
+            cost_call_seconds,
         })
     }
 

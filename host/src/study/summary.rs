@@ -47,6 +47,9 @@ pub struct RegionSummary {
 pub struct Timing {
     pub gp_s: f64,
     pub optimisation_s: f64,
+    /// Of `optimisation_s`: inside the policy plugin's and the cost plugin's calls.
+    pub policy_calls_s: f64,
+    pub cost_calls_s: f64,
     pub rollout_s: f64,
     pub other_s: f64,
 }
@@ -100,6 +103,10 @@ pub fn build(
                 .unwrap_or((0.0, 0.0));
             timing.gp_s += gp;
             timing.optimisation_s += opt;
+            if let Some(l) = &e.learned {
+                timing.policy_calls_s += l.policy_call_seconds;
+                timing.cost_calls_s += l.cost_call_seconds;
+            }
             timing.rollout_s += e.rollout_seconds;
             timing.other_s += (e.wall_seconds - gp - opt - e.rollout_seconds).max(0.0);
             EpisodeSummary {
