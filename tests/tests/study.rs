@@ -59,7 +59,12 @@ fn episodes_without_timing(dir: &Path) -> Vec<Value> {
             v.as_object_mut().unwrap().remove(k);
         }
         if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
-            for k in ["gp_seconds", "opt_seconds", "policy_call_seconds", "cost_call_seconds"] {
+            for k in [
+                "gp_seconds",
+                "opt_seconds",
+                "policy_call_seconds",
+                "cost_call_seconds",
+            ] {
                 l.remove(k);
             }
         }
@@ -340,21 +345,44 @@ fn optimum_command_reports_the_study_values() {
 #[test]
 fn the_linear_stabiliser_takes_over_near_the_target() {
     let dir = scratch_dir("study-stab");
-    let cfg = write_config(&dir, "stab.toml", &format!("{SMALL}\n[stabilizer]\nenabled = true\nradius = [0.5, 1.0]\n"));
+    let cfg = write_config(
+        &dir,
+        "stab.toml",
+        &format!("{SMALL}\n[stabilizer]\nenabled = true\nradius = [0.5, 1.0]\n"),
+    );
     let out = dir.join("run");
     let (code, o, e) = run_small(&out, &cfg);
     assert_eq!(code, 0, "{o}{e}");
     let eps = episodes_without_timing(&out);
     let last = eps.last().unwrap();
-    let stabilized: Vec<bool> = last["stabilized"].as_array().unwrap().iter().map(|b| b.as_bool().unwrap()).collect();
+    let stabilized: Vec<bool> = last["stabilized"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_bool().unwrap())
+        .collect();
     // Whenever the (observed) state was within the radius, the stabiliser chose the control.
     let states = last["states"].as_array().unwrap();
     for (t, s) in stabilized.iter().enumerate() {
         let x = &states[t];
-        let near = (x[0].as_f64().unwrap() - 5.0).abs() <= 0.5 && x[1].as_f64().unwrap().abs() <= 1.0;
+        let near =
+            (x[0].as_f64().unwrap() - 5.0).abs() <= 0.5 && x[1].as_f64().unwrap().abs() <= 1.0;
         assert_eq!(*s, near, "step {t}: stabilised {s} but near = {near}");
     }
-    assert!(stabilized.iter().filter(|s| **s).count() >= 5, "the stabiliser never took over: {stabilized:?}");
-    assert!(last["settle_step"].is_number(), "the stabilised episode did not settle");
-    assert!(eps[0]["stabilized"].as_array().unwrap().iter().all(|b| b == false), "the random episode is never stabilised");
+    assert!(
+        stabilized.iter().filter(|s| **s).count() >= 5,
+        "the stabiliser never took over: {stabilized:?}"
+    );
+    assert!(
+        last["settle_step"].is_number(),
+        "the stabilised episode did not settle"
+    );
+    assert!(
+        eps[0]["stabilized"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|b| b == false),
+        "the random episode is never stabilised"
+    );
 }
