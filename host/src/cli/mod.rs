@@ -3,6 +3,7 @@
 mod conform;
 mod inspect;
 mod optimum;
+mod profile;
 pub mod run;
 
 use crate::plugin::{Runtime, Sandbox, default_cache_dir};
@@ -31,6 +32,8 @@ pub enum Command {
     Resume(run::ResumeArgs),
     /// The time optimum of the double integrator with friction, and its discrete-time minimum.
     Optimum(optimum::OptimumArgs),
+    /// Rescale a learned (or the optimal) triangular velocity profile into trapezoids.
+    Profile(profile::ProfileArgs),
 }
 
 /// Sandbox and cache options shared by the commands that load plugins.
@@ -77,6 +80,7 @@ pub fn main(cli: Cli) -> i32 {
         Command::Run(a) => run::run(a),
         Command::Resume(a) => run::resume(a),
         Command::Optimum(a) => optimum::run(a),
+        Command::Profile(a) => profile::run(a),
     };
     match result {
         Ok(code) => code,

@@ -6,6 +6,7 @@ pub mod episode;
 pub mod figures;
 pub mod learn;
 pub mod optimum;
+pub mod profile;
 pub mod runfolder;
 pub mod stabilizer;
 pub mod summary;

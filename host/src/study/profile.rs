@@ -1,0 +1,335 @@
+//! Velocity profiles on the host side of `pilco-host profile`: extracting the learned triangle
+//! from an executed trajectory, the friction-aware time optimum under a velocity limit,
+//! sampling setpoints, and checking whether the plant can follow a profile within u_max.
+
+use serde::Serialize;
+
+/// A piecewise-linear velocity profile as (t, v) breakpoints.
+pub type Points = Vec<(f64, f64)>;
+
+/// A triangle fitted to a sampled velocity trace.
+#[derive(Clone, Debug, Serialize)]
+pub struct TriangleFit {
+    /// Time of the peak (the switch), s.
+    pub t_switch: f64,
+    /// Travel time (the base), s.
+    pub t_travel: f64,
+    /// Peak speed, m/s.
+    pub peak: f64,
+    /// Root-mean-square residual of the fit over the samples up to `t_travel` (m/s).
+    pub rms: f64,
+    /// Share of the trace's variance the triangle explains (R²) over the motion.
+    pub r2: f64,
+    /// Area of the triangle (m) and the distance the trace covered (m).
+    pub area: f64,
+    pub distance: f64,
+    /// Slopes of the two sides (m/s²).
+    pub accel: f64,
+    pub decel: f64,
+}
+
+fn tri(t: f64, ts: f64, tt: f64, h: f64) -> f64 {
+    if t <= 0.0 || t >= tt {
+        0.0
+    } else if t <= ts {
+        h * t / ts
+    } else {
+        h * (tt - t) / (tt - ts)
+    }
+}
+
+/// Least-squares triangle starting at (0, 0) for samples (t_k, v_k): a pattern search over
+/// (switch, end); the height is the linear least-squares optimum, or `2 area / end` when the
+/// triangle must cover a given distance `area`.
+pub fn fit_triangle(times: &[f64], v: &[f64], area: Option<f64>) -> Option<TriangleFit> {
+    let n = times.len();
+    if n < 4 {
+        return None;
+    }
+    let (kpk, &peak) = v.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+    if !(peak > 0.0) {
+        return None;
+    }
+    let tmax = times[n - 1];
+    let sse = |ts: f64, tt: f64| -> (f64, f64) {
+        let (mut num, mut den) = (0.0, 0.0);
+        for k in 0..n {
+            let b = tri(times[k], ts, tt, 1.0);
+            num += b * v[k];
+            den += b * b;
+        }
+        let h = match area {
+            Some(a) => 2.0 * a / tt,
+            None if den > 0.0 => num / den,
+            None => 0.0,
+        };
+        let e: f64 = (0..n)
+            .map(|k| (v[k] - h * tri(times[k], ts, tt, 1.0)).powi(2))
+            .sum();
+        (e, h)
+    };
+    // The trace ends where it first falls back to 5 % of the peak after it.
+    let kend = (kpk..n).find(|&k| v[k] <= 0.05 * peak).unwrap_or(n - 1);
+    let (mut ts, mut tt) = (times[kpk].max(1e-6), times[kend].max(times[kpk] + 1e-6));
+    let mut step = (tt / 4.0).max(1e-3);
+    let mut best = sse(ts, tt).0;
+    for _ in 0..60 {
+        let mut improved = false;
+        for (dts, dtt) in [
+            (step, 0.0),
+            (-step, 0.0),
+            (0.0, step),
+            (0.0, -step),
+            (step, step),
+            (-step, -step),
+        ] {
+            let (a, b) = (ts + dts, tt + dtt);
+            if a <= 0.0 || b <= a || b > tmax {
+                continue;
+            }
+            let e = sse(a, b).0;
+            if e < best {
+                best = e;
+                ts = a;
+                tt = b;
+                improved = true;
+            }
+        }
+        if !improved {
+            step /= 2.0;
+            if step < 1e-7 {
+                break;
+            }
+        }
+    }
+    let (_, h) = sse(ts, tt);
+    let motion: Vec<usize> = (0..n).filter(|&k| times[k] <= tt).collect();
+    let mean = motion.iter().map(|&k| v[k]).sum::<f64>() / motion.len() as f64;
+    let ss_tot: f64 = motion.iter().map(|&k| (v[k] - mean).powi(2)).sum();
+    let ss_res: f64 = motion
+        .iter()
+        .map(|&k| (v[k] - tri(times[k], ts, tt, h)).powi(2))
+        .sum();
+    let distance = (1..n)
+        .map(|k| (times[k] - times[k - 1]) * (v[k] + v[k - 1]) / 2.0)
+        .sum();
+    Some(TriangleFit {
+        t_switch: ts,
+        t_travel: tt,
+        peak: h,
+        rms: (ss_res / motion.len() as f64).sqrt(),
+        r2: if ss_tot > 0.0 {
+            1.0 - ss_res / ss_tot
+        } else {
+            0.0
+        },
+        area: h * tt / 2.0,
+        distance,
+        accel: h / ts,
+        decel: h / (tt - ts),
+    })
+}
+
+/// The friction-aware time optimum under a velocity limit: accelerate with +U, cruise at v_max
+/// holding u = c v_max, brake with −U (if the limit is reached at all; otherwise the
+/// unconstrained bang-bang optimum). Returns (duration, breakpoints sampled densely enough to
+/// plot, peak speed).
+pub fn friction_optimum(
+    m: f64,
+    c: f64,
+    u: f64,
+    length: f64,
+    v_max: Option<f64>,
+) -> Result<(f64, Points, f64), String> {
+    let p = super::optimum::Params {
+        m,
+        c,
+        u_max: u,
+        length,
+        dt: 0.1,
+    };
+    let free = super::optimum::continuous(&p)?;
+    let sample = |tend: f64, f: &dyn Fn(f64) -> f64| -> Points {
+        (0..=200)
+            .map(|k| k as f64 * tend / 200.0)
+            .map(|t| (t, f(t)))
+            .collect()
+    };
+    let limit = match v_max {
+        Some(v) if v < free.peak_speed => v,
+        _ => {
+            let pts = sample(free.t_star, &|t| {
+                super::optimum::optimal_state(t, &free, &p).1
+            });
+            return Ok((free.t_star, pts, free.peak_speed));
+        }
+    };
+    if c > 0.0 && limit >= u / c {
+        return Err(format!(
+            "v-max = {limit} m/s is not below the top speed U/c = {} m/s",
+            u / c
+        ));
+    }
+    // time and distance to reach the limit from rest with +U
+    let (t1, x1) = if c == 0.0 {
+        let t1 = limit * m / u;
+        (t1, u / m * t1 * t1 / 2.0)
+    } else {
+        let a = c / m;
+        let t1 = -(1.0 - limit * c / u).ln() / a;
+        (t1, (u / c) * (t1 + (-a * t1).exp_m1() / a))
+    };
+    // braking from the limit with −U
+    let (t3, x3) = if c == 0.0 {
+        let t3 = limit * m / u;
+        (t3, limit * t3 / 2.0)
+    } else {
+        let a = c / m;
+        let t3 = (c * limit / u).ln_1p() / a;
+        (t3, limit / a - (u / c) * t3)
+    };
+    let cruise = (length - x1 - x3) / limit;
+    if cruise < 0.0 {
+        return Err(
+            "inconsistent: the limit is reached but accelerating and braking overshoot".into(),
+        );
+    }
+    let total = t1 + cruise + t3;
+    let vel = |t: f64| -> f64 {
+        if t <= t1 {
+            if c == 0.0 {
+                u / m * t
+            } else {
+                (u / c) * -(-(c / m) * t).exp_m1()
+            }
+        } else if t <= t1 + cruise {
+            limit
+        } else {
+            let tau = (t - t1 - cruise).min(t3);
+            if c == 0.0 {
+                limit - u / m * tau
+            } else {
+                -u / c + (limit + u / c) * (-(c / m) * tau).exp()
+            }
+        }
+    };
+    Ok((total, sample(total, &vel), limit))
+}
+
+/// Distance, duration and peak of a profile.
+pub fn stats(p: &[(f64, f64)]) -> (f64, f64, f64) {
+    let dist = p
+        .windows(2)
+        .map(|w| (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0)
+        .sum();
+    let dur = p.last().map(|l| l.0).unwrap_or(0.0) - p.first().map(|f| f.0).unwrap_or(0.0);
+    let peak = p.iter().fold(0.0f64, |m, q| m.max(q.1.abs()));
+    (dist, dur, peak)
+}
+
+/// The force the plant needs to follow the profile exactly, m a + c v: its largest magnitude
+/// (at a breakpoint, since a is piecewise constant and v linear in between).
+pub fn max_force(p: &[(f64, f64)], m: f64, c: f64) -> f64 {
+    let mut f = 0.0f64;
+    for w in p.windows(2) {
+        let a = (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
+        for v in [w[0].1, w[1].1] {
+            f = f.max((m * a + c * v).abs());
+        }
+    }
+    f
+}
+
+/// Setpoints (t, x, v, a) every `dt` along the profile, starting at position 0.
+pub fn setpoints(p: &[(f64, f64)], dt: f64) -> Vec<[f64; 4]> {
+    let t_end = p.last().map(|l| l.0).unwrap_or(0.0);
+    let n = (t_end / dt).ceil() as usize;
+    let mut out = Vec::with_capacity(n + 1);
+    for k in 0..=n {
+        let t = (k as f64 * dt).min(t_end);
+        let (mut x, mut v, mut a) = (0.0, 0.0, 0.0);
+        for w in p.windows(2) {
+            let (t0, v0, t1, v1) = (w[0].0, w[0].1, w[1].0, w[1].1);
+            let slope = (v1 - v0) / (t1 - t0);
+            if t >= t1 {
+                x += (t1 - t0) * (v0 + v1) / 2.0;
+                continue;
+            }
+            if t > t0 {
+                let tau = t - t0;
+                x += v0 * tau + slope * tau * tau / 2.0;
+                v = v0 + slope * tau;
+                a = slope;
+            } else if t == t0 {
+                v = v0;
+                a = slope;
+            }
+            break;
+        }
+        if t >= t_end {
+            v = p.last().map(|l| l.1).unwrap_or(0.0);
+            a = 0.0;
+        }
+        out.push([t, x, v, a]);
+        if t >= t_end {
+            break;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fits_a_sampled_triangle() {
+        let (ts, tt, h) = (0.8, 1.6, 6.4);
+        let times: Vec<f64> = (0..=40).map(|k| k as f64 * 0.1).collect();
+        let v: Vec<f64> = times.iter().map(|t| tri(*t, ts, tt, h)).collect();
+        let f = fit_triangle(&times, &v, None).unwrap();
+        let g = fit_triangle(&times, &v, Some(ts * 0.0 + h * tt / 2.0)).unwrap();
+        assert!(
+            (g.area - h * tt / 2.0).abs() < 1e-12 && (g.t_travel - tt).abs() < 1e-3,
+            "{g:?}"
+        );
+        assert!(
+            (f.t_switch - ts).abs() < 1e-4
+                && (f.t_travel - tt).abs() < 1e-4
+                && (f.peak - h).abs() < 1e-3,
+            "{f:?}"
+        );
+        assert!(f.r2 > 0.9999 && f.rms < 1e-3);
+    }
+
+    #[test]
+    fn friction_optimum_under_a_velocity_limit() {
+        // Without a limit: the bang-bang optimum.
+        let (t, _, peak) = friction_optimum(0.5, 0.1, 4.0, 5.0, None).unwrap();
+        assert!((t - 1.584435).abs() < 1e-5 && (peak - 6.285232).abs() < 1e-5);
+        // With a limit: slower, and the distance is covered exactly.
+        let (t, pts, peak) = friction_optimum(0.5, 0.1, 4.0, 5.0, Some(4.0)).unwrap();
+        assert!(t > 1.6 && peak == 4.0);
+        let d: f64 = pts
+            .windows(2)
+            .map(|w| (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0)
+            .sum();
+        assert!((d - 5.0).abs() < 2e-3, "distance {d}");
+        // Frictionless: accelerate 0.5 s, cruise, brake 0.5 s at 8 m/s²: 4 m/s · T − 2 m = 5 m.
+        let (t, _, _) = friction_optimum(0.5, 0.0, 4.0, 5.0, Some(4.0)).unwrap();
+        assert!((t - 1.75).abs() < 1e-12, "{t}");
+    }
+
+    #[test]
+    fn setpoints_and_forces() {
+        let p = vec![(0.0, 0.0), (0.5, 4.0), (1.5, 4.0), (2.0, 0.0)];
+        let s = setpoints(&p, 0.1);
+        let last = s.last().unwrap();
+        assert!(
+            (last[0] - 2.0).abs() < 1e-12 && (last[1] - 6.0).abs() < 1e-9 && last[2].abs() < 1e-12
+        );
+        assert!((s[5][2] - 4.0).abs() < 1e-12 && (s[3][3] - 8.0).abs() < 1e-12);
+        assert!((max_force(&p, 0.5, 0.1) - 4.4).abs() < 1e-12);
+        assert_eq!(stats(&p), (6.0, 2.0, 4.0));
+    }
+}
