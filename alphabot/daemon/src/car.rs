@@ -1,0 +1,267 @@
+//! The simulated AlphaBot: a car on a straight track towards a wall, with the effects that make
+//! the real one hard — mass and motor lag, Coulomb and viscous friction and aerodynamic drag, a
+//! velocity limit set by the battery voltage (back-EMF), a PWM dead zone, quantised wheel
+//! encoders, ultrasonic noise and dropouts, and lateral drift. Parameters come from a TOML file
+//! (every field optional); the defaults are calibrated so that the best possible rest-to-rest
+//! run over 130 cm takes about 2 s (see the `calibration` test).
+
+use pilco_gauss::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Car, sensor and track parameters.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct CarParams {
+    /// Effective mass including the wheels' inertia (kg).
+    pub mass: f64,
+    /// Drive force at full duty and nominal battery voltage, at standstill (N).
+    pub force_max: f64,
+    /// Battery voltage relative to nominal; scales the drive force and so the top speed.
+    pub battery: f64,
+    /// Back-EMF: the drive force drops by this much per m/s (N s/m); sets the top speed.
+    pub back_emf: f64,
+    /// Time constant of the motors' response to the duty cycle (s).
+    pub motor_tau: f64,
+    /// |duty| below this produces no torque.
+    pub dead_zone: f64,
+    /// Coulomb friction (N).
+    pub coulomb: f64,
+    /// Viscous friction (N s/m).
+    pub viscous: f64,
+    /// Aerodynamic drag (N s²/m²).
+    pub drag: f64,
+    /// Change of the duty cycle per unit of control per control period.
+    pub duty_per_u: f64,
+    /// Encoder slots per wheel revolution.
+    pub encoder_slots: f64,
+    /// Wheel diameter (m).
+    pub wheel_diameter: f64,
+    /// Ultrasonic noise std (m) and probability of a dropout per reading.
+    pub ultrasonic_std: f64,
+    pub ultrasonic_dropout: f64,
+    /// Heading random walk (rad per sqrt(s)): the lateral drift.
+    pub drift: f64,
+    /// Distance from the wall at the start and at the target (m).
+    pub start: f64,
+    pub target: f64,
+    /// Emergency stop when the wall is closer than this (m).
+    pub e_stop: f64,
+}
+
+impl Default for CarParams {
+    fn default() -> Self {
+        CarParams {
+            mass: 0.6,
+            force_max: 1.7,
+            battery: 1.0,
+            back_emf: 1.45,
+            motor_tau: 0.05,
+            dead_zone: 0.12,
+            coulomb: 0.06,
+            viscous: 0.05,
+            drag: 0.02,
+            duty_per_u: 0.35,
+            encoder_slots: 20.0,
+            wheel_diameter: 0.065,
+            ultrasonic_std: 0.004,
+            ultrasonic_dropout: 0.03,
+            drift: 0.01,
+            start: 1.80,
+            target: 0.50,
+            e_stop: 0.15,
+        }
+    }
+}
+
+impl CarParams {
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, String> {
+        let p: CarParams = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
+        for (name, v) in [("mass", p.mass), ("force-max", p.force_max), ("battery", p.battery), ("wheel-diameter", p.wheel_diameter), ("encoder-slots", p.encoder_slots), ("duty-per-u", p.duty_per_u)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("{origin}: {name} must be > 0, got {v}"));
+            }
+        }
+        if !(p.start > p.target && p.target > p.e_stop && p.e_stop >= 0.0) {
+            return Err(format!("{origin}: need start > target > e-stop >= 0 (distances to the wall), got {} > {} > {}", p.start, p.target, p.e_stop));
+        }
+        if !(0.0..1.0).contains(&p.dead_zone) || !(0.0..1.0).contains(&p.ultrasonic_dropout) {
+            return Err(format!("{origin}: dead-zone and ultrasonic-dropout must be in [0, 1)"));
+        }
+        Ok(p)
+    }
+
+    /// Distance travelled per encoder tick (m).
+    pub fn tick(&self) -> f64 {
+        std::f64::consts::PI * self.wheel_diameter / self.encoder_slots
+    }
+}
+
+/// What the sensors report over one control period.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reading {
+    /// Ultrasonic range to the wall (m), None on a dropout.
+    pub range: Option<f64>,
+    /// Encoder ticks of the two wheels during the period.
+    pub ticks: [u64; 2],
+    /// Noise-free distance travelled and velocity.
+    pub truth: (f64, f64),
+}
+
+/// The simulated car's state.
+#[derive(Clone, Debug)]
+pub struct SimCar {
+    pub p: CarParams,
+    /// Distance travelled from the start along the track (m) and velocity (m/s).
+    pub x: f64,
+    pub v: f64,
+    /// Drive actually applied (after the motor lag), in [-1, 1].
+    drive: f64,
+    heading: f64,
+    wheel: [f64; 2],
+    rng: Rng,
+}
+
+impl SimCar {
+    pub fn new(p: CarParams, seed: u64) -> Self {
+        SimCar { p, x: 0.0, v: 0.0, drive: 0.0, heading: 0.0, wheel: [0.0; 2], rng: Rng::new(seed) }
+    }
+
+    /// Distance to the wall.
+    pub fn wall(&self) -> f64 {
+        self.p.start - self.x
+    }
+
+    /// Reseed the noise (per episode) and put the car at the start, at rest.
+    pub fn place_at_start(&mut self, seed: u64) {
+        self.rng = Rng::new(seed);
+        self.x = 0.0;
+        self.v = 0.0;
+        self.drive = 0.0;
+        self.heading = 0.0;
+        self.wheel = [0.0; 2];
+    }
+
+    fn force(&self, drive: f64, v: f64) -> f64 {
+        let p = &self.p;
+        let motor = p.force_max * p.battery * drive - p.back_emf * v * drive.abs().max(0.3);
+        let friction = if v.abs() > 1e-4 { p.coulomb * v.signum() } else { 0.0 };
+        motor - friction - p.viscous * v - p.drag * v * v.abs()
+    }
+
+    /// Integrate over `dt` with the PWM duty `duty` (1 ms substeps); return the sensor reading.
+    pub fn advance(&mut self, duty: f64, dt: f64) -> Reading {
+        let p = self.p.clone();
+        let duty = duty.clamp(-1.0, 1.0);
+        let target = if duty.abs() <= p.dead_zone { 0.0 } else { duty.signum() * (duty.abs() - p.dead_zone) / (1.0 - p.dead_zone) };
+        let n = (dt / 1e-3).round().max(1.0) as usize;
+        let h = dt / n as f64;
+        let start_wheel = self.wheel;
+        for _ in 0..n {
+            self.drive += (target - self.drive) * (h / p.motor_tau.max(h)).min(1.0);
+            let f = self.force(self.drive, self.v);
+            let mut v = self.v + f / p.mass * h;
+            // Coulomb friction holds a car that is (nearly) at rest and not pushed hard enough.
+            if self.v.abs() < 1e-3 && (p.force_max * p.battery * self.drive).abs() <= p.coulomb {
+                v = 0.0;
+            }
+            if self.v != 0.0 && v.signum() != self.v.signum() && (p.force_max * p.battery * self.drive).abs() <= p.coulomb {
+                v = 0.0;
+            }
+            self.heading += p.drift * h.sqrt() * self.rng.normal();
+            let ds = v * h;
+            self.x += ds * self.heading.cos();
+            for w in 0..2 {
+                self.wheel[w] += ds.abs() * (1.0 + 0.002 * self.rng.normal());
+            }
+            self.v = v;
+        }
+        let tick = p.tick();
+        let ticks = [0, 1].map(|w| ((self.wheel[w] / tick).floor() - (start_wheel[w] / tick).floor()).max(0.0) as u64);
+        let range = if self.rng.uniform() < p.ultrasonic_dropout {
+            None
+        } else {
+            Some((self.wall() / self.heading.cos().max(0.5) + p.ultrasonic_std * self.rng.normal()).max(0.02))
+        };
+        Reading { range, ticks, truth: (self.x, self.v) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Best rest-to-rest time over start − target: full forward duty, then from the switch step
+    /// a constant braking duty (both searched), the duty changing by at most 2 duty-per-u per
+    /// 0.1 s step, motors off once stopped; a run counts if it stops within 3 cm of the target.
+    fn best_run(p: &CarParams) -> f64 {
+        let dist = p.start - p.target;
+        let mut best = f64::INFINITY;
+        for sw in 3..40 {
+            for b in 1..=10 {
+                let brake = -(b as f64) / 10.0;
+                let mut car = SimCar::new(CarParams { drift: 0.0, ..p.clone() }, 1);
+                let mut duty: f64 = 0.0;
+                let mut stopped = false;
+                for k in 0..100 {
+                    let want = if k < sw { 1.0 } else if stopped { 0.0 } else { brake };
+                    let step = 2.0 * p.duty_per_u;
+                    duty = (duty + (want - duty).clamp(-step, step)).clamp(-1.0, 1.0);
+                    car.advance(duty, 0.1);
+                    if k >= sw && car.v <= 0.02 {
+                        stopped = true;
+                        if (car.x - dist).abs() < 0.03 && car.v.abs() < 0.05 {
+                            best = best.min((k + 1) as f64 * 0.1);
+                        }
+                        break;
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn calibration_best_run_takes_about_two_seconds() {
+        let p = CarParams::default();
+        let t = best_run(&p);
+        println!("best rest-to-rest run over {:.2} m: {t:.1} s", p.start - p.target);
+        assert!((1.6..=2.4).contains(&t), "best 130 cm run takes {t} s");
+        // top speed is set by the battery
+        let mut car = SimCar::new(CarParams { drift: 0.0, ..p.clone() }, 1);
+        for _ in 0..50 {
+            car.advance(1.0, 0.1);
+        }
+        let low = CarParams { battery: 0.8, drift: 0.0, ..p.clone() };
+        let mut weak = SimCar::new(low, 1);
+        for _ in 0..50 {
+            weak.advance(1.0, 0.1);
+        }
+        assert!(car.v > 0.8 && car.v < 1.4 && weak.v < 0.85 * car.v, "top speeds {} and {}", car.v, weak.v);
+    }
+
+    #[test]
+    fn dead_zone_and_friction_hold_the_car() {
+        let mut car = SimCar::new(CarParams::default(), 1);
+        for _ in 0..10 {
+            car.advance(0.1, 0.1);
+        }
+        assert_eq!(car.v, 0.0);
+        assert_eq!(car.x, 0.0);
+    }
+
+    #[test]
+    fn sensors_are_quantised_and_drop_out() {
+        let p = CarParams { ultrasonic_dropout: 0.5, ..CarParams::default() };
+        let mut car = SimCar::new(p.clone(), 3);
+        let (mut drops, mut n) = (0, 0);
+        for _ in 0..200 {
+            let r = car.advance(0.6, 0.1);
+            n += 1;
+            drops += r.range.is_none() as usize;
+        }
+        assert!(drops > 60 && drops < 140, "{drops} dropouts in {n}");
+        let r = SimCar::new(p, 3).advance(1.0, 0.1);
+        let tick = CarParams::default().tick();
+        assert!((r.ticks[0] as f64 * tick - r.truth.0).abs() <= tick * 1.01);
+    }
+}

@@ -1,0 +1,22 @@
+//! The AlphaBot car daemon: runs the 10 Hz control loop on the car (or its simulation), reads
+//! the sensors, drives the motors, stops them when commands stop arriving or the wall is near,
+//! and returns the car to the start between episodes. See `alphabot-protocol` for the protocol.
+
+pub mod backend;
+pub mod car;
+pub mod server;
+
+pub use backend::{Backend, SimBackend};
+pub use car::{CarParams, SimCar};
+pub use server::{Config, Daemon};
+
+/// Start a simulated daemon on `addr` (e.g. 127.0.0.1:0) in a background thread; returns the
+/// bound address. For tests and the `--fast` simulated mode.
+pub fn spawn_sim(addr: &str, params: CarParams, cfg: Config, realtime: bool, seed: u64) -> std::io::Result<std::net::SocketAddr> {
+    let listener = std::net::TcpListener::bind(addr)?;
+    let local = listener.local_addr()?;
+    let d = Daemon::new(Box::new(SimBackend { car: SimCar::new(params, seed), realtime }), cfg);
+    d.spawn_watchdog();
+    std::thread::spawn(move || d.run(listener));
+    Ok(local)
+}
