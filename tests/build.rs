@@ -17,9 +17,10 @@ fn main() {
     std::fs::write(
         &out,
         format!(
-            "/// Folder `cargo plugins` fills.\npub const PLUGIN_DIR: &str = {:?};\n/// The pilco-host binary of this profile.\npub const HOST_BIN: &str = {:?};\n/// Cargo profile of this build.\npub const PROFILE: &str = {:?};\n/// Workspace root.\npub const ROOT: &str = {:?};\n",
+            "/// Folder `cargo plugins` fills.\npub const PLUGIN_DIR: &str = {:?};\n/// The pilco-host binary of this profile.\npub const HOST_BIN: &str = {:?};\n/// The alphabot-daemon binary of this profile.\npub const DAEMON_BIN: &str = {:?};\n/// Cargo profile of this build.\npub const PROFILE: &str = {:?};\n/// Workspace root.\npub const ROOT: &str = {:?};\n",
             target.join("plugins").display().to_string(),
             target.join(&profile).join("pilco-host").display().to_string(),
+            target.join(&profile).join("alphabot-daemon").display().to_string(),
             profile,
             root.display().to_string(),
         ),

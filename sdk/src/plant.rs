@@ -49,6 +49,12 @@ pub trait Plant: Default + Clone + 'static {
         None
     }
 
+    /// Whether the plant has stopped following the controls this episode (e.g. an emergency
+    /// stop); once true, true until the next `reset`. Plants without such a stop keep the default.
+    fn halted(&self) -> bool {
+        false
+    }
+
     /// End the episode (bridges stop the motors).
     fn stop(&mut self) -> Result<(), PluginError> {
         Ok(())
@@ -108,6 +114,7 @@ impl<T: Plant> PlantCell<T> {
             state,
             time,
             truth: self.plant.truth(),
+            halted: self.plant.halted(),
         })
     }
 

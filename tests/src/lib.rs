@@ -35,20 +35,32 @@ pub fn runtime() -> Arc<Runtime> {
         .clone()
 }
 
+/// `cargo build` of one binary in this profile.
+fn build_bin(package: &str, bin: &str) {
+    let mut cmd = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
+    cmd.current_dir(ROOT)
+        .args(["build", "-q", "-p", package, "--bin", bin]);
+    if PROFILE == "release" {
+        cmd.arg("--release");
+    }
+    let status = cmd
+        .status()
+        .unwrap_or_else(|e| panic!("running cargo build for {bin}: {e}"));
+    assert!(status.success(), "building {bin} failed");
+}
+
 /// The pilco-host binary, (re)built once per test binary so it is never stale.
 pub fn host_bin() -> PathBuf {
     static BUILT: OnceLock<()> = OnceLock::new();
-    BUILT.get_or_init(|| {
-        let mut cmd = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
-        cmd.current_dir(ROOT)
-            .args(["build", "-q", "-p", "pilco-host", "--bin", "pilco-host"]);
-        if PROFILE == "release" {
-            cmd.arg("--release");
-        }
-        let status = cmd.status().expect("running cargo build for pilco-host");
-        assert!(status.success(), "building pilco-host failed");
-    });
+    BUILT.get_or_init(|| build_bin("pilco-host", "pilco-host"));
     PathBuf::from(HOST_BIN)
+}
+
+/// The alphabot-daemon binary, (re)built once per test binary.
+pub fn daemon_bin() -> PathBuf {
+    static BUILT: OnceLock<()> = OnceLock::new();
+    BUILT.get_or_init(|| build_bin("alphabot-daemon", "alphabot-daemon"));
+    PathBuf::from(DAEMON_BIN)
 }
 
 /// Run the binary with `args`; returns (exit code, stdout, stderr).

@@ -16,11 +16,21 @@ fn daemon(cfg: Config) -> SocketAddr {
 
 fn bridge(addr: SocketAddr, granted: &[SocketAddr], timeout_ms: i64) -> PlantPlugin {
     let rt = runtime();
-    let sb = Sandbox { network: granted.to_vec(), timeout: Duration::from_secs(20), ..Sandbox::default() };
+    let sb = Sandbox {
+        network: granted.to_vec(),
+        timeout: Duration::from_secs(20),
+        ..Sandbox::default()
+    };
     let mut p = PlantPlugin::new(&rt, &rt.load(&plugin("alphabot_bridge")).unwrap(), sb).unwrap();
     p.configure(&[
-        Setting { key: "address".into(), value: SettingValue::Text(addr.to_string()) },
-        Setting { key: "timeout-ms".into(), value: SettingValue::Integer(timeout_ms) },
+        Setting {
+            key: "address".into(),
+            value: SettingValue::Text(addr.to_string()),
+        },
+        Setting {
+            key: "timeout-ms".into(),
+            value: SettingValue::Integer(timeout_ms),
+        },
     ])
     .unwrap();
     p
@@ -39,13 +49,24 @@ fn an_episode_through_the_sandbox() {
     let mut p = bridge(addr, &[addr], 2000);
     let o = p.reset(1, 0).unwrap();
     assert_eq!(o.state.len(), 2);
-    assert!(o.state[0].abs() < 0.02 && o.state[1].abs() < 1e-9, "{:?}", o.state);
+    assert!(
+        o.state[0].abs() < 0.02 && o.state[1].abs() < 1e-9,
+        "{:?}",
+        o.state
+    );
     let mut last = o;
     for k in 0..15 {
         last = p.step(&[if k < 8 { 2.0 } else { -2.0 }]).unwrap();
         assert!((last.time - 0.1 * (k + 1) as f64).abs() < 1e-9);
-        let truth = last.truth.as_ref().expect("the simulated car reports the truth");
-        assert!((truth[0] - last.state[0]).abs() < 0.1, "estimate {:?} vs truth {truth:?}", last.state);
+        let truth = last
+            .truth
+            .as_ref()
+            .expect("the simulated car reports the truth");
+        assert!(
+            (truth[0] - last.state[0]).abs() < 0.1,
+            "estimate {:?} vs truth {truth:?}",
+            last.state
+        );
     }
     assert!(last.state[0] > 0.3, "the car moved: {:?}", last.state);
     p.stop().unwrap();
@@ -65,8 +86,16 @@ fn the_sandbox_refuses_addresses_it_did_not_grant() {
     let other: SocketAddr = "127.0.0.1:9".parse().unwrap();
     let mut p = bridge(addr, &[other], 2000);
     let m = io_error(p.reset(1, 0).unwrap_err());
-    assert!(m.contains("cannot connect to the car daemon") && m.contains(&addr.to_string()), "{m}");
-    assert!(m.to_lowercase().contains("permission") || m.to_lowercase().contains("denied") || m.contains("not permitted"), "{m}");
+    assert!(
+        m.contains("cannot connect to the car daemon") && m.contains(&addr.to_string()),
+        "{m}"
+    );
+    assert!(
+        m.to_lowercase().contains("permission")
+            || m.to_lowercase().contains("denied")
+            || m.contains("not permitted"),
+        "{m}"
+    );
     let mut none = bridge(addr, &[], 2000);
     let m = io_error(none.reset(1, 0).unwrap_err());
     assert!(m.contains("cannot connect"), "{m}");
@@ -74,7 +103,10 @@ fn the_sandbox_refuses_addresses_it_did_not_grant() {
 
 #[test]
 fn a_stalled_daemon_times_out_and_a_dropped_connection_is_reported() {
-    let stall = daemon(Config { stall_after: Some(3), ..Config::default() });
+    let stall = daemon(Config {
+        stall_after: Some(3),
+        ..Config::default()
+    });
     let mut p = bridge(stall, &[stall], 400);
     p.reset(1, 0).unwrap();
     for _ in 0..3 {
@@ -82,15 +114,28 @@ fn a_stalled_daemon_times_out_and_a_dropped_connection_is_reported() {
     }
     let t0 = std::time::Instant::now();
     let m = io_error(p.step(&[1.0]).unwrap_err());
-    assert!(m.contains("no reply within 400 ms") && m.contains("step 3"), "{m}");
-    assert!(t0.elapsed() < Duration::from_secs(5), "took {:?}", t0.elapsed());
-    let drop = daemon(Config { drop_after: Some(2), ..Config::default() });
+    assert!(
+        m.contains("no reply within 400 ms") && m.contains("step 3"),
+        "{m}"
+    );
+    assert!(
+        t0.elapsed() < Duration::from_secs(5),
+        "took {:?}",
+        t0.elapsed()
+    );
+    let drop = daemon(Config {
+        drop_after: Some(2),
+        ..Config::default()
+    });
     let mut p = bridge(drop, &[drop], 2000);
     p.reset(1, 0).unwrap();
     p.step(&[1.0]).unwrap();
     p.step(&[1.0]).unwrap();
     let m = io_error(p.step(&[1.0]).unwrap_err());
-    assert!(m.contains("closed the connection") && m.contains("step 2"), "{m}");
+    assert!(
+        m.contains("closed the connection") && m.contains("step 2"),
+        "{m}"
+    );
 }
 
 fn line(r: &mut BufReader<TcpStream>) -> String {
@@ -111,11 +156,19 @@ fn the_watchdog_stops_the_motors_when_commands_stop() {
     }
     writeln!(s, "STATUS").unwrap();
     let st = line(&mut r);
-    assert!(st.contains("motors=running") && st.contains("watchdog-trips=0"), "{st}");
+    assert!(
+        st.contains("motors=running") && st.contains("watchdog-trips=0"),
+        "{st}"
+    );
     std::thread::sleep(Duration::from_millis(350)); // > two control periods
     writeln!(s, "STATUS").unwrap();
     let st = line(&mut r);
-    assert!(st.contains("motors=stopped") && st.contains("duty=0.0000") && st.contains("watchdog-trips=1"), "{st}");
+    assert!(
+        st.contains("motors=stopped")
+            && st.contains("duty=0.0000")
+            && st.contains("watchdog-trips=1"),
+        "{st}"
+    );
 }
 
 #[test]
@@ -143,10 +196,52 @@ fn the_daemon_answers_malformed_oversized_and_out_of_order_messages() {
     writeln!(s, "{}", "A".repeat(1000)).unwrap();
     assert!(line(&mut r).starts_with("ERR too-long"));
     let mut rest = String::new();
-    assert_eq!(r.read_line(&mut rest).unwrap_or(0), 0, "connection should be closed");
+    assert_eq!(
+        r.read_line(&mut rest).unwrap_or(0),
+        0,
+        "connection should be closed"
+    );
     // The daemon still serves the next client.
     let mut s2 = TcpStream::connect(addr).unwrap();
     let mut r2 = BufReader::new(s2.try_clone().unwrap());
     writeln!(s2, "HELLO 1").unwrap();
     assert!(line(&mut r2).starts_with("HELLO 1"));
+}
+
+#[test]
+fn the_emergency_stop_halts_the_plant_and_stops_the_car_before_the_wall() {
+    let addr = daemon(Config::default());
+    let mut p = bridge(addr, &[addr], 2000);
+    let o = p.reset(1, 0).unwrap();
+    assert!(!o.halted);
+    // full speed ahead until the daemon's emergency stop cuts the motors
+    let mut first = None;
+    let mut obs = Vec::new();
+    for k in 0..40 {
+        let o = p.step(&[2.0]).unwrap();
+        if o.halted && first.is_none() {
+            first = Some(k);
+        }
+        if first.is_some() {
+            assert!(
+                o.halted,
+                "halted stays true until the next reset (step {k})"
+            );
+        }
+        obs.push(o);
+    }
+    let first = first.expect("the car reached the emergency-stop distance");
+    let p_default = CarParams::default();
+    let wall = p_default.start; // the wall is this far from the start
+    let last = obs.last().unwrap().truth.clone().unwrap();
+    assert!(
+        last[0] < wall && last[1].abs() < 1e-6,
+        "the car stopped short of the wall at rest: {last:?} (halted from step {first})"
+    );
+    // the controls no longer act: it stays put under full throttle
+    let x_then = obs[(first + 10).min(obs.len() - 1)].truth.clone().unwrap()[0];
+    assert!((last[0] - x_then).abs() < 1e-3, "{x_then} vs {}", last[0]);
+    p.stop().unwrap();
+    let o = p.reset(1, 1).unwrap();
+    assert!(!o.halted && o.state[0].abs() < 0.02, "{o:?}");
 }

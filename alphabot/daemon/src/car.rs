@@ -8,6 +8,19 @@
 use pilco_gauss::rng::Rng;
 use serde::{Deserialize, Serialize};
 
+/// How the daemon turns the learning control u into the PWM duty cycle.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum DutyMode {
+    /// duty = hold(v) + duty-per-u · u: a change from the duty that holds the measured speed v
+    /// (from the motor model). u acts like an acceleration and the state (position, velocity)
+    /// says everything the next step depends on: what the learning needs.
+    HoldSpeed,
+    /// duty ← duty + duty-per-u · u: the duty integrates the controls, a state the learning
+    /// does not see.
+    Integrate,
+}
+
 /// Car, sensor and track parameters.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
@@ -18,7 +31,9 @@ pub struct CarParams {
     pub force_max: f64,
     /// Battery voltage relative to nominal; scales the drive force and so the top speed.
     pub battery: f64,
-    /// Back-EMF: the drive force drops by this much per m/s (N s/m); sets the top speed.
+    /// Back-EMF with the driver's slow-decay PWM: the drive force drops by this much per m/s at
+    /// any duty (N s/m). With `force-max` it sets the top speed (force-max / back-emf at full
+    /// duty, proportional to the duty) and the time constant mass / back-emf.
     pub back_emf: f64,
     /// Time constant of the motors' response to the duty cycle (s).
     pub motor_tau: f64,
@@ -30,8 +45,13 @@ pub struct CarParams {
     pub viscous: f64,
     /// Aerodynamic drag (N s²/m²).
     pub drag: f64,
+    /// Braking with the motors shorted (the L298's fast stop, used by the emergency stop):
+    /// force per velocity (N s/m).
+    pub brake: f64,
     /// Change of the duty cycle per unit of control per control period.
     pub duty_per_u: f64,
+    /// What the duty changes from (`hold-speed` or `integrate`).
+    pub duty_mode: DutyMode,
     /// Encoder slots per wheel revolution.
     pub encoder_slots: f64,
     /// Wheel diameter (m).
@@ -46,21 +66,25 @@ pub struct CarParams {
     pub target: f64,
     /// Emergency stop when the wall is closer than this (m).
     pub e_stop: f64,
+    /// Emergency stop when the car is this far behind the start (m).
+    pub back_limit: f64,
 }
 
 impl Default for CarParams {
     fn default() -> Self {
         CarParams {
             mass: 0.6,
-            force_max: 1.7,
+            force_max: 8.3,
             battery: 1.0,
-            back_emf: 1.45,
-            motor_tau: 0.05,
+            back_emf: 10.0,
+            motor_tau: 0.02,
             dead_zone: 0.12,
             coulomb: 0.06,
             viscous: 0.05,
             drag: 0.02,
+            brake: 6.0,
             duty_per_u: 0.35,
+            duty_mode: DutyMode::HoldSpeed,
             encoder_slots: 20.0,
             wheel_diameter: 0.065,
             ultrasonic_std: 0.004,
@@ -69,6 +93,7 @@ impl Default for CarParams {
             start: 1.80,
             target: 0.50,
             e_stop: 0.15,
+            back_limit: 0.3,
         }
     }
 }
@@ -76,18 +101,64 @@ impl Default for CarParams {
 impl CarParams {
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, String> {
         let p: CarParams = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
-        for (name, v) in [("mass", p.mass), ("force-max", p.force_max), ("battery", p.battery), ("wheel-diameter", p.wheel_diameter), ("encoder-slots", p.encoder_slots), ("duty-per-u", p.duty_per_u)] {
+        for (name, v) in [
+            ("mass", p.mass),
+            ("force-max", p.force_max),
+            ("battery", p.battery),
+            ("wheel-diameter", p.wheel_diameter),
+            ("encoder-slots", p.encoder_slots),
+            ("duty-per-u", p.duty_per_u),
+        ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(format!("{origin}: {name} must be > 0, got {v}"));
             }
         }
         if !(p.start > p.target && p.target > p.e_stop && p.e_stop >= 0.0) {
-            return Err(format!("{origin}: need start > target > e-stop >= 0 (distances to the wall), got {} > {} > {}", p.start, p.target, p.e_stop));
+            return Err(format!(
+                "{origin}: need start > target > e-stop >= 0 (distances to the wall), got {} > {} > {}",
+                p.start, p.target, p.e_stop
+            ));
         }
         if !(0.0..1.0).contains(&p.dead_zone) || !(0.0..1.0).contains(&p.ultrasonic_dropout) {
-            return Err(format!("{origin}: dead-zone and ultrasonic-dropout must be in [0, 1)"));
+            return Err(format!(
+                "{origin}: dead-zone and ultrasonic-dropout must be in [0, 1)"
+            ));
         }
         Ok(p)
+    }
+
+    /// The motor drive a PWM duty in [-1, 1] gives, after the dead zone, in [-1, 1].
+    pub fn drive_of(&self, duty: f64) -> f64 {
+        let duty = duty.clamp(-1.0, 1.0);
+        if duty.abs() <= self.dead_zone {
+            0.0
+        } else {
+            duty.signum() * (duty.abs() - self.dead_zone) / (1.0 - self.dead_zone)
+        }
+    }
+
+    /// Top speed at full duty by the motor model (m/s).
+    pub fn top_speed(&self) -> f64 {
+        self.force_max * self.battery / (self.back_emf + self.viscous)
+    }
+
+    /// The duty that holds speed `v` by the motor model (the inverse of the dead zone and the
+    /// linear speed-per-duty), in [-1, 1].
+    pub fn hold_duty(&self, v: f64) -> f64 {
+        let drive = (v / self.top_speed()).clamp(-1.0, 1.0);
+        if drive.abs() < 1e-3 {
+            0.0
+        } else {
+            drive.signum() * (self.dead_zone + (1.0 - self.dead_zone) * drive.abs())
+        }
+    }
+
+    /// Velocity after `dt` from `v` with `duty` held, by the motor model alone (linear: no
+    /// Coulomb friction, drag or motor lag). The estimator takes the direction of motion from it.
+    pub fn predict_velocity(&self, v: f64, duty: f64, dt: f64) -> f64 {
+        let k = self.back_emf + self.viscous;
+        let v_ss = self.force_max * self.battery * self.drive_of(duty) / k;
+        v_ss + (v - v_ss) * (-dt * k / self.mass).exp()
     }
 
     /// Distance travelled per encoder tick (m).
@@ -103,6 +174,10 @@ pub struct Reading {
     pub range: Option<f64>,
     /// Encoder ticks of the two wheels during the period.
     pub ticks: [u64; 2],
+    /// Per wheel, the time from its last encoder edge to the end of the period (s); None
+    /// before the wheel's first edge of the episode. Timing the edges gives a far finer speed
+    /// than counting them (20 slots: one tick per period is 0.1 m/s).
+    pub edge_age: [Option<f64>; 2],
     /// Noise-free distance travelled and velocity.
     pub truth: (f64, f64),
 }
@@ -116,14 +191,31 @@ pub struct SimCar {
     pub v: f64,
     /// Drive actually applied (after the motor lag), in [-1, 1].
     drive: f64,
+    /// Motors shorted (emergency stop) until the next non-zero duty or the next episode.
+    braking: bool,
+    /// The car ran into the wall this episode.
+    pub bumped: bool,
     heading: f64,
     wheel: [f64; 2],
+    /// Time since each wheel's last encoder edge (None: none yet this episode).
+    since_edge: [Option<f64>; 2],
     rng: Rng,
 }
 
 impl SimCar {
     pub fn new(p: CarParams, seed: u64) -> Self {
-        SimCar { p, x: 0.0, v: 0.0, drive: 0.0, heading: 0.0, wheel: [0.0; 2], rng: Rng::new(seed) }
+        SimCar {
+            p,
+            x: 0.0,
+            v: 0.0,
+            drive: 0.0,
+            braking: false,
+            bumped: false,
+            heading: 0.0,
+            wheel: [0.0; 2],
+            since_edge: [None; 2],
+            rng: Rng::new(seed),
+        }
     }
 
     /// Distance to the wall.
@@ -137,14 +229,31 @@ impl SimCar {
         self.x = 0.0;
         self.v = 0.0;
         self.drive = 0.0;
+        self.braking = false;
+        self.bumped = false;
         self.heading = 0.0;
         self.wheel = [0.0; 2];
+        self.since_edge = [None; 2];
+    }
+
+    /// Short the motors: a strong braking force until a non-zero duty is applied.
+    pub fn brake(&mut self) {
+        self.braking = true;
+        self.drive = 0.0;
     }
 
     fn force(&self, drive: f64, v: f64) -> f64 {
         let p = &self.p;
-        let motor = p.force_max * p.battery * drive - p.back_emf * v * drive.abs().max(0.3);
-        let friction = if v.abs() > 1e-4 { p.coulomb * v.signum() } else { 0.0 };
+        let motor = if self.braking {
+            -p.brake * v
+        } else {
+            p.force_max * p.battery * drive - p.back_emf * v
+        };
+        let friction = if v.abs() > 1e-4 {
+            p.coulomb * v.signum()
+        } else {
+            0.0
+        };
         motor - friction - p.viscous * v - p.drag * v * v.abs()
     }
 
@@ -152,7 +261,10 @@ impl SimCar {
     pub fn advance(&mut self, duty: f64, dt: f64) -> Reading {
         let p = self.p.clone();
         let duty = duty.clamp(-1.0, 1.0);
-        let target = if duty.abs() <= p.dead_zone { 0.0 } else { duty.signum() * (duty.abs() - p.dead_zone) / (1.0 - p.dead_zone) };
+        if duty != 0.0 {
+            self.braking = false;
+        }
+        let target = p.drive_of(duty);
         let n = (dt / 1e-3).round().max(1.0) as usize;
         let h = dt / n as f64;
         let start_wheel = self.wheel;
@@ -164,25 +276,50 @@ impl SimCar {
             if self.v.abs() < 1e-3 && (p.force_max * p.battery * self.drive).abs() <= p.coulomb {
                 v = 0.0;
             }
-            if self.v != 0.0 && v.signum() != self.v.signum() && (p.force_max * p.battery * self.drive).abs() <= p.coulomb {
+            if self.v != 0.0
+                && v.signum() != self.v.signum()
+                && (p.force_max * p.battery * self.drive).abs() <= p.coulomb
+            {
                 v = 0.0;
             }
             self.heading += p.drift * h.sqrt() * self.rng.normal();
             let ds = v * h;
             self.x += ds * self.heading.cos();
+            if self.x >= p.start {
+                // the wall: the car stops against it
+                self.x = p.start;
+                v = 0.0;
+                self.bumped = true;
+            }
             for w in 0..2 {
+                let before = (self.wheel[w] / p.tick()).floor();
                 self.wheel[w] += ds.abs() * (1.0 + 0.002 * self.rng.normal());
+                self.since_edge[w] = if (self.wheel[w] / p.tick()).floor() > before {
+                    Some(0.0)
+                } else {
+                    self.since_edge[w].map(|a| a + h)
+                };
             }
             self.v = v;
         }
         let tick = p.tick();
-        let ticks = [0, 1].map(|w| ((self.wheel[w] / tick).floor() - (start_wheel[w] / tick).floor()).max(0.0) as u64);
+        let ticks = [0, 1].map(|w| {
+            ((self.wheel[w] / tick).floor() - (start_wheel[w] / tick).floor()).max(0.0) as u64
+        });
         let range = if self.rng.uniform() < p.ultrasonic_dropout {
             None
         } else {
-            Some((self.wall() / self.heading.cos().max(0.5) + p.ultrasonic_std * self.rng.normal()).max(0.02))
+            Some(
+                (self.wall() / self.heading.cos().max(0.5) + p.ultrasonic_std * self.rng.normal())
+                    .max(0.02),
+            )
         };
-        Reading { range, ticks, truth: (self.x, self.v) }
+        Reading {
+            range,
+            ticks,
+            edge_age: self.since_edge,
+            truth: (self.x, self.v),
+        }
     }
 }
 
@@ -199,11 +336,23 @@ mod tests {
         for sw in 3..40 {
             for b in 1..=10 {
                 let brake = -(b as f64) / 10.0;
-                let mut car = SimCar::new(CarParams { drift: 0.0, ..p.clone() }, 1);
+                let mut car = SimCar::new(
+                    CarParams {
+                        drift: 0.0,
+                        ..p.clone()
+                    },
+                    1,
+                );
                 let mut duty: f64 = 0.0;
                 let mut stopped = false;
                 for k in 0..100 {
-                    let want = if k < sw { 1.0 } else if stopped { 0.0 } else { brake };
+                    let want = if k < sw {
+                        1.0
+                    } else if stopped {
+                        0.0
+                    } else {
+                        brake
+                    };
                     let step = 2.0 * p.duty_per_u;
                     duty = (duty + (want - duty).clamp(-step, step)).clamp(-1.0, 1.0);
                     car.advance(duty, 0.1);
@@ -224,19 +373,39 @@ mod tests {
     fn calibration_best_run_takes_about_two_seconds() {
         let p = CarParams::default();
         let t = best_run(&p);
-        println!("best rest-to-rest run over {:.2} m: {t:.1} s", p.start - p.target);
+        println!(
+            "best rest-to-rest run over {:.2} m: {t:.1} s",
+            p.start - p.target
+        );
         assert!((1.6..=2.4).contains(&t), "best 130 cm run takes {t} s");
         // top speed is set by the battery
-        let mut car = SimCar::new(CarParams { drift: 0.0, ..p.clone() }, 1);
+        let mut car = SimCar::new(
+            CarParams {
+                drift: 0.0,
+                start: 100.0, // a long track: no wall in the way
+                ..p.clone()
+            },
+            1,
+        );
         for _ in 0..50 {
             car.advance(1.0, 0.1);
         }
-        let low = CarParams { battery: 0.8, drift: 0.0, ..p.clone() };
+        let low = CarParams {
+            battery: 0.8,
+            drift: 0.0,
+            start: 100.0,
+            ..p.clone()
+        };
         let mut weak = SimCar::new(low, 1);
         for _ in 0..50 {
             weak.advance(1.0, 0.1);
         }
-        assert!(car.v > 0.8 && car.v < 1.4 && weak.v < 0.85 * car.v, "top speeds {} and {}", car.v, weak.v);
+        assert!(
+            car.v > 0.6 && car.v < 1.4 && weak.v < 0.85 * car.v,
+            "top speeds {} and {}",
+            car.v,
+            weak.v
+        );
     }
 
     #[test]
@@ -251,7 +420,10 @@ mod tests {
 
     #[test]
     fn sensors_are_quantised_and_drop_out() {
-        let p = CarParams { ultrasonic_dropout: 0.5, ..CarParams::default() };
+        let p = CarParams {
+            ultrasonic_dropout: 0.5,
+            ..CarParams::default()
+        };
         let mut car = SimCar::new(p.clone(), 3);
         let (mut drops, mut n) = (0, 0);
         for _ in 0..200 {

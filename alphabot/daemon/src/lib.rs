@@ -12,10 +12,22 @@ pub use server::{Config, Daemon};
 
 /// Start a simulated daemon on `addr` (e.g. 127.0.0.1:0) in a background thread; returns the
 /// bound address. For tests and the `--fast` simulated mode.
-pub fn spawn_sim(addr: &str, params: CarParams, cfg: Config, realtime: bool, seed: u64) -> std::io::Result<std::net::SocketAddr> {
+pub fn spawn_sim(
+    addr: &str,
+    params: CarParams,
+    cfg: Config,
+    realtime: bool,
+    seed: u64,
+) -> std::io::Result<std::net::SocketAddr> {
     let listener = std::net::TcpListener::bind(addr)?;
     let local = listener.local_addr()?;
-    let d = Daemon::new(Box::new(SimBackend { car: SimCar::new(params, seed), realtime }), cfg);
+    let d = Daemon::new(
+        Box::new(SimBackend {
+            car: SimCar::new(params, seed),
+            realtime,
+        }),
+        cfg,
+    );
     d.spawn_watchdog();
     std::thread::spawn(move || d.run(listener));
     Ok(local)

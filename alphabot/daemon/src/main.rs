@@ -35,7 +35,10 @@ struct Args {
 fn main() {
     let a = Args::parse();
     let params = match &a.params {
-        Some(p) => match std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display())).and_then(|t| CarParams::from_toml(&t, &p.display().to_string())) {
+        Some(p) => match std::fs::read_to_string(p)
+            .map_err(|e| format!("{}: {e}", p.display()))
+            .and_then(|t| CarParams::from_toml(&t, &p.display().to_string()))
+        {
             Ok(p) => p,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -49,7 +52,10 @@ fn main() {
         std::process::exit(1);
     }
     let backend: Box<dyn alphabot_daemon::Backend> = match a.backend.as_str() {
-        "sim" => Box::new(SimBackend { car: SimCar::new(params, a.seed), realtime: !a.fast }),
+        "sim" => Box::new(SimBackend {
+            car: SimCar::new(params, a.seed),
+            realtime: !a.fast,
+        }),
         #[cfg(feature = "gpio")]
         "gpio" => match alphabot_daemon::backend::gpio::GpioBackend::open(params) {
             Ok(b) => Box::new(b),
@@ -59,7 +65,14 @@ fn main() {
             }
         },
         other => {
-            eprintln!("error: unknown backend `{other}` (sim{})", if cfg!(feature = "gpio") { ", gpio" } else { "; gpio needs `--features gpio`" });
+            eprintln!(
+                "error: unknown backend `{other}` (sim{})",
+                if cfg!(feature = "gpio") {
+                    ", gpio"
+                } else {
+                    "; gpio needs `--features gpio`"
+                }
+            );
             std::process::exit(1);
         }
     };
@@ -70,8 +83,23 @@ fn main() {
             std::process::exit(1);
         }
     };
-    eprintln!("alphabot-daemon: {} backend on {}", a.backend, listener.local_addr().map(|a| a.to_string()).unwrap_or_default());
-    let d = Daemon::new(backend, Config { dt: a.dt, stall_after: a.stall_after, drop_after: a.drop_after, ..Config::default() });
+    eprintln!(
+        "alphabot-daemon: {} backend on {}",
+        a.backend,
+        listener
+            .local_addr()
+            .map(|a| a.to_string())
+            .unwrap_or_default()
+    );
+    let d = Daemon::new(
+        backend,
+        Config {
+            dt: a.dt,
+            stall_after: a.stall_after,
+            drop_after: a.drop_after,
+            ..Config::default()
+        },
+    );
     d.spawn_watchdog();
     d.run(listener);
 }

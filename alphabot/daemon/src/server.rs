@@ -5,6 +5,7 @@
 //! line also closes the connection); nothing a client sends can crash the daemon.
 
 use crate::backend::{Backend, Estimator};
+use crate::car::DutyMode;
 use alphabot_protocol::{Limits, MAX_LINE, Reply, Request, State, VERSION};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{TcpListener, TcpStream};
@@ -27,7 +28,13 @@ pub struct Config {
 
 impl Default for Config {
     fn default() -> Self {
-        Config { dt: 0.1, u_min: -2.0, u_max: 2.0, stall_after: None, drop_after: None }
+        Config {
+            dt: 0.1,
+            u_min: -2.0,
+            u_max: 2.0,
+            stall_after: None,
+            drop_after: None,
+        }
     }
 }
 
@@ -54,7 +61,15 @@ impl Daemon {
     pub fn new(backend: Box<dyn Backend>, cfg: Config) -> Arc<Self> {
         Arc::new(Daemon {
             backend: Mutex::new(backend),
-            status: Mutex::new(Status { duty: 0.0, motors_running: false, estop: false, watchdog_trips: 0, last_command: Instant::now(), episode: false, steps: 0 }),
+            status: Mutex::new(Status {
+                duty: 0.0,
+                motors_running: false,
+                estop: false,
+                watchdog_trips: 0,
+                last_command: Instant::now(),
+                episode: false,
+                steps: 0,
+            }),
             cfg,
             busy: AtomicBool::new(false),
             estimator: Mutex::new(Estimator::default()),
@@ -98,11 +113,22 @@ impl Daemon {
     fn limits(&self) -> Limits {
         let b = self.lock_backend();
         let p = b.params();
-        Limits { version: VERSION, dt: self.cfg.dt, u_min: self.cfg.u_min, u_max: self.cfg.u_max, start: p.start, target: p.target, backend: b.name().into() }
+        Limits {
+            version: VERSION,
+            dt: self.cfg.dt,
+            u_min: self.cfg.u_min,
+            u_max: self.cfg.u_max,
+            start: p.start,
+            target: p.target,
+            backend: b.name().into(),
+        }
     }
 
     fn err(code: &str, message: impl Into<String>) -> Reply {
-        Reply::Err { code: code.into(), message: message.into() }
+        Reply::Err {
+            code: code.into(),
+            message: message.into(),
+        }
     }
 
     /// Answer one request; `None` means close the connection (after sending the reply, if any).
@@ -116,7 +142,13 @@ impl Daemon {
                 *hello = true;
                 (Some(Reply::Hello(self.limits())), false)
             }
-            Request::Hello { version } => (Some(Self::err("version", format!("this daemon speaks version {VERSION}, not {version}"))), false),
+            Request::Hello { version } => (
+                Some(Self::err(
+                    "version",
+                    format!("this daemon speaks version {VERSION}, not {version}"),
+                )),
+                false,
+            ),
             Request::Reset { seed } => {
                 {
                     let mut st = self.lock_status();
@@ -124,7 +156,10 @@ impl Daemon {
                 }
                 let r = self.lock_backend().return_to_start(seed);
                 match r {
-                    Err(e) => (Some(Self::err("bad-request", format!("reset failed: {e}"))), false),
+                    Err(e) => (
+                        Some(Self::err("bad-request", format!("reset failed: {e}"))),
+                        false,
+                    ),
                     Ok(reading) => {
                         let mut est = self.estimator.lock().unwrap_or_else(|e| e.into_inner());
                         est.reset();
@@ -133,7 +168,19 @@ impl Daemon {
                         st.estop = false;
                         st.steps = 0;
                         let truth = self.lock_backend().has_truth().then_some(reading.truth);
-                        (Some(Reply::State(State { seq: 0, t: 0.0, x: est.x, v: est.v, range: reading.range.unwrap_or(f64::NAN).max(0.0), duty: 0.0, truth })), false)
+                        (
+                            Some(Reply::State(State {
+                                seq: 0,
+                                t: 0.0,
+                                x: est.x,
+                                v: est.v,
+                                range: reading.range.unwrap_or(f64::NAN).max(0.0),
+                                duty: 0.0,
+                                truth,
+                                estop: false,
+                            })),
+                            false,
+                        )
                     }
                 }
             }
@@ -144,7 +191,13 @@ impl Daemon {
                         return (Some(Self::err("out-of-order", "RESET first")), false);
                     }
                     if seq != st.steps {
-                        return (Some(Self::err("out-of-order", format!("expected STEP {} (got {seq})", st.steps))), false);
+                        return (
+                            Some(Self::err(
+                                "out-of-order",
+                                format!("expected STEP {} (got {seq})", st.steps),
+                            )),
+                            false,
+                        );
                     }
                     if let Some(n) = self.cfg.stall_after
                         && st.steps >= n
@@ -160,8 +213,18 @@ impl Daemon {
                         return (None, true);
                     }
                     let u = u.clamp(self.cfg.u_min, self.cfg.u_max);
-                    let per_u = self.lock_backend().params().duty_per_u;
-                    st.duty = if st.estop { 0.0 } else { (st.duty + per_u * u).clamp(-1.0, 1.0) };
+                    let p = self.lock_backend().params().clone();
+                    let from = match p.duty_mode {
+                        DutyMode::Integrate => st.duty,
+                        DutyMode::HoldSpeed => {
+                            p.hold_duty(self.estimator.lock().unwrap_or_else(|e| e.into_inner()).v)
+                        }
+                    };
+                    st.duty = if st.estop {
+                        0.0
+                    } else {
+                        (from + p.duty_per_u * u).clamp(-1.0, 1.0)
+                    };
                     st.motors_running = st.duty != 0.0;
                     (st.duty, st.steps)
                 };
@@ -172,25 +235,38 @@ impl Daemon {
                 };
                 let mut st = self.lock_status();
                 st.last_command = Instant::now();
-                let applied = st.duty;
+                // the wall ahead, or too far back along the track
                 let near_wall = match (truth_known, reading.range) {
-                    (true, _) => p.start - reading.truth.0 < p.e_stop,
-                    (false, Some(r)) => r < p.e_stop,
+                    (true, _) => {
+                        p.start - reading.truth.0 < p.e_stop || reading.truth.0 < -p.back_limit
+                    }
+                    (false, Some(r)) => r < p.e_stop || r > p.start + p.back_limit,
                     (false, None) => false,
                 };
                 if near_wall && !st.estop {
                     st.estop = true;
-                    self.stop_motors(&mut st);
+                    self.lock_backend().brake();
+                    st.duty = 0.0;
+                    st.motors_running = false;
                 }
                 let mut est = self.estimator.lock().unwrap_or_else(|e| e.into_inner());
-                // Encoders count without direction: keep the direction of motion while moving, take the
-                // drive's direction when starting from rest.
-                let direction = if est.v.abs() > 0.05 { est.v.signum() } else if applied != 0.0 { applied.signum() } else { 1.0 };
-                est.update(&reading, &p, self.cfg.dt, direction);
+                est.update(&reading, &p, self.cfg.dt, duty);
                 st.steps = steps + 1;
                 let truth = truth_known.then_some(reading.truth);
                 let range = reading.range.unwrap_or(p.start - est.x);
-                (Some(Reply::State(State { seq: st.steps, t: st.steps as f64 * self.cfg.dt, x: est.x, v: est.v, range, duty: st.duty, truth })), false)
+                (
+                    Some(Reply::State(State {
+                        seq: st.steps,
+                        t: st.steps as f64 * self.cfg.dt,
+                        x: est.x,
+                        v: est.v,
+                        range,
+                        duty: st.duty,
+                        truth,
+                        estop: st.estop,
+                    })),
+                    false,
+                )
             }
             Request::Stop => {
                 let mut st = self.lock_status();
@@ -201,7 +277,15 @@ impl Daemon {
             Request::Status => {
                 let st = self.lock_status();
                 let kv = vec![
-                    ("motors".to_string(), if st.motors_running { "running" } else { "stopped" }.to_string()),
+                    (
+                        "motors".to_string(),
+                        if st.motors_running {
+                            "running"
+                        } else {
+                            "stopped"
+                        }
+                        .to_string(),
+                    ),
                     ("duty".into(), format!("{:.4}", st.duty)),
                     ("estop".into(), st.estop.to_string()),
                     ("watchdog-trips".into(), st.watchdog_trips.to_string()),
@@ -226,7 +310,10 @@ impl Daemon {
         loop {
             let mut line = Vec::new();
             // read at most MAX_LINE + 1 bytes of one line
-            let n = match (&mut reader).take(MAX_LINE as u64 + 1).read_until(b'\n', &mut line) {
+            let n = match (&mut reader)
+                .take(MAX_LINE as u64 + 1)
+                .read_until(b'\n', &mut line)
+            {
                 Ok(n) => n,
                 Err(_) => break,
             };
@@ -235,7 +322,14 @@ impl Daemon {
             }
             if line.last() != Some(&b'\n') {
                 if line.len() > MAX_LINE {
-                    let _ = writeln!(out, "{}", Self::err("too-long", format!("lines are at most {MAX_LINE} bytes; closing")));
+                    let _ = writeln!(
+                        out,
+                        "{}",
+                        Self::err(
+                            "too-long",
+                            format!("lines are at most {MAX_LINE} bytes; closing")
+                        )
+                    );
                 }
                 break;
             }
@@ -246,7 +340,17 @@ impl Daemon {
             let reply = match std::str::from_utf8(&line) {
                 Err(_) => (Some(Self::err("bad-request", "not UTF-8 text")), false),
                 Ok(text) => match Request::parse(text) {
-                    Err(e) => (Some(Self::err(if e.0.starts_with("unknown command") { "unknown-command" } else { "bad-request" }, e.0)), false),
+                    Err(e) => (
+                        Some(Self::err(
+                            if e.0.starts_with("unknown command") {
+                                "unknown-command"
+                            } else {
+                                "bad-request"
+                            },
+                            e.0,
+                        )),
+                        false,
+                    ),
                     Ok(req) => self.handle(req, &mut hello),
                 },
             };

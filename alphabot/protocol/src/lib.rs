@@ -8,7 +8,7 @@
 //! |---|---|---|
 //! | `HELLO 1` | `HELLO 1 dt=0.1 u-min=-2 u-max=2 start=1.8 target=0.5 backend=sim` | version handshake; limits of the car |
 //! | `RESET <seed>` | `STATE seq=0 t=0 x=… v=… range=… duty=0 [true-x=… true-v=…]` | return slowly to the start, wait until still, start an episode |
-//! | `STEP <seq> <u>` | `STATE seq=<seq+1> t=… x=… v=… range=… duty=…` | apply control u (clipped to [u-min, u-max]) for one control period |
+//! | `STEP <seq> <u>` | `STATE seq=<seq+1> t=… x=… v=… range=… duty=… [estop=1]` | apply control u (clipped to [u-min, u-max]) for one control period |
 //! | `STOP` | `OK stopped` | stop the motors, end the episode |
 //! | `STATUS` | `STATUS motors=… duty=… estop=… watchdog-trips=… episode=…` | diagnostics |
 //! | `BYE` | `OK bye` | close the connection |
@@ -17,7 +17,9 @@
 //! `out-of-order`, `e-stop`, `busy` or `too-long`. A line longer than [`MAX_LINE`] gets
 //! `ERR too-long` and the connection is closed. `x` is the distance travelled from the start
 //! (m), `v` the velocity (m/s), `range` the ultrasonic distance to the wall (m), `duty` the PWM
-//! duty cycle in [-1, 1]; `true-x`/`true-v` only from the simulated backend.
+//! duty cycle in [-1, 1]; `estop=1` once the emergency stop near the wall has cut the motors
+//! (the car ignores controls until the next `RESET`); `true-x`/`true-v` only from the simulated
+//! backend.
 
 use std::fmt;
 
@@ -47,6 +49,9 @@ pub struct State {
     pub duty: f64,
     /// Noise-free (x, v), simulated backend only.
     pub truth: Option<(f64, f64)>,
+    /// The emergency stop has cut the motors: the car no longer follows the controls until the
+    /// next `RESET` (`estop=1`; absent means 0).
+    pub estop: bool,
 }
 
 /// What the daemon reports in its `HELLO`.
@@ -82,11 +87,16 @@ impl fmt::Display for ParseError {
 
 fn num<T: std::str::FromStr>(what: &str, s: Option<&str>) -> Result<T, ParseError> {
     let s = s.ok_or_else(|| ParseError(format!("missing {what}")))?;
-    s.parse().map_err(|_| ParseError(format!("{what} `{s}` is not a valid number")))
+    s.parse()
+        .map_err(|_| ParseError(format!("{what} `{s}` is not a valid number")))
 }
 
 fn finite(what: &str, x: f64) -> Result<f64, ParseError> {
-    if x.is_finite() { Ok(x) } else { Err(ParseError(format!("{what} must be finite, got {x}"))) }
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(ParseError(format!("{what} must be finite, got {x}")))
+    }
 }
 
 fn no_more<'a>(mut it: impl Iterator<Item = &'a str>, cmd: &str) -> Result<(), ParseError> {
@@ -100,13 +110,22 @@ impl Request {
     /// Parse one request line (without the newline).
     pub fn parse(line: &str) -> Result<Request, ParseError> {
         if line.len() > MAX_LINE {
-            return Err(ParseError(format!("line of {} bytes exceeds {MAX_LINE}", line.len())));
+            return Err(ParseError(format!(
+                "line of {} bytes exceeds {MAX_LINE}",
+                line.len()
+            )));
         }
         let mut it = line.split_ascii_whitespace();
-        let cmd = it.next().ok_or_else(|| ParseError("empty request".into()))?;
+        let cmd = it
+            .next()
+            .ok_or_else(|| ParseError("empty request".into()))?;
         let r = match cmd {
-            "HELLO" => Request::Hello { version: num("version", it.next())? },
-            "RESET" => Request::Reset { seed: num("seed", it.next())? },
+            "HELLO" => Request::Hello {
+                version: num("version", it.next())?,
+            },
+            "RESET" => Request::Reset {
+                seed: num("seed", it.next())?,
+            },
             "STEP" => {
                 let seq = num("seq", it.next())?;
                 let u = finite("u", num("u", it.next())?)?;
@@ -140,8 +159,12 @@ impl fmt::Display for Request {
 
 /// key=value pairs of a reply.
 fn pairs<'a>(it: impl Iterator<Item = &'a str>) -> Result<Vec<(String, String)>, ParseError> {
-    it.map(|p| p.split_once('=').map(|(k, v)| (k.to_string(), v.to_string())).ok_or_else(|| ParseError(format!("`{p}` is not key=value"))))
-        .collect()
+    it.map(|p| {
+        p.split_once('=')
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .ok_or_else(|| ParseError(format!("`{p}` is not key=value")))
+    })
+    .collect()
 }
 
 fn get(kv: &[(String, String)], k: &str) -> Result<f64, ParseError> {
@@ -153,7 +176,10 @@ impl Reply {
     /// Parse one reply line.
     pub fn parse(line: &str) -> Result<Reply, ParseError> {
         if line.len() > MAX_LINE {
-            return Err(ParseError(format!("reply of {} bytes exceeds {MAX_LINE}", line.len())));
+            return Err(ParseError(format!(
+                "reply of {} bytes exceeds {MAX_LINE}",
+                line.len()
+            )));
         }
         let mut it = line.split_ascii_whitespace();
         match it.next() {
@@ -167,12 +193,19 @@ impl Reply {
                     u_max: get(&kv, "u-max")?,
                     start: get(&kv, "start")?,
                     target: get(&kv, "target")?,
-                    backend: kv.iter().find(|(k, _)| k == "backend").map(|(_, v)| v.clone()).unwrap_or_default(),
+                    backend: kv
+                        .iter()
+                        .find(|(k, _)| k == "backend")
+                        .map(|(_, v)| v.clone())
+                        .unwrap_or_default(),
                 }))
             }
             Some("STATE") => {
                 let kv = pairs(it)?;
-                let truth = match (kv.iter().any(|(k, _)| k == "true-x"), kv.iter().any(|(k, _)| k == "true-v")) {
+                let truth = match (
+                    kv.iter().any(|(k, _)| k == "true-x"),
+                    kv.iter().any(|(k, _)| k == "true-v"),
+                ) {
                     (true, true) => Some((get(&kv, "true-x")?, get(&kv, "true-v")?)),
                     _ => None,
                 };
@@ -185,15 +218,38 @@ impl Reply {
                     range: get(&kv, "range")?,
                     duty: get(&kv, "duty")?,
                     truth,
+                    estop: match kv
+                        .iter()
+                        .find(|(k, _)| k == "estop")
+                        .map(|(_, v)| v.as_str())
+                    {
+                        None | Some("0") => false,
+                        Some("1") => true,
+                        Some(v) => {
+                            return Err(ParseError(format!(
+                                "estop must be 0 or 1, got `{}`",
+                                v.chars().take(16).collect::<String>()
+                            )));
+                        }
+                    },
                 }))
             }
             Some("OK") => Ok(Reply::Ok(it.collect::<Vec<_>>().join(" "))),
             Some("STATUS") => Ok(Reply::Status(pairs(it)?)),
             Some("ERR") => {
-                let code = it.next().ok_or_else(|| ParseError("ERR without a code".into()))?.to_string();
-                Ok(Reply::Err { code, message: it.collect::<Vec<_>>().join(" ") })
+                let code = it
+                    .next()
+                    .ok_or_else(|| ParseError("ERR without a code".into()))?
+                    .to_string();
+                Ok(Reply::Err {
+                    code,
+                    message: it.collect::<Vec<_>>().join(" "),
+                })
             }
-            Some(other) => Err(ParseError(format!("unknown reply `{}`", other.chars().take(32).collect::<String>()))),
+            Some(other) => Err(ParseError(format!(
+                "unknown reply `{}`",
+                other.chars().take(32).collect::<String>()
+            ))),
             None => Err(ParseError("empty reply".into())),
         }
     }
@@ -202,9 +258,20 @@ impl Reply {
 impl fmt::Display for Reply {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Reply::Hello(l) => write!(f, "HELLO {} dt={} u-min={} u-max={} start={} target={} backend={}", l.version, l.dt, l.u_min, l.u_max, l.start, l.target, l.backend),
+            Reply::Hello(l) => write!(
+                f,
+                "HELLO {} dt={} u-min={} u-max={} start={} target={} backend={}",
+                l.version, l.dt, l.u_min, l.u_max, l.start, l.target, l.backend
+            ),
             Reply::State(s) => {
-                write!(f, "STATE seq={} t={:.4} x={:.6} v={:.6} range={:.6} duty={:.4}", s.seq, s.t, s.x, s.v, s.range, s.duty)?;
+                write!(
+                    f,
+                    "STATE seq={} t={:.4} x={:.6} v={:.6} range={:.6} duty={:.4}",
+                    s.seq, s.t, s.x, s.v, s.range, s.duty
+                )?;
+                if s.estop {
+                    f.write_str(" estop=1")?;
+                }
                 if let Some((x, v)) = s.truth {
                     write!(f, " true-x={x:.9} true-v={v:.9}")?;
                 }
@@ -220,7 +287,11 @@ impl fmt::Display for Reply {
             }
             Reply::Err { code, message } => {
                 // one line, bounded: replies must stay within MAX_LINE
-                let m: String = message.chars().filter(|c| !c.is_control()).take(200).collect();
+                let m: String = message
+                    .chars()
+                    .filter(|c| !c.is_control())
+                    .take(200)
+                    .collect();
                 write!(f, "ERR {code} {m}")
             }
         }
@@ -233,22 +304,66 @@ mod tests {
 
     #[test]
     fn requests_and_replies_round_trip() {
-        for r in [Request::Hello { version: 1 }, Request::Reset { seed: 7 }, Request::Step { seq: 3, u: -1.25 }, Request::Stop, Request::Status, Request::Bye] {
+        for r in [
+            Request::Hello { version: 1 },
+            Request::Reset { seed: 7 },
+            Request::Step { seq: 3, u: -1.25 },
+            Request::Stop,
+            Request::Status,
+            Request::Bye,
+        ] {
             assert_eq!(Request::parse(&r.to_string()).unwrap(), r);
         }
-        let s = Reply::State(State { seq: 4, t: 0.4, x: 0.123456, v: 0.5, range: 1.676544, duty: 0.75, truth: Some((0.1234, 0.5001)) });
+        let s = Reply::State(State {
+            seq: 4,
+            t: 0.4,
+            x: 0.123456,
+            v: 0.5,
+            range: 1.676544,
+            duty: 0.75,
+            truth: Some((0.1234, 0.5001)),
+            estop: true,
+        });
         let back = Reply::parse(&s.to_string()).unwrap();
         let Reply::State(b) = back else { panic!() };
         assert_eq!(b.seq, 4);
+        assert!(b.estop);
         assert!((b.x - 0.123456).abs() < 1e-9 && b.truth.is_some());
-        let h = Reply::Hello(Limits { version: 1, dt: 0.1, u_min: -2.0, u_max: 2.0, start: 1.8, target: 0.5, backend: "sim".into() });
+        let h = Reply::Hello(Limits {
+            version: 1,
+            dt: 0.1,
+            u_min: -2.0,
+            u_max: 2.0,
+            start: 1.8,
+            target: 0.5,
+            backend: "sim".into(),
+        });
         assert_eq!(Reply::parse(&h.to_string()).unwrap(), h);
-        assert_eq!(Reply::parse("ERR e-stop too close to the wall").unwrap(), Reply::Err { code: "e-stop".into(), message: "too close to the wall".into() });
+        assert_eq!(
+            Reply::parse("ERR e-stop too close to the wall").unwrap(),
+            Reply::Err {
+                code: "e-stop".into(),
+                message: "too close to the wall".into()
+            }
+        );
     }
 
     #[test]
     fn malformed_requests_are_errors() {
-        for bad in ["", "   ", "STEP", "STEP 1", "STEP x 1.0", "STEP 1 nan", "STEP 1 inf", "RESET -3", "HELLO", "FLY 1", "STOP now", &"A".repeat(300)] {
+        for bad in [
+            "",
+            "   ",
+            "STEP",
+            "STEP 1",
+            "STEP x 1.0",
+            "STEP 1 nan",
+            "STEP 1 inf",
+            "RESET -3",
+            "HELLO",
+            "FLY 1",
+            "STOP now",
+            &"A".repeat(300),
+        ] {
             assert!(Request::parse(bad).is_err(), "{bad:?} parsed");
         }
     }

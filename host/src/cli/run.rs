@@ -30,6 +30,10 @@ pub struct RunArgs {
     /// Run folder (default: runs/<date>-<time>-seed<S>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Start from the best learned policy of this run folder (e.g. a simulation run): it runs
+    /// in place of the random episode(s) and learning starts from it (overrides init-policy).
+    #[arg(long, value_name = "RUN_DIR")]
+    pub init_policy: Option<PathBuf>,
     /// Only the summary line at the end.
     #[arg(long)]
     pub quiet: bool,
@@ -148,6 +152,9 @@ pub fn run(a: RunArgs) -> Result<i32> {
     if let Some(s) = a.seed {
         cfg.seed = s;
     }
+    if let Some(p) = a.init_policy {
+        cfg.init_policy = Some(p);
+    }
     if !a.plant.is_file() {
         bail!("cannot read plugin {}: no such file", a.plant.display());
     }
@@ -175,6 +182,13 @@ pub fn run(a: RunArgs) -> Result<i32> {
             study.info.name,
             dir.display()
         );
+        if let Some(p) = &study.init_policy {
+            println!(
+                "  starting from the policy of episode {} of {}",
+                p.episode,
+                p.source.display()
+            );
+        }
     }
     let quiet = a.quiet;
     study.run(|s, e| {

@@ -17,6 +17,11 @@ pub struct StudyConfig {
     pub random_episodes: u32,
     /// Learning episodes after them.
     pub learning_episodes: u32,
+    /// Start from the policy of this run folder's best episode (e.g. learned in simulation):
+    /// the first `random-episodes` episodes run it instead of random controls, and learning
+    /// starts from its parameters. The plant's state and control must match.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub init_policy: Option<std::path::PathBuf>,
     /// Settings of the plant plugin (its own keys; see `pilco-host inspect`).
     pub plant: toml::Table,
     /// Settings of the policy plugin.
@@ -46,6 +51,8 @@ pub struct Learning {
     /// used while the policy has not yet reached the target region: a wide cost has gradients
     /// where a narrow one is flat. Empty: no warm-up.
     pub warmup_cost: toml::Table,
+    /// Learn also from the transitions of aborted episodes (before the failure).
+    pub use_aborted: bool,
 }
 
 /// The GP dynamics model.
@@ -120,6 +127,7 @@ impl Default for StudyConfig {
             seed: 1,
             random_episodes: 1,
             learning_episodes: 15,
+            init_policy: None,
             plant: toml::Table::new(),
             policy: toml::Table::new(),
             cost,
@@ -147,6 +155,7 @@ impl Default for Learning {
             max_iters: 100,
             max_evals: 150,
             warmup_cost,
+            use_aborted: false,
         }
     }
 }

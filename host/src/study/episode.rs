@@ -11,6 +11,17 @@ pub enum Controller {
     Random,
     /// The learned policy.
     Policy,
+    /// A policy learned elsewhere (e.g. in simulation), run before learning here.
+    Transfer,
+}
+
+/// Why an episode ended early.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Aborted {
+    /// Steps completed before the failure.
+    pub step: usize,
+    /// What failed (plugin, function, cause).
+    pub error: String,
 }
 
 /// The model and the optimisation that produced a policy episode.
@@ -72,6 +83,23 @@ pub struct Episode {
     pub learned: Option<Learned>,
     pub rollout_seconds: f64,
     pub wall_seconds: f64,
+    /// Set when the episode was cut short (a dropped or stalled plant connection, a trap):
+    /// such episodes are kept in `aborted/`, not in the episode sequence.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aborted: Option<Aborted>,
+    /// Index of the first observation the plant reported as halted (it stopped following the
+    /// controls, e.g. an emergency stop); learning uses only the transitions before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub halted_from: Option<usize>,
+}
+
+impl Episode {
+    /// Number of leading transitions (x_t, u_t) -> x_{t+1} that learning may use: all recorded
+    /// ones, up to the first halted observation.
+    pub fn learnable(&self) -> usize {
+        let n = self.controls.len().min(self.states.len().saturating_sub(1));
+        self.halted_from.map_or(n, |h| n.min(h))
+    }
 }
 
 /// In the region: |x_d − target_d| <= tol_d for every d.
@@ -171,5 +199,35 @@ mod tests {
         let u = [4.0, -4.0, 4.0, -4.0];
         assert_eq!(bang_bang_switches(&u, -4.0, 4.0, 4, 0.01), (3, false));
         assert!((discounted(&[9.0, 1.0, 1.0], 0.5) - 0.75).abs() < 1e-15);
+    }
+
+    #[test]
+    fn learning_uses_the_transitions_before_a_halt_or_an_abort() {
+        let ep = |states: usize, controls: usize, halted_from: Option<usize>| Episode {
+            index: 0,
+            controller: Controller::Policy,
+            seed: 1,
+            dt: 0.1,
+            states: vec![vec![0.0]; states],
+            truth: None,
+            controls: vec![vec![0.0]; controls],
+            stabilized: vec![false; controls],
+            times: vec![0.0; states],
+            costs: vec![1.0; states],
+            cost: 0.0,
+            steps_to_target: None,
+            settle_step: None,
+            learned: None,
+            rollout_seconds: 0.0,
+            wall_seconds: 0.0,
+            aborted: None,
+            halted_from,
+        };
+        assert_eq!(ep(41, 40, None).learnable(), 40);
+        // halted at observation 12: transitions 0..=11 started before it
+        assert_eq!(ep(41, 40, Some(12)).learnable(), 12);
+        assert_eq!(ep(41, 40, Some(0)).learnable(), 0);
+        // aborted after 7 controls whose last reply never came: 7 states, 7 controls
+        assert_eq!(ep(7, 7, None).learnable(), 6);
     }
 }

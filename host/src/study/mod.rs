@@ -5,11 +5,14 @@ pub mod config;
 pub mod episode;
 pub mod figures;
 pub mod learn;
+mod open;
 pub mod optimum;
 pub mod profile;
 pub mod runfolder;
+mod search;
 pub mod stabilizer;
 pub mod summary;
+pub mod transfer;
 
 pub use config::StudyConfig;
 pub use learn::{PluginPaths, Study};

@@ -152,6 +152,43 @@ impl RunFolder {
         Ok(out)
     }
 
+    /// Save an aborted episode as `aborted/ep-NNN-try-K.json` (K counts attempts); returns its path.
+    pub fn write_aborted(&self, ep: &Episode) -> Result<PathBuf> {
+        let dir = self.dir.join("aborted");
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let mut k = 1;
+        let path = loop {
+            let p = dir.join(format!("ep-{:03}-try-{k}.json", ep.index));
+            if !p.exists() {
+                break p;
+            }
+            k += 1;
+        };
+        write_atomic(&path, serde_json::to_string(ep)?.as_bytes())?;
+        Ok(path)
+    }
+
+    /// All aborted episodes, in file-name order.
+    pub fn load_aborted(&self) -> Result<Vec<Episode>> {
+        let dir = self.dir.join("aborted");
+        let mut files: Vec<PathBuf> = match std::fs::read_dir(&dir) {
+            Ok(rd) => rd
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "json"))
+                .collect(),
+            Err(_) => return Ok(Vec::new()),
+        };
+        files.sort();
+        files
+            .iter()
+            .map(|p| -> Result<Episode> {
+                serde_json::from_str(&std::fs::read_to_string(p)?)
+                    .with_context(|| format!("{} is damaged", p.display()))
+            })
+            .collect()
+    }
+
     pub fn write_json(&self, name: &str, v: &impl Serialize) -> Result<()> {
         write_atomic(
             &self.dir.join(name),

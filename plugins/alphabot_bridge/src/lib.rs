@@ -40,7 +40,12 @@ struct Conn {
 impl Clone for Bridge {
     fn clone(&self) -> Self {
         // A copy (the SDK configures a copy) starts without a connection: it reconnects.
-        Bridge { conn: None, last: self.last.clone(), address: self.address.clone(), ..*self }
+        Bridge {
+            conn: None,
+            last: self.last.clone(),
+            address: self.address.clone(),
+            ..*self
+        }
     }
 }
 
@@ -50,10 +55,17 @@ impl Conn {
         loop {
             if let Some(i) = self.buf.iter().position(|b| *b == b'\n') {
                 let line: Vec<u8> = self.buf.drain(..=i).collect();
-                return Ok(Some(String::from_utf8_lossy(&line[..line.len() - 1]).trim_end_matches('\r').to_string()));
+                return Ok(Some(
+                    String::from_utf8_lossy(&line[..line.len() - 1])
+                        .trim_end_matches('\r')
+                        .to_string(),
+                ));
             }
             if self.buf.len() > MAX_LINE + 2 {
-                return Err(std::io::Error::new(std::io::ErrorKind::InvalidData, format!("reply longer than {MAX_LINE} bytes")));
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!("reply longer than {MAX_LINE} bytes"),
+                ));
             }
             let mut chunk = [0u8; 512];
             let n = self.stream.read(&mut chunk)?;
@@ -88,19 +100,36 @@ fn io(msg: String) -> PluginError {
 }
 
 impl Bridge {
-    fn exchange(&mut self, req: &Request, timeout_ms: u32, what: &str) -> Result<Reply, PluginError> {
+    fn exchange(
+        &mut self,
+        req: &Request,
+        timeout_ms: u32,
+        what: &str,
+    ) -> Result<Reply, PluginError> {
         let addr = self.address.clone();
-        let c = self.conn.as_mut().ok_or_else(|| PluginError::BadState("not connected".into()))?;
+        let c = self
+            .conn
+            .as_mut()
+            .ok_or_else(|| PluginError::BadState("not connected".into()))?;
         let fail = |e: String| io(format!("car daemon at {addr}: {what}: {e}"));
-        c.stream.set_read_timeout(Some(Duration::from_millis(timeout_ms as u64))).map_err(|e| fail(format!("cannot set a timeout: {e}")))?;
-        writeln!(c.stream, "{req}").and_then(|_| c.stream.flush()).map_err(|e| fail(format!("send failed: {e}")))?;
+        c.stream
+            .set_read_timeout(Some(Duration::from_millis(timeout_ms as u64)))
+            .map_err(|e| fail(format!("cannot set a timeout: {e}")))?;
+        writeln!(c.stream, "{req}")
+            .and_then(|_| c.stream.flush())
+            .map_err(|e| fail(format!("send failed: {e}")))?;
         let line = match c.read_line() {
             Ok(None) => {
                 self.conn = None;
                 return Err(fail("the daemon closed the connection".into()));
             }
             Ok(Some(l)) => l,
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
                 self.conn = None;
                 return Err(fail(format!("no reply within {timeout_ms} ms (stalled?)")));
             }
@@ -110,7 +139,9 @@ impl Bridge {
             }
         };
         match Reply::parse(line.trim_end()) {
-            Ok(Reply::Err { code, message }) => Err(fail(format!("daemon error {code}: {message}"))),
+            Ok(Reply::Err { code, message }) => {
+                Err(fail(format!("daemon error {code}: {message}")))
+            }
             Ok(r) => Ok(r),
             Err(e) => Err(fail(format!("malformed reply {:?}: {e}", line.trim_end()))),
         }
@@ -123,17 +154,51 @@ impl Bridge {
         let addr = self.address.clone();
         let stream = TcpStream::connect(&addr).map_err(|e| io(format!("cannot connect to the car daemon at {addr}: {e} (is it running, and is {addr} in [sandbox.plant] network?)")))?;
         let _ = stream.set_nodelay(true);
-        let placeholder = Limits { version: 0, dt: 0.0, u_min: 0.0, u_max: 0.0, start: 0.0, target: 0.0, backend: String::new() };
-        self.conn = Some(Conn { stream, buf: Vec::new(), limits: placeholder });
-        let reply = self.exchange(&Request::Hello { version: alphabot_protocol::VERSION }, self.timeout_ms, "handshake")?;
-        let Reply::Hello(l) = reply else { return Err(io(format!("car daemon at {addr}: unexpected handshake reply"))) };
-        if (l.dt - self.dt).abs() > 1e-9 || (l.u_max - self.u_max).abs() > 1e-9 || (l.u_min + self.u_max).abs() > 1e-9 {
+        let placeholder = Limits {
+            version: 0,
+            dt: 0.0,
+            u_min: 0.0,
+            u_max: 0.0,
+            start: 0.0,
+            target: 0.0,
+            backend: String::new(),
+        };
+        self.conn = Some(Conn {
+            stream,
+            buf: Vec::new(),
+            limits: placeholder,
+        });
+        let reply = self.exchange(
+            &Request::Hello {
+                version: alphabot_protocol::VERSION,
+            },
+            self.timeout_ms,
+            "handshake",
+        )?;
+        let Reply::Hello(l) = reply else {
+            return Err(io(format!(
+                "car daemon at {addr}: unexpected handshake reply"
+            )));
+        };
+        if (l.dt - self.dt).abs() > 1e-9
+            || (l.u_max - self.u_max).abs() > 1e-9
+            || (l.u_min + self.u_max).abs() > 1e-9
+        {
             self.conn = None;
-            return Err(io(format!("car daemon at {addr} runs with dt = {} s and u in [{}, {}], the plugin is configured for dt = {} and ±{}", l.dt, l.u_min, l.u_max, self.dt, self.u_max)));
+            return Err(io(format!(
+                "car daemon at {addr} runs with dt = {} s and u in [{}, {}], the plugin is configured for dt = {} and ±{}",
+                l.dt, l.u_min, l.u_max, self.dt, self.u_max
+            )));
         }
         if ((l.start - l.target) - self.distance).abs() > 1e-6 {
             self.conn = None;
-            return Err(io(format!("car daemon at {addr} drives {} m (start {} m, target {} m from the wall); the plugin's distance is {} m", l.start - l.target, l.start, l.target, self.distance)));
+            return Err(io(format!(
+                "car daemon at {addr} drives {} m (start {} m, target {} m from the wall); the plugin's distance is {} m",
+                l.start - l.target,
+                l.start,
+                l.target,
+                self.distance
+            )));
         }
         if let Some(c) = self.conn.as_mut() {
             c.limits = l;
@@ -149,7 +214,10 @@ impl Bridge {
                 self.last = Some(s);
                 Ok(x)
             }
-            other => Err(io(format!("car daemon at {}: {what}: expected STATE, got {other}", self.address))),
+            other => Err(io(format!(
+                "car daemon at {}: {what}: expected STATE, got {other}",
+                self.address
+            ))),
         }
     }
 }
@@ -186,7 +254,11 @@ impl Plant for Bridge {
     fn set(&mut self, key: &str, v: &SettingValue) -> Result<(), String> {
         let ms = |v: &SettingValue| -> Result<u32, String> {
             let n = v.count()?;
-            if n == 0 { Err("must be >= 1".into()) } else { Ok(n) }
+            if n == 0 {
+                Err("must be >= 1".into())
+            } else {
+                Ok(n)
+            }
         };
         match key {
             "address" => {
@@ -224,16 +296,31 @@ impl Plant for Bridge {
 
     fn step(&mut self, u: &[f64]) -> Result<Vec<f64>, PluginError> {
         let what = format!("step {}", self.seq);
-        let r = self.exchange(&Request::Step { seq: self.seq, u: u[0] }, self.timeout_ms, &what)?;
+        let r = self.exchange(
+            &Request::Step {
+                seq: self.seq,
+                u: u[0],
+            },
+            self.timeout_ms,
+            &what,
+        )?;
         self.state(r, &what)
     }
 
     fn truth(&self) -> Option<Vec<f64>> {
-        self.last.as_ref().and_then(|s| s.truth).map(|(x, v)| vec![x, v])
+        self.last
+            .as_ref()
+            .and_then(|s| s.truth)
+            .map(|(x, v)| vec![x, v])
     }
 
     fn time(&self) -> Option<f64> {
         self.last.as_ref().map(|s| s.t)
+    }
+
+    /// The daemon's emergency stop near the wall has cut the motors.
+    fn halted(&self) -> bool {
+        self.last.as_ref().is_some_and(|s| s.estop)
     }
 
     fn stop(&mut self) -> Result<(), PluginError> {

@@ -1,0 +1,235 @@
+//! Policy search for one episode: train the GP model on all data so far, then minimise the
+//! predicted long-term cost J(p) with L-BFGS on analytic gradients (first under the warm-up cost
+//! while the target has not been reached, then under the configured cost).
+
+use super::config::DEFAULT_WIDTH;
+use super::episode::{Controller, Learned};
+use super::learn::Study;
+use super::open::settings;
+use crate::bindings::cost::CostContext;
+use crate::optim::{LbfgsParams, minimize};
+use crate::pilco::{Dynamics, value};
+use anyhow::{Context, Result, anyhow};
+use pilco_gauss::{DMatrix, DVector};
+use std::io::{IsTerminal, Write};
+use std::time::Instant;
+
+impl Study {
+    /// Train the model and optimise the policy for episode `index`.
+    pub(super) fn learn(&mut self, index: u32) -> Result<Learned> {
+        let d = self.info.state.len();
+        let (x, y) = self.data();
+        let names: Vec<String> = self
+            .info
+            .state
+            .iter()
+            .chain(&self.info.control)
+            .map(|v| v.name.clone())
+            .collect();
+        let outs: Vec<String> = self
+            .info
+            .state
+            .iter()
+            .map(|v| format!("change of {}", v.name))
+            .collect();
+        crate::gp::check_data(&x, &y, &names, &outs)?;
+        let last = self.episodes.iter().rev().find_map(|e| e.learned.as_ref());
+        let nin = d + self.info.control.len();
+        let warm = last.map(|l| DMatrix::from_column_slice(nin + 2, d, &l.gp_hyp));
+        let t_gp = Instant::now();
+        let (gp, rep) = crate::gp::fit(&x, &y, warm.as_ref(), &self.cfg.gp_config())
+            .map_err(|e| anyhow!("training the GP model for episode {index}: {e}"))?;
+        let gp_seconds = t_gp.elapsed().as_secs_f64();
+        let dynamics = Dynamics { gp };
+        let start = match (last, &self.init_policy) {
+            (Some(l), _) => l.policy_params.clone(),
+            (None, Some(p)) => p.params.clone(),
+            (None, None) => self.policy.init_params(self.cfg.seed)?,
+        };
+        let m0 = DVector::from_column_slice(&self.info.initial_state.mean);
+        let s0 = DMatrix::from_column_slice(d, d, &self.info.initial_state.cov);
+        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
+        let t_opt = Instant::now();
+        let (pol0, cost0) = (self.policy.call_stats().1, self.cost.call_stats().1);
+        // Warm-up: while the policy has not brought the plant into the target region, a narrow
+        // cost is flat where the predictions are (its gradient vanishes far from the target);
+        // optimise under the warm-up cost settings first, then under the configured ones.
+        let reached = self
+            .episodes
+            .iter()
+            .rev()
+            .find(|e| e.controller != Controller::Random)
+            .and_then(|e| e.steps_to_target)
+            .is_some();
+        let warmup = !self.cfg.learning.warmup_cost.is_empty()
+            && !reached
+            && self
+                .cfg
+                .learning
+                .warmup_cost
+                .keys()
+                .all(|k| self.cost.info().settings.iter().any(|s| &s.key == k));
+        let mut start = start;
+        let mut stages = 0;
+        let mut j_start = f64::NAN;
+        if warmup {
+            self.configure_cost(true)?;
+            let budget = (self.cfg.learning.max_evals / 2).max(1);
+            let (out, j0) = self.optimise(index, &start, &dynamics, &m0, &s0, budget, "warm-up")?;
+            self.configure_cost(false)?;
+            j_start = j0;
+            start = out.x;
+            stages += 1;
+        }
+        let (out, j0) = self.optimise(
+            index,
+            &start,
+            &dynamics,
+            &m0,
+            &s0,
+            self.cfg.learning.max_evals,
+            "optimising",
+        )?;
+        if j_start.is_nan() {
+            j_start = j0;
+        }
+        let _ = stages;
+        let opt_seconds = t_opt.elapsed().as_secs_f64();
+        let (policy_call_seconds, cost_call_seconds) = (
+            self.policy.call_stats().1 - pol0,
+            self.cost.call_stats().1 - cost0,
+        );
+        let pred = value(
+            &out.x,
+            &m0,
+            &s0,
+            &dynamics,
+            &mut self.policy,
+            &mut self.cost,
+            h,
+            gamma,
+            false,
+        )?;
+        Ok(Learned {
+            gp_hyp: rep.hyp.clone(),
+            gp_nlml: rep.nlml.clone(),
+            gp_sparse: rep.sparse,
+            gp_points: rep.n,
+            policy_params: out.x.clone(),
+            j_start,
+            j_final: pred.j,
+            opt_iters: out.iters,
+            opt_evals: out.evals,
+            opt_stop: format!("{:?}", out.stop),
+            predicted_mean: pred
+                .means
+                .iter()
+                .map(|m| m.iter().copied().collect())
+                .collect(),
+            predicted_var: pred
+                .covs
+                .iter()
+                .map(|s| (0..d).map(|k| s[(k, k)]).collect())
+                .collect(),
+            predicted_cost: pred.cost_mean.clone(),
+            gp_seconds,
+            opt_seconds,
+            policy_call_seconds,
+            cost_call_seconds,
+        })
+    }
+
+    /// (Re)configure the cost plugin with [cost], plus `learning.warmup-cost` over it if `warmup`.
+    fn configure_cost(&mut self, warmup: bool) -> Result<()> {
+        let mut table = self.cfg.cost.clone();
+        if !table.contains_key("width")
+            && self.cost.info().settings.iter().any(|s| s.key == "width")
+        {
+            table.insert("width".into(), toml::Value::Float(DEFAULT_WIDTH));
+        }
+        if warmup {
+            for (k, v) in &self.cfg.learning.warmup_cost {
+                table.insert(k.clone(), v.clone());
+            }
+        }
+        let ctx = CostContext {
+            state_dim: self.info.state.len() as u32,
+            target: Some(self.target.clone()),
+        };
+        let what = if warmup {
+            "[learning.warmup-cost]"
+        } else {
+            "[cost]"
+        };
+        self.cost
+            .configure(&ctx, &settings(&table, "cost")?)
+            .with_context(|| format!("configuring the cost from {what}"))?;
+        Ok(())
+    }
+
+    /// Minimise J from `start` with at most `budget` evaluations; returns the outcome and J at
+    /// the start.
+    #[allow(clippy::too_many_arguments)]
+    fn optimise(
+        &mut self,
+        index: u32,
+        start: &[f64],
+        dynamics: &Dynamics,
+        m0: &DVector<f64>,
+        s0: &DMatrix<f64>,
+        budget: usize,
+        label: &str,
+    ) -> Result<(crate::optim::Outcome, f64)> {
+        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
+        let mut last_err: Option<anyhow::Error> = None;
+        let prm = LbfgsParams {
+            max_iters: self.cfg.learning.max_iters,
+            max_evals: budget,
+            gtol: 1e-7,
+            ftol: 1e-9,
+            ..Default::default()
+        };
+        let tty = !self.quiet && std::io::stderr().is_terminal();
+        let (policy, cost) = (&mut self.policy, &mut self.cost);
+        let mut j_start = f64::NAN;
+        let out = minimize(
+            |p, g| match value(p, m0, s0, dynamics, policy, cost, h, gamma, true) {
+                Ok(pred) => {
+                    if j_start.is_nan() {
+                        j_start = pred.j;
+                    }
+                    g.copy_from_slice(pred.djdp.as_ref().expect("gradient"));
+                    pred.j
+                }
+                Err(e) => {
+                    last_err = Some(e);
+                    f64::NAN
+                }
+            },
+            start,
+            &prm,
+            |it, f| {
+                if tty {
+                    let w = 30;
+                    let done = (it * w / prm.max_iters.max(1)).min(w);
+                    eprint!(
+                        "\r  episode {index:>3}: {label} [{}{}] iteration {it:>3}/{} J = {f:.4}   ",
+                        "#".repeat(done),
+                        " ".repeat(w - done),
+                        prm.max_iters
+                    );
+                    let _ = std::io::stderr().flush();
+                }
+            },
+        );
+        if tty {
+            eprint!("\r{}\r", " ".repeat(100));
+        }
+        if out.stop == crate::optim::Stop::NonFiniteStart {
+            return Err(last_err
+                .unwrap_or_else(|| anyhow!("the objective is not finite at the start"))
+                .context(format!("optimising the policy for episode {index}")));
+        }
+        Ok((out, j_start))
+    }
+}
