@@ -119,6 +119,12 @@ impl CarParams {
                 p.start, p.target, p.e_stop
             ));
         }
+        if !(p.back_limit >= 0.0 && p.brake >= 0.0 && p.back_emf >= 0.0) {
+            return Err(format!(
+                "{origin}: back-limit, brake and back-emf must be >= 0, got {}, {}, {}",
+                p.back_limit, p.brake, p.back_emf
+            ));
+        }
         if !(0.0..1.0).contains(&p.dead_zone) || !(0.0..1.0).contains(&p.ultrasonic_dropout) {
             return Err(format!(
                 "{origin}: dead-zone and ultrasonic-dropout must be in [0, 1)"

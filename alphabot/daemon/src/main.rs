@@ -30,6 +30,9 @@ struct Args {
     /// Fault injection (tests): drop the connection after this many STEPs.
     #[arg(long)]
     drop_after: Option<u64>,
+    /// Print the car parameters (the defaults, or those of --params) as TOML and exit.
+    #[arg(long)]
+    print_params: bool,
 }
 
 fn main() {
@@ -47,6 +50,18 @@ fn main() {
         },
         None => CarParams::default(),
     };
+    if a.print_params {
+        match toml::to_string(&params) {
+            Ok(t) => {
+                print!("{t}");
+                return;
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                std::process::exit(1);
+            }
+        }
+    }
     if !(a.dt > 0.0) {
         eprintln!("error: --dt must be > 0");
         std::process::exit(1);

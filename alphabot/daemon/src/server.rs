@@ -355,7 +355,10 @@ impl Daemon {
                 },
             };
             if let Some(r) = reply.0
-                && writeln!(out, "{r}").and_then(|_| out.flush()).is_err()
+                && out
+                    .write_all(format!("{r}\n").as_bytes())
+                    .and_then(|_| out.flush())
+                    .is_err()
             {
                 break;
             }

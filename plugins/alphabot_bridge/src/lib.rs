@@ -115,7 +115,9 @@ impl Bridge {
         c.stream
             .set_read_timeout(Some(Duration::from_millis(timeout_ms as u64)))
             .map_err(|e| fail(format!("cannot set a timeout: {e}")))?;
-        writeln!(c.stream, "{req}")
+        // one write per message: split writes meet Nagle and delayed ACKs (40 ms a step)
+        c.stream
+            .write_all(format!("{req}\n").as_bytes())
             .and_then(|_| c.stream.flush())
             .map_err(|e| fail(format!("send failed: {e}")))?;
         let line = match c.read_line() {
