@@ -3,7 +3,8 @@
 //! * `plugins` — build every plugin component (release, wasm32-wasip2, installing the target
 //!   if it is missing) and copy them to `<target-dir>/plugins/`, the one folder the host and the
 //!   tests look in.
-//! * `test [ARGS]` — `plugins`, then `cargo test --release [ARGS]` on the native crates.
+//! * `test [ARGS]` — `plugins`, then `cargo test --release [ARGS]` on the native crates; without
+//!   ARGS also `cargo check` of the car daemon's `gpio` backend and the plugins' unit tests.
 //! * `study [ARGS]` — `plugins`, then build the host and run
 //!   `pilco-host run --plant <target-dir>/plugins/double_integrator.wasm [ARGS]`.
 //! * `alphabot [--address HOST:PORT] [--scratch] [--realtime]` — the sim-to-real flow: learn on
@@ -256,6 +257,15 @@ fn main() -> ExitCode {
             if args.len() > 1 {
                 return Ok(());
             }
+            // The car daemon's Raspberry Pi backend cannot run here, but it must compile.
+            run(cargo().current_dir(root()).args([
+                "check",
+                "-q",
+                "-p",
+                "alphabot-daemon",
+                "--features",
+                "gpio",
+            ]))?;
             // The shipped plugins' own unit tests, natively (fixtures have none).
             let mut cmd = cargo();
             cmd.current_dir(root()).args(["test", "--release"]);
