@@ -129,23 +129,37 @@ fn a_policy_learned_in_simulation_runs_on_the_car_and_learning_continues_there()
     let summary = json(&car.join("summary.json"));
     assert_eq!(summary["complete"], true);
     assert_eq!(summary["target_region"]["measured_on"], "truth");
-    // a policy from a plant with another parameter count is refused, naming both
-    let (code, _, err) = run_host(&[
-        "run",
-        "--plant",
-        plugin("alphabot_bridge").to_str().unwrap(),
-        "--config",
-        cfg.to_str().unwrap(),
-        "--init-policy",
-        dir.join("nowhere").to_str().unwrap(),
-        "--out",
-        dir.join("bad").to_str().unwrap(),
-    ]);
+    // a missing source run, and a source whose parameters do not fit the configured policy,
+    // are refused with errors that name them; neither leaves a run behind
+    let bridge_run = |cfg: &Path, source: &Path, out: &Path| {
+        run_host(&[
+            "run",
+            "--plant",
+            plugin("alphabot_bridge").to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--init-policy",
+            source.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let (code, _, err) = bridge_run(&cfg, &dir.join("nowhere"), &dir.join("bad"));
     assert_ne!(code, 0);
     assert!(
         err.contains("init-policy") && err.contains("nowhere"),
         "{err}"
     );
+    let small = dir.join("small");
+    std::fs::create_dir_all(&small).unwrap();
+    let small_cfg = car_config(&small, port, "[policy]\nbasis = 10\n");
+    let (code, _, err) = bridge_run(&small_cfg, &sim, &dir.join("bad2"));
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("policy parameters but policy `rbf-policy` as configured takes"),
+        "{err}"
+    );
+    assert!(!dir.join("bad2/run.json").exists());
 }
 
 #[test]

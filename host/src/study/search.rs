@@ -70,7 +70,6 @@ impl Study {
                 .keys()
                 .all(|k| self.cost.info().settings.iter().any(|s| &s.key == k));
         let mut start = start;
-        let mut stages = 0;
         let mut j_start = f64::NAN;
         if warmup {
             self.configure_cost(true)?;
@@ -79,7 +78,6 @@ impl Study {
             self.configure_cost(false)?;
             j_start = j0;
             start = out.x;
-            stages += 1;
         }
         let (out, j0) = self.optimise(
             index,
@@ -93,7 +91,6 @@ impl Study {
         if j_start.is_nan() {
             j_start = j0;
         }
-        let _ = stages;
         let opt_seconds = t_opt.elapsed().as_secs_f64();
         let (policy_call_seconds, cost_call_seconds) = (
             self.policy.call_stats().1 - pol0,
