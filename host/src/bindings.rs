@@ -6,6 +6,8 @@ wasmtime::component::bindgen!({
     path: "../wit",
     world: "host",
     additional_derives: [PartialEq],
+    // async calls: a host-side timer can then cut off a guest blocked in WASI (see `Slot::call`)
+    exports: { default: async },
 });
 
 pub use exports::pilco::plugin::{cost, plant, policy, profile};

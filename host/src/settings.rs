@@ -1,4 +1,7 @@
-//! Run-configuration values (TOML) as plugin settings, and back.
+//! Run-configuration values (TOML) as plugin settings, and back. A text setting may be given as
+//! `{ file = "PATH" }`: the host reads the file (at most [`MAX_SECRET`] bytes, surrounding
+//! whitespace trimmed) and passes its content, so a secret such as a car daemon's token stays
+//! out of the configuration and the run folder, which record only the path.
 
 use crate::bindings::types::{Setting, SettingValue};
 
@@ -22,13 +25,36 @@ pub fn value_from_toml(key: &str, v: &toml::Value) -> Result<SettingValue, Strin
                 })
                 .collect::<Result<_, _>>()?,
         ),
+        toml::Value::Table(t) if t.len() == 1 && t.contains_key("file") => {
+            let path = t["file"]
+                .as_str()
+                .ok_or_else(|| format!("`{key}`: `file` must be a path (a string)"))?;
+            SettingValue::Text(read_secret(key, std::path::Path::new(path))?)
+        }
         other => {
             return Err(format!(
-                "`{key}` must be a number, integer, boolean, string or list of numbers, got a {}",
+                "`{key}` must be a number, integer, boolean, string, list of numbers or {{ file = \"PATH\" }}, got a {}",
                 other.type_str()
             ));
         }
     })
+}
+
+/// Largest file a `{ file = ... }` setting may name (bytes).
+pub const MAX_SECRET: u64 = 64 * 1024;
+
+fn read_secret(key: &str, path: &std::path::Path) -> Result<String, String> {
+    let meta = std::fs::metadata(path)
+        .map_err(|e| format!("`{key}`: cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() || meta.len() > MAX_SECRET {
+        return Err(format!(
+            "`{key}`: {} must be a regular file of at most {MAX_SECRET} bytes",
+            path.display()
+        ));
+    }
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("`{key}`: cannot read {}: {e}", path.display()))?;
+    Ok(text.trim().to_string())
 }
 
 /// A TOML table as a list of settings (in key order).
@@ -65,5 +91,33 @@ pub fn show(v: &SettingValue) -> String {
         SettingValue::Flag(b) => format!("{b}"),
         SettingValue::Text(s) => format!("{s:?}"),
         SettingValue::Numbers(xs) => format!("{xs:?}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_text_setting_can_come_from_a_file() {
+        let dir = std::env::temp_dir().join(format!("pilco-settings-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("token");
+        std::fs::write(&f, "  s3cret-token-0123456789\n").unwrap();
+        let t: toml::Table = toml::from_str(&format!(
+            "token = {{ file = {:?} }}",
+            f.display().to_string()
+        ))
+        .unwrap();
+        let s = from_table(&t).unwrap();
+        assert_eq!(
+            s[0].value,
+            SettingValue::Text("s3cret-token-0123456789".into())
+        );
+        let t: toml::Table = toml::from_str("token = { file = \"/no/such/file\" }").unwrap();
+        let e = from_table(&t).unwrap_err();
+        assert!(e.contains("`token`") && e.contains("/no/such/file"), "{e}");
+        let t: toml::Table = toml::from_str("token = { path = \"x\" }").unwrap();
+        assert!(from_table(&t).unwrap_err().contains("file = "));
     }
 }

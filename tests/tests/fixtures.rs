@@ -3,8 +3,11 @@
 
 use pilco_host::bindings::cost::CostContext;
 use pilco_host::bindings::policy::PolicyContext;
+use pilco_host::bindings::profile::{Breakpoint, ProfileLimits, VelocityProfile};
 use pilco_host::bindings::types::Gaussian;
-use pilco_host::plugin::{CallError, Cause, CostPlugin, PlantPlugin, PolicyPlugin, Role, Sandbox};
+use pilco_host::plugin::{
+    CallError, Cause, CostPlugin, PlantPlugin, PolicyPlugin, ProfilePlugin, Role, Sandbox,
+};
 use pilco_tests::{plugin, runtime};
 use serde::Deserialize;
 use std::time::Duration;
@@ -17,6 +20,15 @@ struct Case {
     call: String,
     cause: String,
     message: Vec<String>,
+    /// Settings for `configure` (the profile role: the request).
+    #[serde(default)]
+    settings: toml::Table,
+    /// Strings the message must not contain.
+    #[serde(default)]
+    absent: Vec<String>,
+    /// Longest the message may be (bytes).
+    #[serde(default)]
+    max_len: Option<usize>,
 }
 
 fn sandbox() -> Sandbox {
@@ -36,6 +48,8 @@ fn kind(c: &Cause) -> &'static str {
         Cause::Trap { .. } => "trap",
         Cause::InvalidOutput { .. } => "invalid-output",
         Cause::Instantiate { .. } => "instantiate",
+        Cause::StackOverflow { .. } => "stack-overflow",
+        Cause::Resource { .. } => "resource",
     }
 }
 
@@ -64,10 +78,19 @@ fn provoke(case: &Case) -> Result<CallError, String> {
     let rt = runtime();
     let file = rt.load(&plugin(&case.plugin)).map_err(|e| e.to_string())?;
     let (pctx, cctx) = ctx2();
+    let settings =
+        pilco_host::settings::from_table(&case.settings).map_err(|e| format!("settings: {e}"))?;
     let err = match case.role {
         Role::Plant => {
             let mut p = PlantPlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
             let u = vec![0.0; p.info().control.len()];
+            if case.call == "configure" {
+                let e = p.configure(&settings).expect_err("configure must fail");
+                p.describe()
+                    .map_err(|e| format!("the plant did not answer after the error: {e}"))?;
+                return Ok(e);
+            }
+            p.configure(&settings).map_err(|e| e.to_string())?;
             let e = match case.call.as_str() {
                 "step-before-reset" => p.step(&u).expect_err("step before reset must fail"),
                 "reset" => p.reset(1, 0).expect_err("reset must fail"),
@@ -79,13 +102,13 @@ fn provoke(case: &Case) -> Result<CallError, String> {
             };
             p.describe()
                 .map_err(|e| format!("the plant did not answer after the error: {e}"))?;
-            p.configure(&[])
+            p.configure(&settings)
                 .map_err(|e| format!("the plant did not answer after the error: {e}"))?;
             e
         }
         Role::Policy => {
             let mut p = PolicyPlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
-            p.configure(&pctx, &[]).map_err(|e| e.to_string())?;
+            p.configure(&pctx, &settings).map_err(|e| e.to_string())?;
             let params = p.init_params(1).map_err(|e| e.to_string())?;
             let e = match case.call.as_str() {
                 "act" => p.act(&params, &[0.0, 0.0]).expect_err("act must fail"),
@@ -105,18 +128,44 @@ fn provoke(case: &Case) -> Result<CallError, String> {
         }
         Role::Cost => {
             let mut c = CostPlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
-            c.configure(&cctx, &[]).map_err(|e| e.to_string())?;
+            c.configure(&cctx, &settings).map_err(|e| e.to_string())?;
             let e = match case.call.as_str() {
+                "eval" => c.eval(&[1.0, 0.0]).expect_err("eval must fail"),
                 "expected" => c
                     .expected(&[0.0, 0.0], &[0.1, 0.0, 0.0, 0.1], true)
                     .expect_err("expected must fail"),
                 other => return Err(format!("unknown cost call {other}")),
             };
-            c.eval(&[1.0, 0.0])
+            c.describe()
                 .map_err(|e| format!("the cost did not answer after the error: {e}"))?;
             e
         }
-        Role::Profile => return Err("no profile fixtures".into()),
+        Role::Profile => {
+            let mut p = ProfilePlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
+            let tri = VelocityProfile {
+                points: vec![
+                    Breakpoint { t: 0.0, v: 0.0 },
+                    Breakpoint { t: 0.8, v: 6.4 },
+                    Breakpoint { t: 1.6, v: 0.0 },
+                ],
+                label: "triangle".into(),
+            };
+            let limits = ProfileLimits {
+                a_max: 8.0,
+                v_max: Some(10.0),
+            };
+            let e = p
+                .transform(&tri, limits, &settings)
+                .expect_err("transform must fail");
+            let ok = [pilco_host::bindings::types::Setting {
+                key: "mode".into(),
+                value: pilco_host::bindings::types::SettingValue::Text("ok".into()),
+            }];
+            p.transform(&tri, limits, &ok).map_err(|e| {
+                format!("the profile transform did not answer after the error: {e}")
+            })?;
+            e
+        }
     };
     Ok(err)
 }
@@ -171,6 +220,21 @@ fn every_fixture_gives_its_expected_error_and_the_host_recovers() {
             "{}: wrong kind of error: {text}",
             f.display()
         );
+        for m in &case.absent {
+            assert!(
+                !text.contains(m.as_str()),
+                "{}: message contains {m:?}",
+                f.display()
+            );
+        }
+        if let Some(n) = case.max_len {
+            assert!(
+                text.len() <= n,
+                "{}: message of {} bytes, more than {n}",
+                f.display(),
+                text.len()
+            );
+        }
         for m in &case.message {
             assert!(
                 text.contains(m.as_str()),

@@ -339,7 +339,7 @@ fn optimum_command_reports_the_study_values() {
     );
     let (code, _, err) = run_host(&["optimum", "--m=-1"]);
     assert_eq!(code, 1);
-    assert!(err.contains("m = -1 is not valid"), "{err}");
+    assert!(err.contains("--m must be in (0, 1e6], got -1"), "{err}");
 }
 
 #[test]

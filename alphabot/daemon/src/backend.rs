@@ -11,6 +11,9 @@ pub trait Backend: Send {
     fn params(&self) -> &CarParams;
     /// Apply `duty` in [-1, 1] for one control period of `dt` seconds and read the sensors.
     fn period(&mut self, duty: f64, dt: f64) -> Reading;
+    /// Read the range (and the truth, simulated) between periods, for the emergency stop; the
+    /// motors keep what they were given. Encoder ticks are left for the next period.
+    fn sense(&mut self) -> Reading;
     /// Cut the motors now.
     fn stop_motors(&mut self);
     /// Stop as fast as possible (motors shorted): the emergency stop.
@@ -24,11 +27,48 @@ pub trait Backend: Send {
     fn has_truth(&self) -> bool;
 }
 
-/// The simulated car; `realtime` paces the control loop at the wall clock (else as fast as the
-/// commands come, for tests).
+/// The simulated car; `realtime` paces the control loop at the wall clock, and the car then
+/// keeps moving between periods under the last duty as a real one does (else it advances only
+/// in periods, as fast as the commands come, for tests).
 pub struct SimBackend {
     pub car: SimCar,
     pub realtime: bool,
+    /// Duty the motors were last given, and when the car was last advanced (realtime).
+    duty: f64,
+    last: Option<Instant>,
+    /// Encoder ticks of the motion between periods, reported with the next period.
+    pending: [u64; 2],
+}
+
+impl SimBackend {
+    pub fn new(car: SimCar, realtime: bool) -> Self {
+        SimBackend {
+            car,
+            realtime,
+            duty: 0.0,
+            last: None,
+            pending: [0, 0],
+        }
+    }
+
+    /// Realtime: advance the car from the last update to now under the current duty.
+    fn catch_up(&mut self) {
+        if !self.realtime {
+            return;
+        }
+        let now = Instant::now();
+        if let Some(last) = self.last {
+            let mut left = now.duration_since(last).as_secs_f64();
+            while left > 1e-6 {
+                let h = left.min(0.01);
+                let r = self.car.advance(self.duty, h);
+                self.pending[0] += r.ticks[0];
+                self.pending[1] += r.ticks[1];
+                left -= h;
+            }
+        }
+        self.last = Some(now);
+    }
 }
 
 impl Backend for SimBackend {
@@ -39,16 +79,35 @@ impl Backend for SimBackend {
         &self.car.p
     }
     fn period(&mut self, duty: f64, dt: f64) -> Reading {
+        self.catch_up();
         let t0 = Instant::now();
-        let r = self.car.advance(duty, dt);
+        self.duty = duty;
+        let mut r = self.car.advance(duty, dt);
+        r.ticks[0] += std::mem::take(&mut self.pending[0]);
+        r.ticks[1] += std::mem::take(&mut self.pending[1]);
         if self.realtime {
             let left = Duration::from_secs_f64(dt).saturating_sub(t0.elapsed());
             std::thread::sleep(left);
+            self.last = Some(Instant::now());
         }
         r
     }
-    fn stop_motors(&mut self) {}
+    fn sense(&mut self) -> Reading {
+        self.catch_up();
+        Reading {
+            range: Some(self.car.wall()),
+            ticks: [0, 0],
+            edge_age: [None; 2],
+            truth: (self.car.x, self.car.v),
+        }
+    }
+    fn stop_motors(&mut self) {
+        self.catch_up();
+        self.duty = 0.0;
+    }
     fn brake(&mut self) {
+        self.catch_up();
+        self.duty = 0.0;
         self.car.brake();
     }
     fn return_to_start(&mut self, seed: u64) -> Result<Reading, String> {
@@ -68,6 +127,9 @@ impl Backend for SimBackend {
             std::thread::sleep(Duration::from_secs_f64(sim_time.min(20.0)));
         }
         self.car.place_at_start(seed);
+        self.duty = 0.0;
+        self.pending = [0, 0];
+        self.last = self.realtime.then(Instant::now);
         Ok(Reading {
             range: Some(self.car.wall()),
             ticks: [0, 0],
@@ -315,6 +377,14 @@ pub mod gpio {
                 range,
                 ticks: self.ticks(),
                 edge_age: self.edge_age(),
+                truth: (f64::NAN, f64::NAN),
+            }
+        }
+        fn sense(&mut self) -> Reading {
+            Reading {
+                range: self.range(),
+                ticks: [0, 0],
+                edge_age: [None; 2],
                 truth: (f64::NAN, f64::NAN),
             }
         }

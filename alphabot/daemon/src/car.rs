@@ -101,36 +101,63 @@ impl Default for CarParams {
 impl CarParams {
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, String> {
         let p: CarParams = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
-        for (name, v) in [
-            ("mass", p.mass),
-            ("force-max", p.force_max),
-            ("battery", p.battery),
-            ("wheel-diameter", p.wheel_diameter),
-            ("encoder-slots", p.encoder_slots),
-            ("duty-per-u", p.duty_per_u),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("{origin}: {name} must be > 0, got {v}"));
+        p.validate().map_err(|e| format!("{origin}: {e}"))?;
+        Ok(p)
+    }
+
+    /// Every parameter finite and within its range (the error names it, its value and the
+    /// range), and the track's distances in order.
+    pub fn validate(&self) -> Result<(), String> {
+        // (name, value, lowest, highest, lowest allowed itself)
+        let ranges: [(&str, f64, f64, f64, bool); 20] = [
+            ("mass", self.mass, 0.0, 100.0, false),
+            ("force-max", self.force_max, 0.0, 1000.0, false),
+            ("battery", self.battery, 0.0, 2.0, false),
+            ("back-emf", self.back_emf, 0.0, 1000.0, true),
+            ("motor-tau", self.motor_tau, 0.0, 10.0, true),
+            ("dead-zone", self.dead_zone, 0.0, 0.99, true),
+            ("coulomb", self.coulomb, 0.0, 100.0, true),
+            ("viscous", self.viscous, 0.0, 100.0, true),
+            ("drag", self.drag, 0.0, 100.0, true),
+            ("brake", self.brake, 0.0, 1000.0, true),
+            ("duty-per-u", self.duty_per_u, 0.0, 1.0, false),
+            ("encoder-slots", self.encoder_slots, 1.0, 10_000.0, true),
+            ("wheel-diameter", self.wheel_diameter, 0.0, 1.0, false),
+            ("ultrasonic-std", self.ultrasonic_std, 0.0, 1.0, true),
+            (
+                "ultrasonic-dropout",
+                self.ultrasonic_dropout,
+                0.0,
+                0.99,
+                true,
+            ),
+            ("drift", self.drift, 0.0, 10.0, true),
+            ("start", self.start, 0.0, 100.0, false),
+            ("target", self.target, 0.0, 100.0, false),
+            ("e-stop", self.e_stop, 0.0, 100.0, true),
+            ("back-limit", self.back_limit, 0.0, 100.0, true),
+        ];
+        for (name, v, lo, hi, closed) in ranges {
+            let above = if closed { v >= lo } else { v > lo };
+            if !(v.is_finite() && above && v <= hi) {
+                return Err(format!(
+                    "{name} must be in {}{lo}, {hi}], got {v}",
+                    if closed { "[" } else { "(" }
+                ));
             }
         }
-        if !(p.start > p.target && p.target > p.e_stop && p.e_stop >= 0.0) {
+        if self.back_emf + self.viscous <= 0.0 {
+            return Err(
+                "back-emf + viscous must be > 0 (together they bound the top speed)".into(),
+            );
+        }
+        if !(self.start > self.target && self.target > self.e_stop) {
             return Err(format!(
-                "{origin}: need start > target > e-stop >= 0 (distances to the wall), got {} > {} > {}",
-                p.start, p.target, p.e_stop
+                "need start > target > e-stop (distances to the wall), got {} > {} > {}",
+                self.start, self.target, self.e_stop
             ));
         }
-        if !(p.back_limit >= 0.0 && p.brake >= 0.0 && p.back_emf >= 0.0) {
-            return Err(format!(
-                "{origin}: back-limit, brake and back-emf must be >= 0, got {}, {}, {}",
-                p.back_limit, p.brake, p.back_emf
-            ));
-        }
-        if !(0.0..1.0).contains(&p.dead_zone) || !(0.0..1.0).contains(&p.ultrasonic_dropout) {
-            return Err(format!(
-                "{origin}: dead-zone and ultrasonic-dropout must be in [0, 1)"
-            ));
-        }
-        Ok(p)
+        Ok(())
     }
 
     /// The motor drive a PWM duty in [-1, 1] gives, after the dead zone, in [-1, 1].

@@ -4,6 +4,8 @@
 
 pub mod backend;
 pub mod car;
+pub mod control;
+pub mod handler;
 pub mod server;
 
 pub use backend::{Backend, SimBackend};
@@ -22,13 +24,10 @@ pub fn spawn_sim(
     let listener = std::net::TcpListener::bind(addr)?;
     let local = listener.local_addr()?;
     let d = Daemon::new(
-        Box::new(SimBackend {
-            car: SimCar::new(params, seed),
-            realtime,
-        }),
+        Box::new(SimBackend::new(SimCar::new(params, seed), realtime)),
         cfg,
     );
-    d.spawn_watchdog();
+    d.spawn_control_loop();
     std::thread::spawn(move || d.run(listener));
     Ok(local)
 }

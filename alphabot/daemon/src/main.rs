@@ -1,26 +1,38 @@
 use alphabot_daemon::{CarParams, Config, Daemon, SimBackend, SimCar};
 use clap::Parser;
+use std::net::{SocketAddr, ToSocketAddrs};
 use std::path::PathBuf;
+use std::time::Duration;
 
-/// The AlphaBot car daemon (protocol pilco-alphabot/1 over TCP).
+/// The AlphaBot car daemon (protocol pilco-alphabot/1 over TCP). It listens on loopback by
+/// default; to listen on a network interface, give that interface's address and --token-file.
 #[derive(Parser, Debug)]
 #[command(name = "alphabot-daemon", version)]
 struct Args {
-    /// Address to listen on.
-    #[arg(long, default_value = "0.0.0.0:7777")]
+    /// Address to listen on. Anything but loopback must name one interface's address (not
+    /// 0.0.0.0) and needs --token-file.
+    #[arg(long, default_value = "127.0.0.1:7777")]
     listen: String,
+    /// File holding the pre-shared token clients must send in HELLO (16 to 128 printable
+    /// characters, no spaces; surrounding whitespace is ignored). Required off loopback.
+    #[arg(long)]
+    token_file: Option<PathBuf>,
     /// `sim` (a simulated car) or `gpio` (the Raspberry Pi; needs the `gpio` feature).
     #[arg(long, default_value = "sim")]
     backend: String,
-    /// Car, sensor and track parameters (TOML; every field optional).
+    /// Car, sensor and track parameters (TOML; every field optional, `--print-params` lists
+    /// them with their defaults).
     #[arg(long)]
     params: Option<PathBuf>,
     /// Simulated backend: run as fast as commands arrive instead of at 10 Hz wall-clock time.
     #[arg(long)]
     fast: bool,
-    /// Control period (s).
+    /// Control period (s), 0.01 to 1.
     #[arg(long, default_value_t = 0.1)]
     dt: f64,
+    /// A client that sends nothing for this long loses the car (ms, 100 to 600000).
+    #[arg(long, default_value_t = 5000)]
+    idle_timeout_ms: u64,
     /// Seed of the simulated car's noise.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -30,24 +42,67 @@ struct Args {
     /// Fault injection (tests): drop the connection after this many STEPs.
     #[arg(long)]
     drop_after: Option<u64>,
+    /// Fault injection (tests): an internal error in the control loop after this many STEPs.
+    #[arg(long)]
+    panic_after: Option<u64>,
     /// Print the car parameters (the defaults, or those of --params) as TOML and exit.
     #[arg(long)]
     print_params: bool,
 }
 
+fn fail(msg: impl std::fmt::Display) -> ! {
+    eprintln!("error: {msg}");
+    std::process::exit(1);
+}
+
+/// The address to listen on, and the token: loopback needs none (one may be given), anything
+/// else must name an interface and have a token.
+fn listen_rules(a: &Args) -> Result<(SocketAddr, Option<String>), String> {
+    let addr = a
+        .listen
+        .to_socket_addrs()
+        .map_err(|e| format!("--listen {}: {e}", a.listen))?
+        .next()
+        .ok_or_else(|| format!("--listen {}: no address", a.listen))?;
+    let token = match &a.token_file {
+        None => None,
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| format!("--token-file {}: {e}", p.display()))?;
+            let t = text.trim();
+            if !alphabot_protocol::valid_token(t) {
+                return Err(format!(
+                    "--token-file {}: the token must be 16 to 128 printable ASCII characters without spaces (it has {} characters)",
+                    p.display(),
+                    t.chars().count()
+                ));
+            }
+            Some(t.to_string())
+        }
+    };
+    if !addr.ip().is_loopback() {
+        if addr.ip().is_unspecified() {
+            return Err(format!(
+                "--listen {addr}: name the one interface to listen on (e.g. 192.168.1.20:{}), not all of them",
+                addr.port()
+            ));
+        }
+        if token.is_none() {
+            return Err(format!(
+                "--listen {addr} is not loopback: anyone on that network could drive the car; give --token-file with a pre-shared token"
+            ));
+        }
+    }
+    Ok((addr, token))
+}
+
 fn main() {
     let a = Args::parse();
     let params = match &a.params {
-        Some(p) => match std::fs::read_to_string(p)
+        Some(p) => std::fs::read_to_string(p)
             .map_err(|e| format!("{}: {e}", p.display()))
             .and_then(|t| CarParams::from_toml(&t, &p.display().to_string()))
-        {
-            Ok(p) => p,
-            Err(e) => {
-                eprintln!("error: {e}");
-                std::process::exit(1);
-            }
-        },
+            .unwrap_or_else(|e| fail(e)),
         None => CarParams::default(),
     };
     if a.print_params {
@@ -56,65 +111,63 @@ fn main() {
                 print!("{t}");
                 return;
             }
-            Err(e) => {
-                eprintln!("error: {e}");
-                std::process::exit(1);
-            }
+            Err(e) => fail(e),
         }
     }
-    if !(a.dt > 0.0) {
-        eprintln!("error: --dt must be > 0");
-        std::process::exit(1);
+    if !(a.dt.is_finite() && (0.01..=1.0).contains(&a.dt)) {
+        fail(format!("--dt must be in [0.01, 1] s, got {}", a.dt));
     }
+    if !(100..=600_000).contains(&a.idle_timeout_ms) {
+        fail(format!(
+            "--idle-timeout-ms must be in 100..=600000, got {}",
+            a.idle_timeout_ms
+        ));
+    }
+    let (addr, token) = listen_rules(&a).unwrap_or_else(|e| fail(e));
     let backend: Box<dyn alphabot_daemon::Backend> = match a.backend.as_str() {
-        "sim" => Box::new(SimBackend {
-            car: SimCar::new(params, a.seed),
-            realtime: !a.fast,
-        }),
+        "sim" => Box::new(SimBackend::new(SimCar::new(params, a.seed), !a.fast)),
         #[cfg(feature = "gpio")]
         "gpio" => match alphabot_daemon::backend::gpio::GpioBackend::open(params) {
             Ok(b) => Box::new(b),
-            Err(e) => {
-                eprintln!("error: {e}");
-                std::process::exit(1);
-            }
+            Err(e) => fail(e),
         },
-        other => {
-            eprintln!(
-                "error: unknown backend `{other}` (sim{})",
-                if cfg!(feature = "gpio") {
-                    ", gpio"
-                } else {
-                    "; gpio needs `--features gpio`"
-                }
-            );
-            std::process::exit(1);
-        }
+        other => fail(format!(
+            "unknown backend `{other}` (sim{})",
+            if cfg!(feature = "gpio") {
+                ", gpio"
+            } else {
+                "; gpio needs `--features gpio`"
+            }
+        )),
     };
-    let listener = match std::net::TcpListener::bind(&a.listen) {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: cannot listen on {}: {e}", a.listen);
-            std::process::exit(1);
-        }
-    };
+    let listener = std::net::TcpListener::bind(addr)
+        .unwrap_or_else(|e| fail(format!("cannot listen on {addr}: {e}")));
     eprintln!(
-        "alphabot-daemon: {} backend on {}",
+        "alphabot-daemon: {} backend on {}{}",
         a.backend,
         listener
             .local_addr()
             .map(|a| a.to_string())
-            .unwrap_or_default()
+            .unwrap_or_default(),
+        if token.is_some() {
+            " (token required)"
+        } else {
+            ""
+        }
     );
     let d = Daemon::new(
         backend,
         Config {
             dt: a.dt,
+            idle_timeout: Duration::from_millis(a.idle_timeout_ms),
+            token,
             stall_after: a.stall_after,
             drop_after: a.drop_after,
+            panic_after: a.panic_after,
             ..Config::default()
         },
     );
-    d.spawn_watchdog();
-    d.run(listener);
+    d.spawn_control_loop();
+    let d2 = d.clone();
+    d.guarded("server", move || d2.run(listener));
 }

@@ -36,7 +36,7 @@ proptest! {
 
     #[test]
     fn handled_requests_give_one_bounded_line(tokens in proptest::collection::vec(token(), 0..6), hello in any::<bool>()) {
-        let d = Daemon::new(Box::new(SimBackend { car: SimCar::new(CarParams::default(), 1), realtime: false }), Config::default());
+        let d = Daemon::new(Box::new(SimBackend::new(SimCar::new(CarParams::default(), 1), false)), Config::default());
         let line = tokens.join(" ");
         let mut h = hello;
         match Request::parse(&line) {

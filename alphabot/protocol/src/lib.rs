@@ -6,7 +6,7 @@
 //!
 //! | request | reply | meaning |
 //! |---|---|---|
-//! | `HELLO 1` | `HELLO 1 dt=0.1 u-min=-2 u-max=2 start=1.8 target=0.5 backend=sim` | version handshake; limits of the car |
+//! | `HELLO 1 [token=<t>]` | `HELLO 1 dt=0.1 u-min=-2 u-max=2 start=1.8 target=0.5 backend=sim` | version handshake (with the pre-shared token when the daemon has one); limits of the car |
 //! | `RESET <seed>` | `STATE seq=0 t=0 x=… v=… range=… duty=0 [true-x=… true-v=…]` | return slowly to the start, wait until still, start an episode |
 //! | `STEP <seq> <u>` | `STATE seq=<seq+1> t=… x=… v=… range=… duty=… [estop=1]` | apply control u (clipped to [u-min, u-max]) for one control period |
 //! | `STOP` | `OK stopped` | stop the motors, end the episode |
@@ -14,8 +14,22 @@
 //! | `BYE` | `OK bye` | close the connection |
 //!
 //! Errors: `ERR <code> <message>` with code `bad-request`, `unknown-command`, `version`,
-//! `out-of-order`, `e-stop`, `busy` or `too-long`. A line longer than [`MAX_LINE`] gets
-//! `ERR too-long` and the connection is closed. `x` is the distance travelled from the start
+//! `out-of-order`, `e-stop`, `busy`, `unauthorized`, `idle` or `too-long`. A line longer than
+//! [`MAX_LINE`] gets `ERR too-long` and the connection is closed.
+//!
+//! **Who drives.** One client at a time holds the car, from its connection until it sends
+//! `BYE`, disconnects, or sends nothing for the daemon's idle timeout (`ERR idle`, then the
+//! daemon closes the connection); the car is free again at once — a client that reconnects
+//! right after `OK bye` is served. Any other client meanwhile gets `ERR busy` and is closed.
+//! The motors run only while `STEP`s arrive: the watchdog cuts them two control periods after
+//! the last `STEP` (other requests do not feed it), and the emergency stop near the wall or
+//! behind the start is checked every control period, between `STEP`s too.
+//!
+//! **Who may connect.** The daemon listens on loopback unless told otherwise. To listen on a
+//! network interface it must be given that interface's address and a pre-shared token (read
+//! from a file); every client must then send the token in `HELLO` (`HELLO 1 token=<t>`,
+//! compared in constant time) before anything else, or it gets `ERR unauthorized` and is
+//! closed. A token is 16 to 128 printable ASCII characters without spaces. `x` is the distance travelled from the start
 //! (m), `v` the velocity (m/s), `range` the ultrasonic distance to the wall (m), `duty` the PWM
 //! duty cycle in [-1, 1]; `estop=1` once the emergency stop near the wall has cut the motors
 //! (the car ignores controls until the next `RESET`); `true-x`/`true-v` only from the simulated
@@ -30,9 +44,18 @@ pub const MAX_LINE: usize = 256;
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum Request {
-    Hello { version: u32 },
-    Reset { seed: u64 },
-    Step { seq: u64, u: f64 },
+    /// `token` is the pre-shared token, if the client has one.
+    Hello {
+        version: u32,
+        token: Option<String>,
+    },
+    Reset {
+        seed: u64,
+    },
+    Step {
+        seq: u64,
+        u: f64,
+    },
     Stop,
     Status,
     Bye,
@@ -85,6 +108,21 @@ impl fmt::Display for ParseError {
     }
 }
 
+/// A well-formed token: 16 to 128 printable ASCII characters, no spaces.
+pub fn valid_token(t: &str) -> bool {
+    (16..=128).contains(&t.len()) && t.bytes().all(|b| b.is_ascii_graphic())
+}
+
+/// Compare two tokens in time that depends only on their lengths.
+pub fn tokens_match(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    let mut diff = (a.len() != b.len()) as u8;
+    for i in 0..a.len().max(b.len()) {
+        diff |= a.get(i).copied().unwrap_or(0) ^ b.get(i).copied().unwrap_or(0);
+    }
+    std::hint::black_box(diff) == 0
+}
+
 fn num<T: std::str::FromStr>(what: &str, s: Option<&str>) -> Result<T, ParseError> {
     let s = s.ok_or_else(|| ParseError(format!("missing {what}")))?;
     s.parse()
@@ -122,6 +160,20 @@ impl Request {
         let r = match cmd {
             "HELLO" => Request::Hello {
                 version: num("version", it.next())?,
+                token: match it.next() {
+                    None => None,
+                    Some(t) => Some(
+                        t.strip_prefix("token=")
+                            .filter(|t| valid_token(t))
+                            .ok_or_else(|| {
+                                ParseError(
+                                    "HELLO: expected `token=<16 to 128 printable characters>`"
+                                        .into(),
+                                )
+                            })?
+                            .to_string(),
+                    ),
+                },
             },
             "RESET" => Request::Reset {
                 seed: num("seed", it.next())?,
@@ -147,7 +199,14 @@ impl Request {
 impl fmt::Display for Request {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Request::Hello { version } => write!(f, "HELLO {version}"),
+            Request::Hello {
+                version,
+                token: None,
+            } => write!(f, "HELLO {version}"),
+            Request::Hello {
+                version,
+                token: Some(t),
+            } => write!(f, "HELLO {version} token={t}"),
             Request::Reset { seed } => write!(f, "RESET {seed}"),
             Request::Step { seq, u } => write!(f, "STEP {seq} {u}"),
             Request::Stop => f.write_str("STOP"),
@@ -305,7 +364,14 @@ mod tests {
     #[test]
     fn requests_and_replies_round_trip() {
         for r in [
-            Request::Hello { version: 1 },
+            Request::Hello {
+                version: 1,
+                token: None,
+            },
+            Request::Hello {
+                version: 1,
+                token: Some("0123456789abcdef-XYZ".into()),
+            },
             Request::Reset { seed: 7 },
             Request::Step { seq: 3, u: -1.25 },
             Request::Stop,
@@ -349,6 +415,15 @@ mod tests {
     }
 
     #[test]
+    fn tokens_compare_whole() {
+        assert!(tokens_match("0123456789abcdef", "0123456789abcdef"));
+        assert!(!tokens_match("0123456789abcdef", "0123456789abcdeF"));
+        assert!(!tokens_match("0123456789abcdef", "0123456789abcde"));
+        assert!(!tokens_match("", "x"));
+        assert!(valid_token("0123456789abcdef") && !valid_token("0123456789 abcdef"));
+    }
+
+    #[test]
     fn malformed_requests_are_errors() {
         for bad in [
             "",
@@ -362,6 +437,9 @@ mod tests {
             "HELLO",
             "FLY 1",
             "STOP now",
+            "HELLO 1 token=short",
+            "HELLO 1 secret0123456789abcdef",
+            "HELLO 1 token=0123456789abcdef extra",
             &"A".repeat(300),
         ] {
             assert!(Request::parse(bad).is_err(), "{bad:?} parsed");

@@ -44,7 +44,7 @@ pub fn run(a: ConformArgs) -> anyhow::Result<i32> {
         &a.plugin,
         a.role,
         &cases,
-        &a.sandbox.sandbox(),
+        &a.sandbox.sandbox()?,
         a.plant.as_deref(),
     )?;
     let ok = reports.iter().all(|r| r.passed());

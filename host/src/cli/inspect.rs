@@ -30,7 +30,7 @@ fn settings_json(specs: &[SettingSpec]) -> Value {
 pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
     let rt = a.sandbox.runtime()?;
     let file = rt.load(&a.plugin)?;
-    let sb = a.sandbox.sandbox();
+    let sb = a.sandbox.sandbox()?;
     let mut out = Vec::new();
     for role in &file.roles {
         let v = match role {

@@ -9,7 +9,6 @@ pub mod run;
 use crate::plugin::{Runtime, Sandbox, default_cache_dir};
 use clap::{Args, Parser, Subcommand};
 use std::sync::Arc;
-use std::time::Duration;
 
 /// Learn near time-optimal motion with PILCO; plants, policies, costs and profile transforms are
 /// sandboxed WebAssembly components.
@@ -39,24 +38,20 @@ pub enum Command {
 /// Sandbox and cache options shared by the commands that load plugins.
 #[derive(Args, Debug, Clone)]
 pub struct SandboxArgs {
-    /// Per-call time limit for the plugin (milliseconds).
+    /// Per-call time limit for the plugin (milliseconds, 1 to 3600000).
     #[arg(long, default_value_t = 10_000)]
     pub timeout_ms: u64,
-    /// Memory cap for the plugin (MiB).
+    /// Memory cap for the plugin (MiB, 16 to 4096).
     #[arg(long, default_value_t = 512)]
-    pub memory_mib: usize,
+    pub memory_mib: u64,
     /// Do not keep compiled components on disk between runs.
     #[arg(long)]
     pub no_cache: bool,
 }
 
 impl SandboxArgs {
-    pub fn sandbox(&self) -> Sandbox {
-        Sandbox {
-            timeout: Duration::from_millis(self.timeout_ms),
-            memory_bytes: self.memory_mib * 1024 * 1024,
-            ..Sandbox::default()
-        }
+    pub fn sandbox(&self) -> anyhow::Result<Sandbox> {
+        Sandbox::with_limits("--", self.timeout_ms, self.memory_mib).map_err(anyhow::Error::msg)
     }
     pub fn runtime(&self) -> anyhow::Result<Arc<Runtime>> {
         runtime(self.no_cache)

@@ -1,38 +1,40 @@
 //! `pilco-host optimum`: the time optimum of the double integrator with friction.
 
-use crate::study::optimum::{Params, continuous, deviation_table, discrete_min_steps};
+use crate::study::optimum::{Params, bounded_min_steps, continuous, deviation_table};
 use clap::Args;
 
 #[derive(Args, Debug)]
 pub struct OptimumArgs {
-    /// Mass m (kg).
+    /// Mass m (kg), in (0, 1e6].
     #[arg(long, default_value_t = 0.5)]
     pub m: f64,
-    /// Viscous friction c (N s/m).
+    /// Viscous friction c (N s/m), in [0, 1e6].
     #[arg(long, default_value_t = 0.1)]
     pub c: f64,
-    /// Control bound U (N).
+    /// Control bound U (N), in (0, 1e9].
     #[arg(long, default_value_t = 4.0)]
     pub umax: f64,
-    /// Distance L (m).
+    /// Distance L (m), in (0, 1e9].
     #[arg(long, default_value_t = 5.0)]
     pub length: f64,
-    /// Sampling interval of the discrete-time minimum (s).
+    /// Sampling interval of the discrete-time minimum (s), in [1e-6, 1e3]; the minimum is
+    /// searched over at most 10000 steps.
     #[arg(long, default_value_t = 0.1)]
     pub dt: f64,
-    /// Relative deviation of m and c for the table (the study: 0.04).
+    /// Relative deviation of m and c for the table (the study: 0.04), in [0, 0.5].
     #[arg(long, default_value_t = 0.04)]
     pub deviation: f64,
-    /// Target-region half-widths for the region minimum [position, velocity].
+    /// Target-region half-widths for the region minimum [position, velocity], finite, >= 0.
     #[arg(long, num_args = 2, default_values_t = [0.1, 0.3])]
     pub region: Vec<f64>,
+    /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
 }
 
 pub fn run(a: OptimumArgs) -> anyhow::Result<i32> {
-    if !(a.dt > 0.0) {
-        anyhow::bail!("--dt must be > 0, got {}", a.dt);
+    if !(a.deviation.is_finite() && (0.0..=0.5).contains(&a.deviation)) {
+        anyhow::bail!("--deviation must be in [0, 0.5], got {}", a.deviation);
     }
     let p = Params {
         m: a.m,
@@ -41,9 +43,11 @@ pub fn run(a: OptimumArgs) -> anyhow::Result<i32> {
         length: a.length,
         dt: a.dt,
     };
-    let o = continuous(&p).map_err(anyhow::Error::msg)?;
-    let exact = discrete_min_steps(&p, [0.0, 0.0], 1_000_000);
-    let region = discrete_min_steps(&p, [a.region[0], a.region[1]], 1_000_000);
+    let flag = |e: String| anyhow::anyhow!("--{}", e.replacen("u-max", "umax", 1));
+    let o = continuous(&p).map_err(flag)?;
+    let exact = bounded_min_steps(&p, [0.0, 0.0]).map_err(anyhow::Error::msg)?;
+    let region = bounded_min_steps(&p, [a.region[0], a.region[1]])
+        .map_err(|e| anyhow::anyhow!("--region: {e}"))?;
     let table = deviation_table(&p, a.deviation).map_err(anyhow::Error::msg)?;
     if a.json {
         println!(

@@ -4,7 +4,9 @@
 use crate::bindings::profile::{Breakpoint, ProfileLimits, VelocityProfile};
 use crate::bindings::types::{Setting, SettingValue};
 use crate::plugin::{Cause, ProfilePlugin, Sandbox};
-use crate::study::profile::{Points, fit_triangle, friction_optimum, max_force, setpoints, stats};
+use crate::study::profile::{
+    Points, fit_triangle, friction_optimum, max_force, setpoint_count, setpoints, stats,
+};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde_json::{Value, json};
@@ -145,19 +147,29 @@ fn from_run(dir: &std::path::Path) -> Result<Source> {
 }
 
 pub fn run(a: ProfileArgs) -> Result<i32> {
+    if !(a.dt.is_finite() && (1e-4..=10.0).contains(&a.dt)) {
+        bail!("--dt must be in [1e-4, 10] s, got {}", a.dt);
+    }
+    if let Some(v) = a.v_max
+        && !(v.is_finite() && v > 0.0 && v <= 1e6)
+    {
+        bail!("--v-max must be in (0, 1e6] m/s, got {v}");
+    }
+    if a.requests.len() > 100 {
+        bail!("at most 100 --request per call, got {}", a.requests.len());
+    }
     let src = match (&a.run, a.optimum) {
         (Some(dir), _) => from_run(dir)?,
         (None, true) => {
-            for (name, v) in [
-                ("--m", a.m),
-                ("--umax", a.umax),
-                ("--length", a.length),
-                ("--dt", a.dt),
-            ] {
-                if !(v > 0.0 && v.is_finite()) {
-                    bail!("{name} must be a number > 0, got {v}");
-                }
+            crate::study::optimum::Params {
+                m: a.m,
+                c: a.c,
+                u_max: a.umax,
+                length: a.length,
+                dt: a.dt,
             }
+            .check()
+            .map_err(|e| anyhow::anyhow!("--{}", e.replacen("u-max", "umax", 1)))?;
             let acc = a.umax / a.m;
             let t = 2.0 * (a.length / acc).sqrt();
             Source {
@@ -228,11 +240,16 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         })
     };
     let input_row = describe("input", &src.points, None);
+    let mut failed = 0usize;
     for (k, req) in requests.iter().enumerate() {
         let settings = parse_request(req)?;
         match plugin.transform(&input, limits, &settings) {
             Ok(p) => {
                 let pts: Points = p.points.iter().map(|b| (b.t, b.v)).collect();
+                if let Err(why) = setpoint_count(&pts, src.dt) {
+                    rows.push(json!({"request": req, "label": p.label, "refused": why}));
+                    continue;
+                }
                 let csv = format!("setpoints-{k}.csv");
                 let mut text = String::from("t_s,x_m,v_mps,a_mps2\n");
                 for s in setpoints(&pts, src.dt) {
@@ -244,13 +261,17 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
                 rows.push(row);
                 drawn.push((p.label.clone(), pts));
             }
-            Err(e) => {
-                let reason = match &e.cause {
-                    Cause::Guest(g) => crate::plugin::error::describe_guest_error(g),
-                    _ => return Err(e.into()),
-                };
-                rows.push(json!({"request": req, "refused": reason}));
-            }
+            Err(e) => match &e.cause {
+                // the transform's own refusal (an infeasible request): a result
+                Cause::Guest(g) => rows.push(
+                    json!({"request": req, "refused": crate::plugin::error::describe_guest_error(g)}),
+                ),
+                // a broken plugin (trap, invalid output): reported, the other requests go on
+                _ => {
+                    failed += 1;
+                    rows.push(json!({"request": req, "failed": e.to_string()}));
+                }
+            },
         }
     }
     drawn.push((
@@ -273,7 +294,7 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
     )?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&result)?);
-        return Ok(0);
+        return Ok(if failed > 0 { 1 } else { 0 });
     }
     if let Some(f) = &src.fit {
         println!(
@@ -299,6 +320,14 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         opt_peak
     );
     for r in &rows {
+        if let Some(why) = r.get("failed") {
+            println!(
+                "  {:<40} FAILED: {}",
+                r["request"].as_str().unwrap_or(""),
+                why.as_str().unwrap_or("")
+            );
+            continue;
+        }
         match r.get("refused") {
             Some(why) => println!(
                 "  {:<40} refused: {}",
@@ -326,5 +355,13 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         "wrote {} (profiles.json, setpoints-*.csv, profiles.svg/png)",
         out_dir.display()
     );
+    if failed > 0 {
+        eprintln!(
+            "error: the profile plugin {} failed on {failed} of {} requests (see above)",
+            file.path.display(),
+            requests.len()
+        );
+        return Ok(1);
+    }
     Ok(0)
 }

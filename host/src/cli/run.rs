@@ -155,7 +155,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
     if let Some(p) = a.init_policy {
         cfg.init_policy = Some(p);
     }
-    if !a.plant.is_file() {
+    if !a.plant.exists() {
         bail!("cannot read plugin {}: no such file", a.plant.display());
     }
     let paths = PluginPaths {

@@ -91,6 +91,31 @@ pub enum LoadError {
     },
     #[error("{path} imports something this host does not provide: {detail}")]
     Link { path: PathBuf, detail: String },
+    #[error("{path} could not be instantiated: {detail}")]
+    Instantiate { path: PathBuf, detail: String },
+    #[error(
+        "not enough resources to instantiate {path}: {detail} (the process may be under an address-space limit, `ulimit -v`; lower `memory-mib` or raise the limit)"
+    )]
+    Resource { path: PathBuf, detail: String },
+    #[error("{path} is not a regular file ({kind}); give the path of a .wasm component")]
+    NotAFile { path: PathBuf, kind: String },
+    #[error("{path} is {size} bytes, more than the {max} bytes a plugin may have")]
+    TooLarge { path: PathBuf, size: u64, max: u64 },
+    #[error("{path} failed in `describe`: {source}")]
+    Describe { path: PathBuf, source: CallError },
+    #[error("{path}: {detail}")]
+    BadDescription { path: PathBuf, detail: String },
+}
+
+/// True when an error text says the system refused memory or address space (mmap failures,
+/// ENOMEM), as opposed to a fault of the plugin.
+pub fn is_resource_failure(text: &str) -> bool {
+    let t = text.to_ascii_lowercase();
+    t.contains("mmap failed")
+        || t.contains("failed to reserve")
+        || t.contains("cannot allocate memory")
+        || t.contains("out of memory")
+        || t.contains("failed to allocate")
 }
 
 /// What went wrong in a call.
@@ -98,8 +123,13 @@ pub enum LoadError {
 pub enum Cause {
     /// The plugin returned its own error.
     Guest(WitError),
-    /// The call ran past its time limit (epoch deadline).
-    Timeout { limit: Duration },
+    /// The call ran past its time limit: busy (epoch deadline) or `blocked` in a host call
+    /// (a clock wait, a socket) and cut off by the host's timer.
+    Timeout { limit: Duration, blocked: bool },
+    /// The guest's stack overflowed (deep recursion).
+    StackOverflow { detail: String },
+    /// The system refused memory or address space.
+    Resource { detail: String },
     /// The plugin tried to grow its memory past the cap.
     MemoryCap { cap_bytes: usize },
     /// The guest panicked; the message is from its stderr.
@@ -162,13 +192,23 @@ impl fmt::Display for CallError {
         )?;
         match &self.cause {
             Cause::Guest(e) => write!(f, "{}", describe_guest_error(e)),
-            Cause::Timeout { limit } => {
+            Cause::Timeout { limit, blocked } => {
                 write!(
                     f,
-                    "timed out after {:.3} s (the sandbox's per-call limit; raise `timeout-ms` for this plugin)",
-                    limit.as_secs_f64()
+                    "timed out after {:.3} s{} (the sandbox's per-call limit; raise `timeout-ms` for this plugin)",
+                    limit.as_secs_f64(),
+                    if *blocked {
+                        " while waiting in a host call (a sleep or a socket)"
+                    } else {
+                        ""
+                    }
                 )
             }
+            Cause::StackOverflow { detail } => write!(f, "stack overflow: {detail}"),
+            Cause::Resource { detail } => write!(
+                f,
+                "the system refused resources: {detail} (an address-space limit, `ulimit -v`?)"
+            ),
             Cause::MemoryCap { cap_bytes } => write!(
                 f,
                 "exceeded the memory cap of {} MiB (raise `memory-mib` for this plugin)",

@@ -1,164 +1,15 @@
-//! Loading a component file, detecting its role, and one sandboxed instance of it (a
-//! [`Slot`]) with guarded calls: deadline and memory cap reset before each call, traps turned
-//! into [`CallError`]s, and a fresh instance made on the next call after a trap (a trapped
-//! instance cannot be entered again).
+//! One sandboxed instance of a plugin (a [`Slot`]) with guarded calls: deadline and memory
+//! cap reset before each call, traps and timeouts turned into [`CallError`]s, and a fresh
+//! instance made on the next call after a trap (a trapped instance cannot be entered again).
 
-use super::error::{CallError, Cause, LoadError, Role};
-use super::runtime::{HostState, Runtime, Sandbox, sha256_hex};
-use crate::bindings::{cost, plant, policy, profile, types::PluginError as WitError};
-use std::path::{Path, PathBuf};
+use super::error::{CallError, Cause, LoadError};
+use super::file::PluginFile;
+use super::pipe::{MAX_MESSAGE, sanitize};
+use super::role::RoleGuest;
+use super::runtime::{HostState, Runtime, Sandbox};
+use crate::bindings::types::PluginError as WitError;
 use std::sync::Arc;
 use wasmtime::Store;
-use wasmtime::component::{Component, Instance, InstancePre};
-
-/// A component file, compiled and linked, with the roles it exports.
-pub struct PluginFile {
-    pub path: PathBuf,
-    /// File stem, used to name the plugin in messages.
-    pub name: String,
-    /// Hex SHA-256 of the file.
-    pub hash: String,
-    pub roles: Vec<Role>,
-    pub pre: InstancePre<HostState>,
-    pub component: Component,
-}
-
-impl Runtime {
-    /// Read, compile (cached) and link a component, and find which roles it exports.
-    pub fn load(&self, path: &Path) -> Result<Arc<PluginFile>, LoadError> {
-        let bytes = std::fs::read(path).map_err(|source| LoadError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        if bytes.len() < 8 || &bytes[0..4] != b"\0asm" {
-            return Err(LoadError::NotAComponent {
-                path: path.to_path_buf(),
-                detail: "the file does not start with the wasm magic number".into(),
-            });
-        }
-        if bytes[4..8] == [1, 0, 0, 0] {
-            return Err(LoadError::NotAComponent {
-                path: path.to_path_buf(),
-                detail: "it is a core wasm module; build the plugin for wasm32-wasip2 to get a component".into(),
-            });
-        }
-        let hash = sha256_hex(&bytes);
-        let component = self.compile(path, &bytes, &hash)?;
-        let ty = component.component_type();
-        let exports: Vec<String> = ty
-            .exports(self.engine())
-            .map(|(n, _)| n.to_string())
-            .collect();
-        let mut roles = Vec::new();
-        for r in Role::ALL {
-            if exports.iter().any(|e| *e == r.export_name()) {
-                roles.push(r);
-            }
-        }
-        if roles.is_empty() {
-            let prefix = format!("{}/", crate::bindings::PACKAGE);
-            if let Some(other) = exports.iter().find(|e| e.starts_with(&prefix)) {
-                return Err(LoadError::WrongVersion {
-                    path: path.to_path_buf(),
-                    found: other.clone(),
-                    host: crate::bindings::VERSION.into(),
-                });
-            }
-            return Err(LoadError::NoRole {
-                path: path.to_path_buf(),
-                expected: Role::ALL
-                    .iter()
-                    .map(|r| r.export_name())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                found: if exports.is_empty() {
-                    "nothing".into()
-                } else {
-                    exports.join(", ")
-                },
-            });
-        }
-        let pre = self
-            .linker()
-            .instantiate_pre(&component)
-            .map_err(|e| LoadError::Link {
-                path: path.to_path_buf(),
-                detail: format!("{e:#}"),
-            })?;
-        let name = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "plugin".into());
-        Ok(Arc::new(PluginFile {
-            path: path.to_path_buf(),
-            name,
-            hash,
-            roles,
-            pre,
-            component,
-        }))
-    }
-}
-
-impl PluginFile {
-    /// Check that this file exports `role`; the error names what it is instead.
-    pub fn expect_role(&self, role: Role) -> Result<(), LoadError> {
-        if self.roles.contains(&role) {
-            return Ok(());
-        }
-        Err(LoadError::WrongRole {
-            path: self.path.clone(),
-            found: self
-                .roles
-                .iter()
-                .map(|r| r.to_string())
-                .collect::<Vec<_>>()
-                .join("+"),
-            export: self
-                .roles
-                .iter()
-                .map(|r| r.export_name())
-                .collect::<Vec<_>>()
-                .join(", "),
-            wanted: role,
-        })
-    }
-}
-
-/// A role's generated guest bindings.
-pub trait RoleGuest: Sized {
-    const ROLE: Role;
-    type Indices: Clone;
-    fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices>;
-    fn load(
-        ix: &Self::Indices,
-        store: &mut Store<HostState>,
-        inst: &Instance,
-    ) -> wasmtime::Result<Self>;
-}
-
-macro_rules! role_guest {
-    ($m:ident, $role:expr) => {
-        impl RoleGuest for $m::Guest {
-            const ROLE: Role = $role;
-            type Indices = $m::GuestIndices;
-            fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices> {
-                $m::GuestIndices::new(pre)
-            }
-            fn load(
-                ix: &Self::Indices,
-                store: &mut Store<HostState>,
-                inst: &Instance,
-            ) -> wasmtime::Result<Self> {
-                ix.load(store, inst)
-            }
-        }
-    };
-}
-role_guest!(plant, Role::Plant);
-role_guest!(policy, Role::Policy);
-role_guest!(cost, Role::Cost);
-role_guest!(profile, Role::Profile);
 
 /// One sandboxed instance of a plugin in one role.
 pub struct Slot<G: RoleGuest> {
@@ -187,7 +38,17 @@ fn instantiate<G: RoleGuest>(
     ix: &G::Indices,
 ) -> wasmtime::Result<(Store<HostState>, G)> {
     let mut store = runtime.store(sandbox);
-    let inst = file.pre.instantiate(&mut store)?;
+    let limit = sandbox.limit("instantiate");
+    let inst = runtime
+        .block_on(async {
+            tokio::time::timeout(limit, file.pre.instantiate_async(&mut store)).await
+        })
+        .map_err(|_| {
+            wasmtime::format_err!(
+                "instantiation did not finish within {:.3} s",
+                limit.as_secs_f64()
+            )
+        })??;
     let guest = G::load(ix, &mut store, &inst)?;
     Ok((store, guest))
 }
@@ -206,7 +67,20 @@ impl<G: RoleGuest> Slot<G> {
             detail: format!("{e:#}"),
         };
         let ix = G::indices(&file.pre).map_err(bad)?;
-        let (store, guest) = instantiate::<G>(runtime, file, &sandbox, &ix).map_err(bad)?;
+        let (store, guest) = instantiate::<G>(runtime, file, &sandbox, &ix).map_err(|e| {
+            let detail = sanitize(&format!("{e:#}"), MAX_MESSAGE);
+            if super::error::is_resource_failure(&detail) {
+                LoadError::Resource {
+                    path: file.path.clone(),
+                    detail,
+                }
+            } else {
+                LoadError::Instantiate {
+                    path: file.path.clone(),
+                    detail,
+                }
+            }
+        })?;
         Ok(Slot {
             runtime: runtime.clone(),
             file: file.clone(),
@@ -244,6 +118,11 @@ impl<G: RoleGuest> Slot<G> {
         std::mem::take(&mut self.replay)
     }
 
+    /// Discard the instance: the next call makes a fresh one.
+    pub fn poison(&mut self) {
+        self.poisoned = true;
+    }
+
     /// Make a fresh instance if the last one trapped.
     pub fn recover(&mut self, func: &'static str) -> Result<(), CallError> {
         if !self.poisoned {
@@ -254,7 +133,7 @@ impl<G: RoleGuest> Slot<G> {
             self.error(
                 func,
                 Cause::Instantiate {
-                    detail: format!("{e:#}"),
+                    detail: sanitize(&format!("{e:#}"), MAX_MESSAGE),
                 },
             )
         })?;
@@ -266,28 +145,50 @@ impl<G: RoleGuest> Slot<G> {
         Ok(())
     }
 
-    /// Call `f` on the guest under the sandbox. Guest errors come back as [`Cause::Guest`];
-    /// traps poison the instance (the next call makes a new one) and are classified.
+    /// Call `f` on the guest under the sandbox: within the call's time limit whatever the guest
+    /// does (busy guests are interrupted by the epoch deadline, guests blocked in a WASI wait by
+    /// a host-side timer). Guest errors come back as [`Cause::Guest`]; traps and timeouts
+    /// poison the instance (the next call makes a new one) and are classified.
     pub fn call<R>(
         &mut self,
         func: &'static str,
-        f: impl FnOnce(&G, &mut Store<HostState>) -> wasmtime::Result<Result<R, WitError>>,
+        f: impl AsyncFnOnce(&G, &mut Store<HostState>) -> wasmtime::Result<Result<R, WitError>>,
     ) -> Result<R, CallError> {
         self.recover(func)?;
-        self.store.set_epoch_deadline(self.sandbox.deadline_ticks());
+        let limit = self.sandbox.limit(func);
+        self.store
+            .set_epoch_deadline(Sandbox::deadline_ticks(limit));
         self.store.data_mut().limiter.hit = false;
         let t0 = std::time::Instant::now();
-        let result = f(&self.guest, &mut self.store);
+        let runtime = self.runtime.clone();
+        let (guest, store) = (&self.guest, &mut self.store);
+        // the epoch deadline fires first for a busy guest (a trap, so the classification says
+        // so); the timer one tick later catches a guest that waits in the host
+        let result = runtime.block_on(async {
+            tokio::time::timeout(limit + super::runtime::TICK, f(guest, store)).await
+        });
         self.call_seconds += t0.elapsed().as_secs_f64();
         self.calls += 1;
         match result {
-            Ok(Ok(r)) => Ok(r),
-            Ok(Err(e)) => Err(self.error(func, Cause::Guest(e))),
-            Err(err) => {
+            Ok(Ok(Ok(r))) => Ok(r),
+            Ok(Ok(Err(e))) => Err(self.error(func, Cause::Guest(sanitize_guest(e)))),
+            Ok(Err(err)) => {
                 self.poisoned = true;
                 self.traps += 1;
-                let cause = self.classify(err);
+                let cause = self.classify(err, limit);
                 Err(self.error(func, cause))
+            }
+            Err(_elapsed) => {
+                // the guest was blocked in a host call (sleep, socket): the call is dropped
+                self.poisoned = true;
+                self.traps += 1;
+                Err(self.error(
+                    func,
+                    Cause::Timeout {
+                        limit,
+                        blocked: true,
+                    },
+                ))
             }
         }
     }
@@ -296,40 +197,57 @@ impl<G: RoleGuest> Slot<G> {
     pub fn call_plain<R>(
         &mut self,
         func: &'static str,
-        f: impl FnOnce(&G, &mut Store<HostState>) -> wasmtime::Result<R>,
+        f: impl AsyncFnOnce(&G, &mut Store<HostState>) -> wasmtime::Result<R>,
     ) -> Result<R, CallError> {
-        self.call(func, |g, s| f(g, s).map(Ok))
+        self.call(func, async |g, s| f(g, s).await.map(Ok))
     }
 
-    fn classify(&self, err: wasmtime::Error) -> Cause {
+    /// The tail of the guest's stderr, sanitised, one line per ` | `, at most `lines` lines.
+    fn stderr_tail(&self, lines: usize) -> String {
+        let (text, _) = self.store.data().stderr.tail();
+        let text = sanitize(&text, 64 * 1024);
+        let mut last: Vec<&str> = text.lines().rev().take(lines).collect();
+        last.reverse();
+        sanitize(&last.join(" | "), MAX_MESSAGE)
+    }
+
+    fn classify(&self, err: wasmtime::Error, limit: std::time::Duration) -> Cause {
         let state = self.store.data();
         if state.limiter.hit {
             return Cause::MemoryCap {
                 cap_bytes: state.limiter.cap,
             };
         }
-        let stderr = String::from_utf8_lossy(&state.stderr.contents()).into_owned();
+        let (stderr, _) = state.stderr.tail();
+        let depth = err.downcast_ref::<wasmtime::WasmBacktrace>().map(recursion);
         match err.downcast_ref::<wasmtime::Trap>() {
             Some(wasmtime::Trap::Interrupt) | Some(wasmtime::Trap::OutOfFuel) => Cause::Timeout {
-                limit: self.sandbox.timeout,
+                limit,
+                blocked: false,
+            },
+            Some(wasmtime::Trap::StackOverflow) => Cause::StackOverflow {
+                detail: depth
+                    .flatten()
+                    .unwrap_or_else(|| "the call stack is exhausted".into()),
             },
             Some(trap) => {
                 if let Some(msg) = panic_message(&stderr) {
-                    Cause::Panic { message: msg }
+                    Cause::Panic {
+                        message: sanitize(&msg, MAX_MESSAGE),
+                    }
                 } else if stderr.contains("memory allocation of") {
                     Cause::MemoryCap {
                         cap_bytes: state.limiter.cap,
                     }
+                } else if let (wasmtime::Trap::MemoryOutOfBounds, Some(Some(deep))) = (trap, &depth)
+                {
+                    // Rust guests keep their stack in linear memory: running off its end is an
+                    // out-of-bounds access, deep in a recursion
+                    Cause::StackOverflow {
+                        detail: format!("{deep} (reported by wasm as {trap})"),
+                    }
                 } else {
-                    let tail: String = stderr
-                        .lines()
-                        .rev()
-                        .take(5)
-                        .collect::<Vec<_>>()
-                        .into_iter()
-                        .rev()
-                        .collect::<Vec<_>>()
-                        .join(" | ");
+                    let tail = self.stderr_tail(5);
                     Cause::Trap {
                         detail: if tail.is_empty() {
                             trap.to_string()
@@ -339,10 +257,71 @@ impl<G: RoleGuest> Slot<G> {
                     }
                 }
             }
-            None => Cause::Trap {
-                detail: format!("{err:#}"),
-            },
+            None => {
+                let text = sanitize(&format!("{err:#}"), MAX_MESSAGE);
+                if super::error::is_resource_failure(&text) {
+                    Cause::Resource { detail: text }
+                } else {
+                    Cause::Trap { detail: text }
+                }
+            }
         }
+    }
+}
+
+/// A deep recursion in a trap's backtrace: "recursion N frames deep in `f`" when the stack holds
+/// at least 1000 frames, most of them of one function.
+fn recursion(bt: &wasmtime::WasmBacktrace) -> Option<String> {
+    let frames = bt.frames();
+    if frames.len() < 1000 {
+        return None;
+    }
+    let mut counts: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
+    for f in frames {
+        *counts.entry(f.func_index()).or_default() += 1;
+    }
+    let (&top, &n) = counts.iter().max_by_key(|(_, n)| **n)?;
+    let name = frames
+        .iter()
+        .find(|f| f.func_index() == top)
+        .and_then(|f| f.func_name().map(|s| s.to_string()))
+        .unwrap_or_else(|| format!("function #{top}"));
+    Some(format!(
+        "recursion {}{} frames deep ({n} in `{}`)",
+        if frames.len() >= super::runtime::BACKTRACE_FRAMES {
+            "at least "
+        } else {
+            ""
+        },
+        frames.len(),
+        sanitize(&name, 200)
+    ))
+}
+
+/// A guest's error value with its text made safe to print (no terminal control characters,
+/// at most [`MAX_MESSAGE`] bytes).
+fn sanitize_guest(e: WitError) -> WitError {
+    let s = |t: String| sanitize(&t, MAX_MESSAGE);
+    match e {
+        WitError::UnknownSetting(k) => WitError::UnknownSetting(s(k)),
+        WitError::InvalidSetting(mut p) => {
+            p.key = s(p.key);
+            p.reason = s(p.reason);
+            WitError::InvalidSetting(p)
+        }
+        WitError::WrongLength(mut p) => {
+            p.what = s(p.what);
+            WitError::WrongLength(p)
+        }
+        WitError::NonFinite(w) => WitError::NonFinite(s(w)),
+        WitError::BadState(w) => WitError::BadState(s(w)),
+        WitError::Infeasible(mut i) => {
+            i.reason = s(i.reason);
+            i.limit = s(i.limit);
+            WitError::Infeasible(i)
+        }
+        WitError::Io(w) => WitError::Io(s(w)),
+        WitError::Other(w) => WitError::Other(s(w)),
     }
 }
 

@@ -1,19 +1,24 @@
-//! The wasmtime embedding: loading components, the sandbox, and one typed wrapper per role
-//! that checks every output against the contract.
+//! The wasmtime embedding: loading components, the sandbox, one generic plugin wrapper, and per
+//! role the calls and the checks of every output against the contract.
 
 pub mod cost;
 pub mod error;
+pub mod file;
 pub mod instance;
+pub mod pipe;
 pub mod plant;
 pub mod policy;
 pub mod profile;
+pub mod role;
 pub mod runtime;
 pub mod validate;
 
 pub use cost::CostPlugin;
 pub use error::{CallError, Cause, LoadError, Role};
-pub use instance::{PluginFile, Slot};
+pub use file::PluginFile;
+pub use instance::Slot;
 pub use plant::PlantPlugin;
 pub use policy::PolicyPlugin;
 pub use profile::ProfilePlugin;
+pub use role::{Plugin, RoleGuest};
 pub use runtime::{Runtime, Sandbox, default_cache_dir};

@@ -2,139 +2,82 @@
 //! (lengths, finiteness, control bounds, covariance symmetry) and converted into the numerical
 //! core's [`Moments`].
 
-use super::error::{CallError, Cause, LoadError};
-use super::instance::{PluginFile, Slot};
-use super::plant::with_known_settings;
-use super::runtime::{Runtime, Sandbox};
+use super::error::CallError;
+use super::role::Plugin;
 use super::validate;
 use crate::bindings::policy::{Guest, PolicyContext, PolicyInfo, PolicyMoments};
 use crate::bindings::types::{Gaussian, Setting};
 use pilco_gauss::{DMatrix, DVector, Jacobians, Moments};
-use std::sync::Arc;
 
 /// A policy instance.
-pub struct PolicyPlugin {
-    slot: Slot<Guest>,
-    info: PolicyInfo,
-    config: Option<(PolicyContext, Vec<Setting>)>,
-}
+pub type PolicyPlugin = Plugin<Guest>;
 
-fn check_info(info: &PolicyInfo) -> Result<(), String> {
+/// Largest number of policy parameters the host optimises.
+pub const MAX_PARAMS: u32 = 1_000_000;
+
+/// A policy description on its own, and against the context it was configured for.
+pub fn check_info(info: &PolicyInfo, ctx: Option<&PolicyContext>) -> Result<(), String> {
     let p = info.param_count;
-    let mut next = 0u32;
+    if p > MAX_PARAMS {
+        return Err(format!(
+            "param-count is {p}, more than the {MAX_PARAMS} the host optimises"
+        ));
+    }
+    let mut next = 0u64;
     for b in &info.params {
-        if b.offset != next {
+        if b.offset as u64 != next {
             return Err(format!(
                 "parameter block `{}` starts at {} but the previous block ends at {next}",
                 b.name, b.offset
             ));
         }
-        next = b.offset + b.rows * b.cols;
+        next = b.offset as u64 + b.rows as u64 * b.cols as u64;
     }
-    if !info.params.is_empty() && next != p {
+    if !info.params.is_empty() && next != p as u64 {
         return Err(format!(
             "parameter blocks cover {next} entries but param-count is {p}"
+        ));
+    }
+    if let Some(ctx) = ctx
+        && (info.state_dim != ctx.state_dim || info.control_dim as usize != ctx.control_min.len())
+    {
+        return Err(format!(
+            "configured for state dim {} / control dim {}, but the plant has {} / {}",
+            info.state_dim,
+            info.control_dim,
+            ctx.state_dim,
+            ctx.control_min.len()
         ));
     }
     Ok(())
 }
 
 impl PolicyPlugin {
-    pub fn new(
-        rt: &Arc<Runtime>,
-        file: &Arc<PluginFile>,
-        sandbox: Sandbox,
-    ) -> Result<Self, LoadError> {
-        let mut slot = Slot::<Guest>::new(rt, file, sandbox)?;
-        let info = slot
-            .call_plain("describe", |g, s| g.call_describe(s))
-            .map_err(|e| LoadError::BadSignature {
-                path: file.path.clone(),
-                export: "policy.describe".into(),
-                detail: e.to_string(),
-            })?;
-        Ok(PolicyPlugin {
-            slot,
-            info,
-            config: None,
-        })
-    }
-
-    pub fn name(&self) -> &str {
-        self.slot.name()
-    }
-    pub fn file(&self) -> &Arc<PluginFile> {
-        &self.slot.file
-    }
-    pub fn info(&self) -> &PolicyInfo {
-        &self.info
-    }
-    pub fn instances(&self) -> u64 {
-        self.slot.instances
-    }
-    /// Calls that trapped so far.
-    pub fn traps(&self) -> u64 {
-        self.slot.traps
-    }
-    /// (number of calls, seconds spent in them) so far.
-    pub fn call_stats(&self) -> (u64, f64) {
-        (self.slot.calls, self.slot.call_seconds)
-    }
-    /// Number of parameters P.
-    pub fn param_count(&self) -> usize {
-        self.info.param_count as usize
-    }
-
-    fn invalid(&self, func: &'static str, detail: String) -> CallError {
-        self.slot.error(func, Cause::InvalidOutput { detail })
-    }
-
-    fn replay(&mut self, func: &'static str) -> Result<(), CallError> {
-        self.slot.recover(func)?;
-        if self.slot.take_replay()
-            && let Some((c, s)) = self.config.clone()
-        {
-            self.slot
-                .call("configure", |g, st| g.call_configure(st, &c, &s))?;
-        }
-        Ok(())
-    }
-
     /// Bind to a plant and apply settings.
     pub fn configure(
         &mut self,
         ctx: &PolicyContext,
         settings: &[Setting],
     ) -> Result<PolicyInfo, CallError> {
-        self.replay("configure")?;
-        let info = self
-            .slot
-            .call("configure", |g, s| g.call_configure(s, ctx, settings))
-            .map_err(|e| with_known_settings(e, &self.info.settings))?;
-        check_info(&info).map_err(|d| self.invalid("configure", d))?;
-        if info.state_dim != ctx.state_dim || info.control_dim as usize != ctx.control_min.len() {
-            return Err(self.invalid(
-                "configure",
-                format!(
-                    "configured for state dim {} / control dim {}, but the plant has {} / {}",
-                    info.state_dim,
-                    info.control_dim,
-                    ctx.state_dim,
-                    ctx.control_min.len()
-                ),
-            ));
-        }
-        self.info = info.clone();
-        self.config = Some((ctx.clone(), settings.to_vec()));
-        Ok(info)
+        self.configure_with(ctx, settings)
+    }
+
+    /// Number of parameters P.
+    pub fn param_count(&self) -> usize {
+        self.info().param_count as usize
+    }
+
+    /// The control bounds the policy was bound to (empty before `configure`).
+    fn bounds(&self) -> Option<(&[f64], &[f64])> {
+        self.context()
+            .map(|c| (c.control_min.as_slice(), c.control_max.as_slice()))
     }
 
     /// Initial parameters for `seed`.
     pub fn init_params(&mut self, seed: u64) -> Result<Vec<f64>, CallError> {
-        self.replay("init-params")?;
-        let p = self
-            .slot
-            .call("init-params", |g, s| g.call_init_params(s, seed))?;
+        let p = self.call("init-params", async |g, s| {
+            g.call_init_params(s, seed).await
+        })?;
         validate::vector("init-params()", &p, self.param_count())
             .map_err(|d| self.invalid("init-params", d))?;
         Ok(p)
@@ -142,26 +85,16 @@ impl PolicyPlugin {
 
     /// Control for one state; checked to lie within the bounds the policy was bound to.
     pub fn act(&mut self, params: &[f64], state: &[f64]) -> Result<Vec<f64>, CallError> {
-        self.replay("act")?;
-        let u = self.slot.call("act", |g, s| g.call_act(s, params, state))?;
-        validate::vector("act()", &u, self.info.control_dim as usize)
+        let u = self.call("act", async |g, s| g.call_act(s, params, state).await)?;
+        validate::vector("act()", &u, self.info().control_dim as usize)
             .map_err(|d| self.invalid("act", d))?;
-        if let Some((ctx, _)) = &self.config {
-            for (i, x) in u.iter().enumerate() {
-                let (lo, hi) = (ctx.control_min[i], ctx.control_max[i]);
-                let tol = 1e-9 * (hi - lo).abs().max(1.0);
-                if *x < lo - tol || *x > hi + tol {
-                    return Err(self.invalid(
-                        "act",
-                        format!("act()[{i}] = {x} is outside the control bounds [{lo}, {hi}]"),
-                    ));
-                }
-            }
+        if let Some((lo, hi)) = self.bounds() {
+            within_bounds("act()", &u, lo, hi).map_err(|d| self.invalid("act", d))?;
         }
         Ok(u)
     }
 
-    /// Control moments for x ~ N(m, s).
+    /// Control moments for x ~ N(m, s); the mean is checked to lie within the control bounds.
     pub fn moments(
         &mut self,
         params: &[f64],
@@ -169,21 +102,39 @@ impl PolicyPlugin {
         s: &[f64],
         want_jacobians: bool,
     ) -> Result<Moments, CallError> {
-        self.replay("moments")?;
         let g = Gaussian {
             mean: m.to_vec(),
             cov: s.to_vec(),
         };
-        let out = self.slot.call("moments", |gu, st| {
-            gu.call_moments(st, params, &g, want_jacobians)
+        let out = self.call("moments", async |gu, st| {
+            gu.call_moments(st, params, &g, want_jacobians).await
         })?;
         let (d, u, p) = (
-            self.info.state_dim as usize,
-            self.info.control_dim as usize,
+            self.info().state_dim as usize,
+            self.info().control_dim as usize,
             self.param_count(),
         );
+        if let Some((lo, hi)) = self.bounds() {
+            validate::vector("moments().m", &out.m, u)
+                .and_then(|_| within_bounds("moments().m", &out.m, lo, hi))
+                .map_err(|e| self.invalid("moments", e))?;
+        }
         convert(out, d, u, p, want_jacobians).map_err(|e| self.invalid("moments", e))
     }
+}
+
+/// Every entry of `u` within [lo, hi] (to rounding).
+pub fn within_bounds(what: &str, u: &[f64], lo: &[f64], hi: &[f64]) -> Result<(), String> {
+    for (i, x) in u.iter().enumerate() {
+        let (lo, hi) = (lo[i], hi[i]);
+        let tol = 1e-9 * (hi - lo).abs().max(1.0);
+        if *x < lo - tol || *x > hi + tol {
+            return Err(format!(
+                "{what}[{i}] = {x} is outside the control bounds [{lo}, {hi}]"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Check shapes and values of policy moments and convert them.

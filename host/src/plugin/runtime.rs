@@ -1,8 +1,10 @@
-//! The one place the sandbox is set: the wasmtime engine (epoch interruption for per-call
-//! deadlines), the WASI context (no capability unless granted), the memory cap, and the
-//! compiled-component cache (in memory, and optionally on disk).
+//! The one place the sandbox is set: the wasmtime engine (epoch interruption for busy guests,
+//! async calls so that a guest blocked in WASI — a clock wait, a silent socket — is cut off by
+//! a host-side timer), the WASI context (no capability unless granted), the memory cap, the
+//! captured output, and the compiled-component cache (in memory, and optionally on disk).
 
 use super::error::LoadError;
+use super::pipe::TailPipe;
 use anyhow::{Context, Result};
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
@@ -13,20 +15,27 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use wasmtime::component::{Component, Linker, ResourceTable};
 use wasmtime::{Config, Engine, ResourceLimiter, Store};
-use wasmtime_wasi::p2::pipe::MemoryOutputPipe;
 use wasmtime_wasi::sockets::SocketAddrUse;
 use wasmtime_wasi::{WasiCtx, WasiCtxBuilder, WasiCtxView, WasiView};
 
 /// Interval of the epoch ticker; deadlines are whole ticks.
 pub const TICK: Duration = Duration::from_millis(5);
-/// How much of a guest's stdout/stderr is kept for error messages.
-const PIPE_CAPACITY: usize = 64 * 1024;
+/// Frames kept in a trap's backtrace.
+pub const BACKTRACE_FRAMES: usize = 5000;
+/// Longest per-call limit the host accepts (an hour).
+pub const MAX_TIMEOUT: Duration = Duration::from_secs(3600);
+/// Smallest and largest memory cap the host accepts (bytes).
+pub const MIN_MEMORY: usize = 16 << 20;
+pub const MAX_MEMORY: usize = 4 << 30;
 
 /// Per-plugin sandbox limits and grants (from the run configuration's `[sandbox.<role>]`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sandbox {
     /// Wall-clock limit of one call.
     pub timeout: Duration,
+    /// Per-function limits that replace `timeout` (e.g. `reset` of a car that drives back to
+    /// its start), by WIT function name.
+    pub call_limits: Vec<(String, Duration)>,
     /// Cap on the guest's linear memory, bytes.
     pub memory_bytes: usize,
     /// TCP addresses the guest may connect to; empty = no network at all.
@@ -39,6 +48,7 @@ impl Default for Sandbox {
     fn default() -> Self {
         Sandbox {
             timeout: Duration::from_secs(10),
+            call_limits: Vec::new(),
             memory_bytes: 512 * 1024 * 1024,
             network: Vec::new(),
             inherit_stderr: false,
@@ -47,10 +57,52 @@ impl Default for Sandbox {
 }
 
 impl Sandbox {
-    /// Epoch ticks for the per-call deadline.
-    pub fn deadline_ticks(&self) -> u64 {
-        (self.timeout.as_nanos() / TICK.as_nanos()).max(1) as u64 + 1
+    /// The wall-clock limit of a call of `func`.
+    pub fn limit(&self, func: &str) -> Duration {
+        self.call_limits
+            .iter()
+            .find(|(f, _)| f == func)
+            .map(|(_, d)| *d)
+            .unwrap_or(self.timeout)
     }
+
+    /// Set (or replace) the limit of `func`.
+    pub fn set_limit(&mut self, func: &str, limit: Duration) {
+        self.call_limits.retain(|(f, _)| f != func);
+        self.call_limits.push((func.to_string(), limit));
+    }
+
+    /// A sandbox with a per-call limit of `timeout_ms` and a memory cap of `memory_mib`, both
+    /// checked against the host's ranges; `prefix` names the settings in errors (e.g.
+    /// `sandbox.plant.` or `--`).
+    pub fn with_limits(prefix: &str, timeout_ms: u64, memory_mib: u64) -> Result<Self, String> {
+        let timeout = check_timeout(&format!("{prefix}timeout-ms"), timeout_ms)?;
+        let (lo, hi) = ((MIN_MEMORY >> 20) as u64, (MAX_MEMORY >> 20) as u64);
+        if !(lo..=hi).contains(&memory_mib) {
+            return Err(format!(
+                "{prefix}memory-mib must be in {lo}..={hi}, got {memory_mib}"
+            ));
+        }
+        Ok(Sandbox {
+            timeout,
+            memory_bytes: (memory_mib as usize) << 20,
+            ..Sandbox::default()
+        })
+    }
+
+    /// Epoch ticks for a deadline of `limit`.
+    pub fn deadline_ticks(limit: Duration) -> u64 {
+        (limit.as_nanos() / TICK.as_nanos()).max(1) as u64 + 1
+    }
+}
+
+/// A time limit in milliseconds, checked to lie in 1 ..= [`MAX_TIMEOUT`]; `what` names it.
+pub fn check_timeout(what: &str, ms: u64) -> Result<Duration, String> {
+    let max = MAX_TIMEOUT.as_millis() as u64;
+    if !(1..=max).contains(&ms) {
+        return Err(format!("{what} must be in 1..={max} (ms), got {ms}"));
+    }
+    Ok(Duration::from_millis(ms))
 }
 
 /// Memory cap enforcement; remembers that the cap was hit so the error can say so.
@@ -90,8 +142,8 @@ pub struct HostState {
     wasi: WasiCtx,
     table: ResourceTable,
     pub limiter: Limiter,
-    pub stdout: MemoryOutputPipe,
-    pub stderr: MemoryOutputPipe,
+    pub stdout: TailPipe,
+    pub stderr: TailPipe,
 }
 
 impl WasiView for HostState {
@@ -103,9 +155,11 @@ impl WasiView for HostState {
     }
 }
 
-/// Engine, linker, epoch ticker and compile cache, shared by every plugin of a run.
+/// Engine, linker, epoch ticker, the executor of calls and the compile cache, shared by every
+/// plugin of a run.
 pub struct Runtime {
     engine: Engine,
+    executor: tokio::runtime::Runtime,
     linker: Linker<HostState>,
     memory_cache: Mutex<HashMap<String, Component>>,
     disk_cache: Option<PathBuf>,
@@ -146,11 +200,28 @@ impl Runtime {
         cfg.epoch_interruption(true);
         cfg.wasm_component_model(true);
         cfg.cranelift_opt_level(wasmtime::OptLevel::Speed);
+        // deep enough to recognise a runaway recursion (frame-pointer walks are cheap)
+        cfg.wasm_backtrace_max_frames(std::num::NonZeroUsize::new(BACKTRACE_FRAMES));
+        if let Some(limit) = address_space_limit()
+            && limit < 64 << 30
+        {
+            // Under an address-space limit (`ulimit -v`) the default reservation of 4 GiB + guard
+            // per linear memory cannot be had: reserve what the largest memory cap needs and
+            // let memories move when they grow (explicit bounds checks).
+            cfg.memory_reservation(MAX_MEMORY.min(limit as usize / 16) as u64);
+            cfg.memory_guard_size(0);
+            cfg.memory_reservation_for_growth(16 << 20);
+            cfg.memory_may_move(true);
+        }
         let engine = Engine::new(&cfg)
             .map_err(|e| anyhow::anyhow!("creating the wasmtime engine: {e:#}"))?;
         let mut linker = Linker::new(&engine);
-        wasmtime_wasi::p2::add_to_linker_sync(&mut linker)
+        wasmtime_wasi::p2::add_to_linker_async(&mut linker)
             .map_err(|e| anyhow::anyhow!("linking WASI: {e:#}"))?;
+        let executor = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .context("starting the plugin call executor")?;
         let stop_ticker = Arc::new(AtomicBool::new(false));
         {
             let (engine, stop) = (engine.clone(), stop_ticker.clone());
@@ -166,6 +237,7 @@ impl Runtime {
         }
         Ok(Runtime {
             engine,
+            executor,
             linker,
             memory_cache: Mutex::new(HashMap::new()),
             disk_cache,
@@ -179,6 +251,12 @@ impl Runtime {
 
     pub fn linker(&self) -> &Linker<HostState> {
         &self.linker
+    }
+
+    /// Drive a call's future to completion (plugin calls are async so that a host-side timer
+    /// can cut off a guest blocked in WASI).
+    pub fn block_on<F: std::future::Future>(&self, f: F) -> F::Output {
+        self.executor.block_on(f)
     }
 
     fn cache_file(&self, hash: &str) -> Option<PathBuf> {
@@ -228,8 +306,8 @@ impl Runtime {
 
     /// A fresh store for one plugin instance under `sandbox`.
     pub fn store(&self, sandbox: &Sandbox) -> Store<HostState> {
-        let stdout = MemoryOutputPipe::new(PIPE_CAPACITY);
-        let stderr = MemoryOutputPipe::new(PIPE_CAPACITY);
+        let stdout = TailPipe::new();
+        let stderr = TailPipe::new();
         let mut b = WasiCtxBuilder::new();
         b.stdout(stdout.clone());
         if sandbox.inherit_stderr {
@@ -265,7 +343,7 @@ impl Runtime {
         let mut store = Store::new(&self.engine, state);
         store.limiter(|s| &mut s.limiter);
         store.epoch_deadline_trap();
-        store.set_epoch_deadline(sandbox.deadline_ticks());
+        store.set_epoch_deadline(Sandbox::deadline_ticks(sandbox.timeout));
         store
     }
 }
@@ -277,4 +355,14 @@ fn write_atomic(path: &Path, data: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_extension(format!("tmp{}", std::process::id()));
     std::fs::write(&tmp, data)?;
     std::fs::rename(&tmp, path)
+}
+
+/// The process's address-space limit (`ulimit -v`), bytes, if there is one (Linux).
+fn address_space_limit() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/limits").ok()?;
+    let line = text.lines().find(|l| l.starts_with("Max address space"))?;
+    let soft = line["Max address space".len()..]
+        .split_whitespace()
+        .next()?;
+    soft.parse().ok()
 }

@@ -2,6 +2,25 @@
 
 use crate::bindings::types::Gaussian;
 
+/// A number for messages: in exponent notation when very large or very small (`1e308`, not
+/// 309 digits).
+pub fn num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-6..1e9).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A range limit for messages: `1e6` rather than `1000000` from 1e5 up, plain below.
+pub fn bound(x: f64) -> String {
+    if x.abs() >= 1e5 {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 /// `x` has `n` entries, all finite.
 pub fn vector(what: &str, x: &[f64], n: usize) -> Result<(), String> {
     if x.len() != n {

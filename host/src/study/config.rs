@@ -5,7 +5,6 @@
 use crate::gp::{GpConfig, TrainConfig};
 use crate::plugin::Sandbox;
 use serde::{Deserialize, Serialize};
-use std::time::Duration;
 
 /// The whole configuration of a study.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -101,10 +100,13 @@ pub struct Stabilizer {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
 pub struct SandboxConfig {
-    /// Per-call time limit (ms).
+    /// Per-call time limit (ms), 1 ..= 3 600 000.
     pub timeout_ms: u64,
-    /// Memory cap (MiB).
-    pub memory_mib: usize,
+    /// Time limit of a plant's `reset` (ms; 0: `timeout-ms`), e.g. a car driving back to its
+    /// start. Plants only.
+    pub reset_timeout_ms: u64,
+    /// Memory cap (MiB), 16 ..= 4096.
+    pub memory_mib: u64,
     /// TCP addresses ("host:port") the plugin may connect to; empty: no network.
     pub network: Vec<String>,
     /// Pass the plugin's stderr through (debugging).
@@ -200,7 +202,8 @@ impl Default for SandboxConfig {
         let s = Sandbox::default();
         SandboxConfig {
             timeout_ms: s.timeout.as_millis() as u64,
-            memory_mib: s.memory_bytes >> 20,
+            reset_timeout_ms: 0,
+            memory_mib: (s.memory_bytes >> 20) as u64,
             network: Vec::new(),
             inherit_stderr: false,
         }
@@ -221,21 +224,28 @@ impl SandboxConfig {
                 })
             })
             .collect::<Result<_, _>>()?;
-        if self.timeout_ms == 0 {
-            return Err(format!("sandbox.{role}.timeout-ms must be > 0"));
+        let mut sb = Sandbox::with_limits(
+            &format!("sandbox.{role}."),
+            self.timeout_ms,
+            self.memory_mib,
+        )?;
+        if self.reset_timeout_ms > 0 {
+            if role != "plant" {
+                return Err(format!(
+                    "sandbox.{role}.reset-timeout-ms: only a plant has a `reset`"
+                ));
+            }
+            sb.set_limit(
+                "reset",
+                crate::plugin::runtime::check_timeout(
+                    &format!("sandbox.{role}.reset-timeout-ms"),
+                    self.reset_timeout_ms,
+                )?,
+            );
         }
-        if self.memory_mib < 16 {
-            return Err(format!(
-                "sandbox.{role}.memory-mib must be at least 16, got {}",
-                self.memory_mib
-            ));
-        }
-        Ok(Sandbox {
-            timeout: Duration::from_millis(self.timeout_ms),
-            memory_bytes: self.memory_mib << 20,
-            network,
-            inherit_stderr: self.inherit_stderr,
-        })
+        sb.network = network;
+        sb.inherit_stderr = self.inherit_stderr;
+        Ok(sb)
     }
 }
 
@@ -247,51 +257,107 @@ impl StudyConfig {
         Ok(cfg)
     }
 
-    /// Checks that serde cannot express.
+    /// Checks that serde cannot express: every number finite and within its documented range
+    /// (the error names the key, the value and the range); sizes are checked before any
+    /// arithmetic on them.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.learning.gamma > 0.0 && self.learning.gamma <= 1.0) {
-            return Err(format!(
-                "learning.gamma must be in (0, 1], got {}",
-                self.learning.gamma
-            ));
+        fn int(key: &str, v: u64, lo: u64, hi: u64) -> Result<(), String> {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{key} must be in {lo}..={hi}, got {v}"))
+            }
         }
-        if self.random_episodes == 0 {
-            return Err(
-                "random-episodes must be at least 1 (the GP needs data to start from)".into(),
-            );
+        fn real(key: &str, v: f64, lo: f64, hi: f64, lo_closed: bool) -> Result<(), String> {
+            let above = if lo_closed { v >= lo } else { v > lo };
+            if v.is_finite() && above && v <= hi {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{key} must be in {}{lo}, {}], got {v}",
+                    if lo_closed { "[" } else { "(" },
+                    crate::plugin::validate::bound(hi)
+                ))
+            }
         }
-        if self.learning.max_evals == 0 || self.learning.max_iters == 0 {
-            return Err("learning.max-evals and learning.max-iters must be > 0".into());
+        fn positive_list(key: &str, v: &[f64]) -> Result<(), String> {
+            match v.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+                Some(i) => Err(format!(
+                    "{key}[{i}] must be a finite number > 0, got {}",
+                    v[i]
+                )),
+                None if v.len() > 64 => Err(format!(
+                    "{key} has {} entries; a state has at most 64",
+                    v.len()
+                )),
+                None => Ok(()),
+            }
         }
-        if let Some(t) = self.target_region.tolerance.iter().find(|t| !(**t > 0.0)) {
-            return Err(format!(
-                "target-region.tolerance entries must be > 0, got {t}"
-            ));
-        }
-        if !(self.gp.snr > 1.0 && self.gp.ls > 1.0) {
-            return Err(format!(
-                "gp.snr and gp.ls must exceed 1, got {} and {}",
-                self.gp.snr, self.gp.ls
-            ));
-        }
-        if self.gp.sparse_above > 0 && self.gp.inducing < 10 {
-            return Err(format!(
-                "gp.inducing must be at least 10, got {}",
-                self.gp.inducing
-            ));
-        }
-        if self.stabilizer.enabled && !(self.stabilizer.r > 0.0) {
-            return Err(format!(
-                "stabilizer.r must be > 0, got {}",
-                self.stabilizer.r
-            ));
-        }
+        int("random-episodes", self.random_episodes as u64, 1, 1000).map_err(|e| {
+            if self.random_episodes == 0 {
+                "random-episodes must be at least 1 (the GP needs data to start from)".into()
+            } else {
+                e
+            }
+        })?;
+        int(
+            "learning-episodes",
+            self.learning_episodes as u64,
+            0,
+            10_000,
+        )?;
+        let l = &self.learning;
+        int("learning.horizon", l.horizon as u64, 0, 10_000)?;
+        real("learning.gamma", l.gamma, 0.0, 1.0, false)?;
+        int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
+        int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
+        let g = &self.gp;
+        int("gp.max-evals", g.max_evals as u64, 1, 100_000)?;
+        int("gp.warm-max-evals", g.warm_max_evals as u64, 1, 100_000)?;
+        int("gp.restarts", g.restarts as u64, 0, 100)?;
+        real("gp.snr", g.snr, 1.0, 1e12, false)?;
+        real("gp.ls", g.ls, 1.0, 1e12, false)?;
+        int("gp.sparse-above", g.sparse_above as u64, 0, 1_000_000)?;
+        int("gp.inducing", g.inducing as u64, 10, 5000)?;
+        positive_list("target-region.tolerance", &self.target_region.tolerance)?;
+        let st = &self.stabilizer;
+        real("stabilizer.r", st.r, 0.0, 1e12, false)?;
+        positive_list("stabilizer.radius", &st.radius)?;
+        positive_list("stabilizer.q", &st.q)?;
         for (role, s) in [
             ("plant", &self.sandbox.plant),
             ("policy", &self.sandbox.policy),
             ("cost", &self.sandbox.cost),
         ] {
             s.sandbox(role)?;
+        }
+        Ok(())
+    }
+
+    /// Checks against the plant: per-state lists of the state's length (D entries).
+    pub fn validate_for(&self, d: usize, names: &[String]) -> Result<(), String> {
+        let named = || names.join(", ");
+        for (key, v, may_be_empty) in [
+            (
+                "target-region.tolerance",
+                &self.target_region.tolerance,
+                false,
+            ),
+            ("stabilizer.radius", &self.stabilizer.radius, true),
+            ("stabilizer.q", &self.stabilizer.q, true),
+        ] {
+            if v.len() != d && !(may_be_empty && v.is_empty()) {
+                return Err(format!(
+                    "{key} has {} entries but the plant's state has {d} ({}){}",
+                    v.len(),
+                    named(),
+                    if may_be_empty {
+                        "; leave it empty for the default"
+                    } else {
+                        ""
+                    }
+                ));
+            }
         }
         Ok(())
     }

@@ -93,7 +93,70 @@ pub struct Episode {
     pub halted_from: Option<usize>,
 }
 
+/// The first non-finite entry of `x`, named `what[i]`.
+fn finite_list(what: &str, x: &[f64]) -> Result<(), String> {
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(format!("{what}[{i}] is {}", x[i])),
+        None => Ok(()),
+    }
+}
+
+fn finite_named(fields: &[(&str, f64)]) -> Result<(), String> {
+    match fields.iter().find(|(_, v)| !v.is_finite()) {
+        Some((name, v)) => Err(format!("{name} is {v}")),
+        None => Ok(()),
+    }
+}
+
+fn finite_rows(what: &str, rows: &[Vec<f64>]) -> Result<(), String> {
+    for (t, r) in rows.iter().enumerate() {
+        finite_list(&format!("{what}[{t}]"), r)?;
+    }
+    Ok(())
+}
+
+impl Learned {
+    /// Every number finite (JSON holds no NaN or infinity); the error names the field.
+    pub fn check_finite(&self) -> Result<(), String> {
+        finite_list("gp_hyp", &self.gp_hyp)?;
+        finite_list("gp_nlml", &self.gp_nlml)?;
+        finite_list("policy_params", &self.policy_params)?;
+        finite_named(&[
+            ("j_start", self.j_start),
+            ("j_final", self.j_final),
+            ("gp_seconds", self.gp_seconds),
+            ("opt_seconds", self.opt_seconds),
+            ("policy_call_seconds", self.policy_call_seconds),
+            ("cost_call_seconds", self.cost_call_seconds),
+        ])?;
+        finite_rows("predicted_mean", &self.predicted_mean)?;
+        finite_rows("predicted_var", &self.predicted_var)?;
+        finite_list("predicted_cost", &self.predicted_cost)
+    }
+}
+
 impl Episode {
+    /// Every number finite (JSON holds no NaN or infinity); the error names the field.
+    pub fn check_finite(&self) -> Result<(), String> {
+        finite_rows("states", &self.states)?;
+        if let Some(t) = &self.truth {
+            finite_rows("truth", t)?;
+        }
+        finite_rows("controls", &self.controls)?;
+        finite_list("times", &self.times)?;
+        finite_list("costs", &self.costs)?;
+        finite_named(&[
+            ("cost", self.cost),
+            ("dt", self.dt),
+            ("rollout_seconds", self.rollout_seconds),
+            ("wall_seconds", self.wall_seconds),
+        ])?;
+        match &self.learned {
+            Some(l) => l.check_finite().map_err(|e| format!("learned.{e}")),
+            None => Ok(()),
+        }
+    }
+
     /// Number of leading transitions (x_t, u_t) -> x_{t+1} that learning may use: all recorded
     /// ones, up to the first halted observation.
     pub fn learnable(&self) -> usize {

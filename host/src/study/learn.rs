@@ -206,7 +206,7 @@ impl Study {
             self.plant.stop().context("stopping the plant")?;
             Ok(())
         };
-        let aborted = run().err().map(|e| {
+        let mut aborted = run().err().map(|e| {
             // try to leave the plant safe; its own error is the one reported
             let _ = self.plant.stop();
             super::episode::Aborted {
@@ -214,10 +214,23 @@ impl Study {
                 error: format!("{e:#}"),
             }
         });
-        let costs = states
-            .iter()
-            .map(|x| self.cost.eval(x))
-            .collect::<Result<Vec<_>, _>>()?;
+        // The trajectory is kept whatever the cost plugin does: a failing `eval` makes the
+        // episode an aborted one (saved with the costs computed so far), not a lost one.
+        let mut costs = Vec::with_capacity(states.len());
+        for (t, x) in states.iter().enumerate() {
+            match self.cost.eval(x) {
+                Ok(c) => costs.push(c),
+                Err(e) => {
+                    if aborted.is_none() {
+                        aborted = Some(super::episode::Aborted {
+                            step: controls.len(),
+                            error: format!("evaluating the cost of the state at step {t}: {e}"),
+                        });
+                    }
+                    break;
+                }
+            }
+        }
         let measured = truth.as_ref().unwrap_or(&states);
         let (steps_to_target, settle_step) =
             region_steps(measured, &self.target, &self.cfg.target_region.tolerance);
@@ -283,6 +296,8 @@ impl Study {
             self.folder.write_json("summary.json", &self.summary())?;
             on_episode(self, self.episodes.last().expect("just pushed"));
         }
+        // also when nothing was left to run (a resumed, finished run whose summary was lost)
+        self.folder.write_json("summary.json", &self.summary())?;
         Ok(())
     }
 }

@@ -115,17 +115,8 @@ impl Study {
                 target.len()
             );
         }
-        if cfg.target_region.tolerance.len() != d {
-            bail!(
-                "target-region.tolerance has {} entries but the plant's state has {d} ({})",
-                cfg.target_region.tolerance.len(),
-                info.state
-                    .iter()
-                    .map(|v| v.name.clone())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
+        let names: Vec<String> = info.state.iter().map(|v| v.name.clone()).collect();
+        cfg.validate_for(d, &names).map_err(anyhow::Error::msg)?;
         let pfile = rt.load(&paths.policy)?;
         pfile.expect_role(crate::plugin::Role::Policy)?;
         let mut policy = PolicyPlugin::new(rt, &pfile, sb(&cfg.sandbox.policy, "policy")?)?;
@@ -146,14 +137,20 @@ impl Study {
         if !ctable.contains_key("width") && cost.info().settings.iter().any(|s| s.key == "width") {
             ctable.insert("width".into(), toml::Value::Float(DEFAULT_WIDTH));
         }
-        cost.configure(
-            &CostContext {
-                state_dim: d as u32,
-                target: Some(target.clone()),
-            },
-            &settings(&ctable, "cost")?,
-        )
-        .context("configuring the cost from [cost]")?;
+        let cctx = CostContext {
+            state_dim: d as u32,
+            target: Some(target.clone()),
+        };
+        if !cfg.learning.warmup_cost.is_empty() {
+            // the warm-up's settings are checked by the cost plugin now, not found wrong (or
+            // silently skipped) episodes later
+            let mut warm = ctable.clone();
+            warm.extend(cfg.learning.warmup_cost.clone());
+            cost.configure(&cctx, &settings(&warm, "learning.warmup-cost")?)
+                .context("checking [learning] warmup-cost (cost settings over [cost])")?;
+        }
+        cost.configure(&cctx, &settings(&ctable, "cost")?)
+            .context("configuring the cost from [cost]")?;
         Ok((plant, policy, cost, info, horizon, target))
     }
 
@@ -175,6 +172,8 @@ impl Study {
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_secs())
                 .unwrap_or(0),
+            config_sha256: None,
+            config: None,
         };
         let init_policy = match &cfg.init_policy {
             Some(src) => {
@@ -208,7 +207,8 @@ impl Study {
 
     /// Reopen the study in `dir`, checking that its plugins are unchanged.
     pub fn resume(rt: &Arc<Runtime>, dir: &Path) -> Result<Self> {
-        let (folder, cfg, manifest) = RunFolder::open(dir)?;
+        let (mut folder, cfg, manifest) = RunFolder::open(dir)?;
+        folder.lock()?;
         let paths = PluginPaths {
             plant: manifest.plant.path.clone(),
             policy: manifest.policy.path.clone(),

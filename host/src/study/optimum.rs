@@ -26,6 +26,55 @@ pub struct Params {
     pub dt: f64,
 }
 
+/// Most zero-order-hold steps the discrete-time minimum is searched over (the search costs
+/// O(N²)); an optimum that needs more is reported as out of range, not searched for hours.
+pub const MAX_STEPS: usize = 10_000;
+
+impl Params {
+    /// Every parameter finite and within its documented range (the error names it): m in
+    /// (0, 1e6] kg, c in [0, 1e6] N s/m, u-max in (0, 1e9] N, length in (0, 1e9] m, dt in
+    /// [1e-6, 1e3] s.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, v, lo, hi, closed) in [
+            ("m", self.m, 0.0, 1e6, false),
+            ("c", self.c, 0.0, 1e6, true),
+            ("u-max", self.u_max, 0.0, 1e9, false),
+            ("length", self.length, 0.0, 1e9, false),
+            ("dt", self.dt, 1e-6, 1e3, true),
+        ] {
+            let above = if closed { v >= lo } else { v > lo };
+            if !(v.is_finite() && above && v <= hi) {
+                return Err(format!(
+                    "{name} must be in {}{lo}, {}], got {v}",
+                    if closed { "[" } else { "(" },
+                    crate::plugin::validate::bound(hi)
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The fewest steps into the box ±`tol` around the target, if the continuous optimum says it
+/// takes at most [`MAX_STEPS`] (else `Err` with the estimate): `discrete_min_steps` bounded.
+pub fn bounded_min_steps(p: &Params, tol: [f64; 2]) -> Result<Option<usize>, String> {
+    if !(tol.iter().all(|t| t.is_finite() && *t >= 0.0)) {
+        return Err(format!(
+            "the target region's half-widths must be finite and >= 0, got {tol:?}"
+        ));
+    }
+    let t_star = continuous(p)?.t_star;
+    let steps = t_star / p.dt;
+    if !(steps <= MAX_STEPS as f64) {
+        return Err(format!(
+            "the optimum takes about {steps:.0} steps of dt = {} s; the discrete minimum is searched over at most {MAX_STEPS} steps (use a larger dt)",
+            p.dt
+        ));
+    }
+    // the discrete minimum is never below the continuous one; allow a generous margin above
+    Ok(discrete_min_steps(p, tol, (2.0 * steps) as usize + 20))
+}
+
 /// The continuous-time optimum.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Continuous {
@@ -58,18 +107,7 @@ fn brake_phase(v1: f64, p: &Params) -> (f64, f64) {
 
 /// The continuous-time optimum (errors name the invalid parameter).
 pub fn continuous(p: &Params) -> Result<Continuous, String> {
-    for (name, v, ok) in [
-        ("m", p.m, p.m > 0.0),
-        ("c", p.c, p.c >= 0.0),
-        ("u-max", p.u_max, p.u_max > 0.0),
-        ("length", p.length, p.length > 0.0),
-    ] {
-        if !(v.is_finite() && ok) {
-            return Err(format!(
-                "{name} = {v} is not valid (m, u-max, length > 0; c >= 0)"
-            ));
-        }
-    }
+    p.check()?;
     let dist = |t1: f64| {
         let (x1, v1) = accel_phase(t1, p);
         x1 + brake_phase(v1, p).0
@@ -204,7 +242,7 @@ pub fn deviation_table(p: &Params, rel: f64) -> Result<Vec<Deviation>, String> {
                 c: q.c,
                 t_switch: o.t_switch,
                 t_star: o.t_star,
-                discrete_min_steps: discrete_min_steps(&q, [0.0, 0.0], 100_000),
+                discrete_min_steps: bounded_min_steps(&q, [0.0, 0.0]).ok().flatten(),
             });
         }
     }

@@ -241,9 +241,26 @@ pub fn max_force(p: &[(f64, f64)], m: f64, c: f64) -> f64 {
 }
 
 /// Setpoints (t, x, v, a) every `dt` along the profile, starting at position 0.
+/// Most setpoints `profile` writes per profile.
+pub const MAX_SETPOINTS: usize = 100_000;
+
+/// The number of setpoints of `p` at interval `dt`, refused above [`MAX_SETPOINTS`].
+pub fn setpoint_count(p: &[(f64, f64)], dt: f64) -> Result<usize, String> {
+    let t_end = p.last().map(|l| l.0).unwrap_or(0.0);
+    let n = (t_end / dt).ceil();
+    if !(dt > 0.0 && n.is_finite() && n < MAX_SETPOINTS as f64) {
+        return Err(format!(
+            "a profile of {t_end:.6} s at setpoints every {dt} s needs {n} setpoints; at most {MAX_SETPOINTS} are written (use a larger --dt)"
+        ));
+    }
+    Ok(n as usize)
+}
+
+/// Position, velocity and acceleration every `dt` along `p` (see [`setpoint_count`] for the
+/// bound on their number; call it first).
 pub fn setpoints(p: &[(f64, f64)], dt: f64) -> Vec<[f64; 4]> {
     let t_end = p.last().map(|l| l.0).unwrap_or(0.0);
-    let n = (t_end / dt).ceil() as usize;
+    let n = setpoint_count(p, dt).unwrap_or(0);
     let mut out = Vec::with_capacity(n + 1);
     for k in 0..=n {
         let t = (k as f64 * dt).min(t_end);

@@ -1,7 +1,10 @@
 //! The run folder: `config.toml` (the exact configuration used), `run.json` (plugins with
 //! their hashes, versions), `episodes/ep-NNN.json` (one per episode, each written atomically:
 //! to a temporary file, synced, then renamed), `summary.json` and the figures. A run killed at
-//! any moment leaves only whole episode files behind, so `resume` can continue it.
+//! any moment leaves only whole episode files behind, so `resume` can continue it. One process at
+//! a time works on a run folder (an exclusive lock on `run.lock`), every file is checked to read
+//! back as written before it replaces the old one, and `run.json` records the configuration so
+//! that a resumed run refuses a changed one.
 
 use super::config::StudyConfig;
 use super::episode::Episode;
@@ -28,10 +31,42 @@ pub struct Manifest {
     pub policy: PluginRecord,
     pub cost: PluginRecord,
     pub created_unix: u64,
+    /// SHA-256 of `config.toml` as the run wrote it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config_sha256: Option<String>,
+    /// The configuration the run started with (a resumed run must keep it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<StudyConfig>,
 }
 
 pub struct RunFolder {
     pub dir: PathBuf,
+    /// The exclusive lock on `run.lock`, held while this process works on the folder.
+    lock: Option<std::fs::File>,
+}
+
+/// Name of the lock file in a run folder.
+pub const LOCK: &str = "run.lock";
+
+/// Serialise `v` as JSON and check that it reads back as the same value: a non-finite number
+/// (which JSON cannot hold) or anything else that would not survive is an error, not a file
+/// that a later `resume` cannot read.
+pub fn to_json_checked<T>(what: &str, v: &T, pretty: bool) -> Result<String>
+where
+    T: Serialize + serde::de::DeserializeOwned + PartialEq,
+{
+    let text = if pretty {
+        serde_json::to_string_pretty(v)?
+    } else {
+        serde_json::to_string(v)?
+    };
+    match serde_json::from_str::<T>(&text) {
+        Ok(back) if back == *v => Ok(text),
+        Ok(_) => bail!(
+            "{what} holds a value that JSON cannot represent (a non-finite number?); not written"
+        ),
+        Err(e) => bail!("{what} would not read back ({e}); not written"),
+    }
 }
 
 /// Write `data` to `path` atomically (temporary file in the same folder, fsync, rename).
@@ -68,15 +103,68 @@ impl RunFolder {
         }
         std::fs::create_dir_all(dir.join("episodes"))
             .with_context(|| format!("creating the run folder {}", dir.display()))?;
-        let rf = RunFolder {
+        let mut rf = RunFolder {
             dir: dir.to_path_buf(),
+            lock: None,
         };
-        write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+        rf.lock()?;
+        if dir.join("run.json").exists() {
+            bail!("{} already holds a run (started meanwhile)", dir.display());
+        }
+        let toml = cfg.to_toml();
+        let mut manifest = manifest.clone();
+        manifest.config_sha256 = Some(crate::plugin::runtime::sha256_hex(toml.as_bytes()));
+        manifest.config = Some(cfg.clone());
+        write_atomic(&dir.join("config.toml"), toml.as_bytes())?;
         write_atomic(
             &dir.join("run.json"),
-            serde_json::to_string_pretty(manifest)?.as_bytes(),
+            to_json_checked("run.json", &manifest, true)?.as_bytes(),
         )?;
         Ok(rf)
+    }
+
+    /// Take the folder's exclusive lock; if another process holds it, the error names it.
+    pub fn lock(&mut self) -> Result<()> {
+        if self.lock.is_some() {
+            return Ok(());
+        }
+        let path = self.dir.join(LOCK);
+        let mut f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        match f.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                bail!(
+                    "{} is in use by another process ({}); wait for it to finish or stop it",
+                    self.dir.display(),
+                    holder.trim().chars().take(300).collect::<String>()
+                );
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(e).with_context(|| format!("locking {}", path.display()));
+            }
+        }
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        let args: Vec<String> = std::env::args().collect();
+        f.set_len(0)?;
+        writeln!(
+            f,
+            "pid {} since unix time {secs}: {}",
+            std::process::id(),
+            crate::plugin::pipe::sanitize(&args.join(" "), 200)
+        )?;
+        f.sync_all()?;
+        self.lock = Some(f);
+        Ok(())
     }
 
     /// Open an existing run folder; returns it with its configuration and manifest.
@@ -96,9 +184,14 @@ impl RunFolder {
                 .with_context(|| format!("reading {}", man_path.display()))?,
         )
         .with_context(|| format!("{} is damaged", man_path.display()))?;
+        if let Some(started) = &manifest.config {
+            check_unchanged(started, &cfg)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", cfg_path.display()))?;
+        }
         Ok((
             RunFolder {
                 dir: dir.to_path_buf(),
+                lock: None,
             },
             cfg,
             manifest,
@@ -112,10 +205,11 @@ impl RunFolder {
     }
 
     pub fn write_episode(&self, ep: &Episode) -> Result<()> {
-        write_atomic(
-            &self.episode_path(ep.index),
-            serde_json::to_string(ep)?.as_bytes(),
-        )
+        let path = self.episode_path(ep.index);
+        let what = format!("episode {} ({})", ep.index, path.display());
+        ep.check_finite()
+            .map_err(|e| anyhow::anyhow!("{what}: {e}; not written"))?;
+        write_atomic(&path, to_json_checked(&what, ep, false)?.as_bytes())
     }
 
     /// The complete episodes 0, 1, ... in order (stops at the first missing one; leftover
@@ -164,7 +258,10 @@ impl RunFolder {
             }
             k += 1;
         };
-        write_atomic(&path, serde_json::to_string(ep)?.as_bytes())?;
+        let what = format!("aborted episode {} ({})", ep.index, path.display());
+        ep.check_finite()
+            .map_err(|e| anyhow::anyhow!("{what}: {e}; not written"))?;
+        write_atomic(&path, to_json_checked(&what, ep, false)?.as_bytes())?;
         Ok(path)
     }
 
@@ -189,12 +286,65 @@ impl RunFolder {
             .collect()
     }
 
-    pub fn write_json(&self, name: &str, v: &impl Serialize) -> Result<()> {
+    pub fn write_json<T>(&self, name: &str, v: &T) -> Result<()>
+    where
+        T: Serialize + serde::de::DeserializeOwned + PartialEq,
+    {
         write_atomic(
             &self.dir.join(name),
-            serde_json::to_string_pretty(v)?.as_bytes(),
+            to_json_checked(name, v, true)?.as_bytes(),
         )
     }
+}
+
+/// The configuration of a resumed run must be the one it started with; the error names the
+/// first field that differs.
+fn check_unchanged(started: &StudyConfig, now: &StudyConfig) -> Result<(), String> {
+    if started == now {
+        return Ok(());
+    }
+    let a = toml::Value::try_from(started).map_err(|e| e.to_string())?;
+    let b = toml::Value::try_from(now).map_err(|e| e.to_string())?;
+    let field = first_difference(&a, &b, "").unwrap_or_else(|| "(a value)".into());
+    let show = |v: &toml::Value, path: &str| {
+        lookup(v, path)
+            .map(|x| x.to_string())
+            .unwrap_or_else(|| "absent".into())
+    };
+    Err(format!(
+        "`{field}` is {} now but the run started with {}; a resumed run must keep its configuration (start a new run to change it)",
+        show(&b, &field),
+        show(&a, &field)
+    ))
+}
+
+fn first_difference(a: &toml::Value, b: &toml::Value, path: &str) -> Option<String> {
+    let join = |k: &str| {
+        if path.is_empty() {
+            k.to_string()
+        } else {
+            format!("{path}.{k}")
+        }
+    };
+    match (a, b) {
+        (toml::Value::Table(x), toml::Value::Table(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            keys.into_iter().find_map(|k| match (x.get(k), y.get(k)) {
+                (Some(u), Some(v)) => first_difference(u, v, &join(k)),
+                _ => Some(join(k)),
+            })
+        }
+        _ if a == b => None,
+        _ => Some(path.to_string()),
+    }
+}
+
+fn lookup<'a>(v: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
+    path.split('.')
+        .filter(|k| !k.is_empty())
+        .try_fold(v, |v, k| v.as_table()?.get(k))
 }
 
 /// A fresh run folder name under `runs/`: `runs/<YYYYmmdd-HHMMSS>-seed<S>`.

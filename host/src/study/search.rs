@@ -61,14 +61,8 @@ impl Study {
             .find(|e| e.controller != Controller::Random)
             .and_then(|e| e.steps_to_target)
             .is_some();
-        let warmup = !self.cfg.learning.warmup_cost.is_empty()
-            && !reached
-            && self
-                .cfg
-                .learning
-                .warmup_cost
-                .keys()
-                .all(|k| self.cost.info().settings.iter().any(|s| &s.key == k));
+        // (its keys were checked against the cost plugin when the study was set up)
+        let warmup = !self.cfg.learning.warmup_cost.is_empty() && !reached;
         let mut start = start;
         let mut j_start = f64::NAN;
         if warmup {
@@ -107,7 +101,7 @@ impl Study {
             gamma,
             false,
         )?;
-        Ok(Learned {
+        let learned = Learned {
             gp_hyp: rep.hyp.clone(),
             gp_nlml: rep.nlml.clone(),
             gp_sparse: rep.sparse,
@@ -133,7 +127,13 @@ impl Study {
             opt_seconds,
             policy_call_seconds,
             cost_call_seconds,
-        })
+        };
+        // a non-finite prediction cannot be saved and means the search went wrong: say so
+        // before running the policy on the plant
+        learned
+            .check_finite()
+            .map_err(|e| anyhow!("the policy search of episode {index} produced {e}"))?;
+        Ok(learned)
     }
 
     /// (Re)configure the cost plugin with [cost], plus `learning.warmup-cost` over it if `warmup`.

@@ -1,7 +1,7 @@
 //! `summary.json`: per-episode results next to the time optimum.
 
 use super::episode::{Controller, Episode, bang_bang_switches};
-use super::optimum::{Params, continuous, discrete_min_steps};
+use super::optimum::{Params, bounded_min_steps, continuous};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -75,8 +75,8 @@ pub fn optimum(p: Params, tol: [f64; 2]) -> Option<OptimumSummary> {
         t_star: o.t_star,
         peak_speed: o.peak_speed,
         t_star_steps: o.t_star / p.dt,
-        discrete_min_steps: discrete_min_steps(&p, [0.0, 0.0], 100_000),
-        discrete_min_steps_region: discrete_min_steps(&p, tol, 100_000),
+        discrete_min_steps: bounded_min_steps(&p, [0.0, 0.0]).ok().flatten(),
+        discrete_min_steps_region: bounded_min_steps(&p, tol).ok().flatten(),
         params: p,
     })
 }

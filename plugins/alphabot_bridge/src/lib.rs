@@ -7,6 +7,12 @@
 //! control: the change of the motors' PWM duty cycle per control period, in [-2, 2] (scaled by
 //! the daemon's duty-per-u). A dropped or stalled connection is an `io` error naming the daemon,
 //! the step and the cause.
+//!
+//! The bridge holds the car only during an episode: `reset` connects (and, after a daemon
+//! restart or an idle close, reconnects) and `stop` ends with `BYE`, so the car is free while
+//! the host learns between episodes. A daemon listening off loopback needs its token
+//! (`token`; give it as `token = { file = "..." }` in the run configuration to keep it out of
+//! the run folder).
 
 use alphabot_protocol::{Limits, MAX_LINE, Reply, Request, State};
 use pilco_sdk::prelude::*;
@@ -17,6 +23,7 @@ use std::time::Duration;
 
 struct Bridge {
     address: String,
+    token: String,
     timeout_ms: u32,
     reset_timeout_ms: u32,
     horizon: u32,
@@ -44,6 +51,7 @@ impl Clone for Bridge {
             conn: None,
             last: self.last.clone(),
             address: self.address.clone(),
+            token: self.token.clone(),
             ..*self
         }
     }
@@ -81,6 +89,7 @@ impl Default for Bridge {
     fn default() -> Self {
         Bridge {
             address: "127.0.0.1:7777".into(),
+            token: String::new(),
             timeout_ms: 2000,
             reset_timeout_ms: 60_000,
             horizon: 40,
@@ -116,10 +125,14 @@ impl Bridge {
             .set_read_timeout(Some(Duration::from_millis(timeout_ms as u64)))
             .map_err(|e| fail(format!("cannot set a timeout: {e}")))?;
         // one write per message: split writes meet Nagle and delayed ACKs (40 ms a step)
-        c.stream
+        if let Err(e) = c
+            .stream
             .write_all(format!("{req}\n").as_bytes())
             .and_then(|_| c.stream.flush())
-            .map_err(|e| fail(format!("send failed: {e}")))?;
+        {
+            self.conn = None;
+            return Err(fail(format!("send failed: {e}")));
+        }
         let line = match c.read_line() {
             Ok(None) => {
                 self.conn = None;
@@ -173,6 +186,7 @@ impl Bridge {
         let reply = self.exchange(
             &Request::Hello {
                 version: alphabot_protocol::VERSION,
+                token: (!self.token.is_empty()).then(|| self.token.clone()),
             },
             self.timeout_ms,
             "handshake",
@@ -242,6 +256,7 @@ impl Plant for Bridge {
             horizon: self.horizon,
             settings: vec![
                 settings::text("address", "127.0.0.1:7777", "host:port of the car daemon (grant it in [sandbox.plant] network)"),
+                settings::text("token", "", "the daemon's pre-shared token, if it has one (16 to 128 printable characters; best given as { file = \"...\" })"),
                 settings::integer("timeout-ms", 2000, "longest wait for a reply to a step (ms), >= 1"),
                 settings::integer("reset-timeout-ms", 60000, "longest wait for the car to return to the start (ms), >= 1"),
                 settings::integer("horizon", 40, "episode length in steps, >= 1"),
@@ -270,6 +285,16 @@ impl Plant for Bridge {
                 }
                 self.address = a;
             }
+            "token" => {
+                let t = v.text()?;
+                if !t.is_empty() && !alphabot_protocol::valid_token(&t) {
+                    return Err(format!(
+                        "a token is 16 to 128 printable ASCII characters without spaces (this one has {})",
+                        t.chars().count()
+                    ));
+                }
+                self.token = t;
+            }
             "timeout-ms" => self.timeout_ms = ms(v)?,
             "reset-timeout-ms" => self.reset_timeout_ms = ms(v)?,
             "horizon" => self.horizon = ms(v)?,
@@ -290,9 +315,18 @@ impl Plant for Bridge {
     }
 
     fn reset(&mut self, seed: u64, episode: u32) -> Result<Vec<f64>, PluginError> {
-        self.connect()?;
         let seed = seed.wrapping_mul(1_000_003).wrapping_add(episode as u64);
-        let r = self.exchange(&Request::Reset { seed }, self.reset_timeout_ms, "reset")?;
+        let had = self.conn.is_some();
+        self.connect()?;
+        let r = match self.exchange(&Request::Reset { seed }, self.reset_timeout_ms, "reset") {
+            // a connection kept from before may have been closed by the daemon (restarted,
+            // idle timeout): connect once more before giving up
+            Err(PluginError::Io(_)) if had && self.conn.is_none() => {
+                self.connect()?;
+                self.exchange(&Request::Reset { seed }, self.reset_timeout_ms, "reset")?
+            }
+            other => other?,
+        };
         self.state(r, "reset")
     }
 
@@ -325,9 +359,12 @@ impl Plant for Bridge {
         self.last.as_ref().is_some_and(|s| s.estop)
     }
 
+    /// Stop the motors and give the car back (`BYE`): it is free while the host learns.
     fn stop(&mut self) -> Result<(), PluginError> {
         if self.conn.is_some() {
             self.exchange(&Request::Stop, self.timeout_ms, "stop")?;
+            let _ = self.exchange(&Request::Bye, self.timeout_ms, "bye");
+            self.conn = None;
         }
         Ok(())
     }

@@ -98,6 +98,10 @@ pub fn height_from_base(lambda: f64, r_a: f64) -> Result<f64, Refusal> {
 }
 
 /// Lower and upper base ratios (multiples of T) of a trapezoid (r_a, r_h).
+/// Smallest height ratio a request may ask for: the cruise then lasts ~1/(2 r-h) triangle
+/// durations, and below this the short ramps vanish in the long cruise's rounding.
+pub const MIN_RATIO: f64 = 1e-6;
+
 pub fn bases(r_a: f64, r_h: f64) -> Result<(f64, f64), Refusal> {
     if !(r_h > 0.0) {
         return Err(refuse(
@@ -105,6 +109,17 @@ pub fn bases(r_a: f64, r_h: f64) -> Result<(f64, f64), Refusal> {
             "r-h > 0",
             r_h,
             0.0,
+        ));
+    }
+    if r_h < MIN_RATIO {
+        return Err(refuse(
+            format!(
+                "a height ratio below {MIN_RATIO:e} would stretch the profile over more than {:e} triangle durations, past what the breakpoints' precision holds",
+                0.5 / MIN_RATIO
+            ),
+            "r-h >= 1e-6",
+            r_h,
+            MIN_RATIO,
         ));
     }
     if r_h > r_a.sqrt() * (1.0 + 1e-12) {

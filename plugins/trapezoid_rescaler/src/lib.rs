@@ -42,7 +42,7 @@ impl Profile for Rescaler {
                 .into(),
             settings: vec![
                 settings::text("mode", "t", "t (one trapezoid) or t2 (two stacked trapezoids)"),
-                settings::number("r-h", 1.0, "", "T: cruise speed as a fraction of the triangle's peak, in (0, 1]"),
+                settings::number("r-h", 1.0, "", "T: cruise speed as a fraction of the triangle's peak, in [1e-6, 1]"),
                 settings::number("v-cruise", 0.0, "m/s", "T: cruise speed (e.g. a velocity limit), > 0"),
                 settings::number("t-ex", 0.0, "s", "T: imposed execution time, >= the triangle's time"),
                 settings::number("t-ex-ratio", 1.0, "", "T: execution time as a multiple of the triangle's time, >= 1"),

@@ -1,0 +1,298 @@
+//! The one plugin wrapper: what every role shares — describe, configure (with the list of known
+//! settings on an unknown key), replay of the configuration on a fresh instance after a trap,
+//! call statistics — written once over [`RoleGuest`], the glue to each role's generated bindings.
+//! The role files (`plant.rs`, `policy.rs`, `cost.rs`, `profile.rs`) add only their own calls
+//! and output checks.
+
+use super::error::{CallError, Cause, LoadError, Role};
+use super::file::PluginFile;
+use super::instance::Slot;
+use super::runtime::{HostState, Runtime, Sandbox};
+use crate::bindings::types::{PluginError as WitError, Setting, SettingSpec};
+use crate::bindings::{cost, plant, policy, profile};
+use std::future::Future;
+use std::sync::Arc;
+use wasmtime::Store;
+use wasmtime::component::{Instance, InstancePre};
+
+/// A role's generated guest bindings and the shape of its `describe` / `configure`.
+pub trait RoleGuest: Sized {
+    const ROLE: Role;
+    type Indices: Clone;
+    /// The role's description record (`plant-info`, `policy-info`, ...).
+    type Info: Clone;
+    /// What `configure` takes besides the settings (the policy's and the cost's context; `()`
+    /// for plants and profile transforms).
+    type Context: Clone;
+
+    fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices>;
+    fn load(
+        ix: &Self::Indices,
+        store: &mut Store<HostState>,
+        inst: &Instance,
+    ) -> wasmtime::Result<Self>;
+    fn describe(
+        &self,
+        store: &mut Store<HostState>,
+    ) -> impl Future<Output = wasmtime::Result<Self::Info>>;
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        ctx: &Self::Context,
+        settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>>;
+    /// The settings a description documents.
+    fn settings(info: &Self::Info) -> &[SettingSpec];
+    /// Checks of a description on its own, and against the context it was configured for.
+    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String>;
+}
+
+macro_rules! role_glue {
+    ($m:ident, $info:ty) => {
+        fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices> {
+            $m::GuestIndices::new(pre)
+        }
+        fn load(
+            ix: &Self::Indices,
+            store: &mut Store<HostState>,
+            inst: &Instance,
+        ) -> wasmtime::Result<Self> {
+            ix.load(store, inst)
+        }
+        fn describe(
+            &self,
+            store: &mut Store<HostState>,
+        ) -> impl Future<Output = wasmtime::Result<$info>> {
+            self.call_describe(store)
+        }
+        fn settings(info: &$info) -> &[SettingSpec] {
+            &info.settings
+        }
+    };
+}
+
+impl RoleGuest for plant::Guest {
+    const ROLE: Role = Role::Plant;
+    type Indices = plant::GuestIndices;
+    type Info = plant::PlantInfo;
+    type Context = ();
+    role_glue!(plant, plant::PlantInfo);
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        _ctx: &(),
+        settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        self.call_configure(store, settings)
+    }
+    fn check(info: &Self::Info, _ctx: Option<&()>) -> Result<(), String> {
+        super::plant::check_info(info)
+    }
+}
+
+impl RoleGuest for policy::Guest {
+    const ROLE: Role = Role::Policy;
+    type Indices = policy::GuestIndices;
+    type Info = policy::PolicyInfo;
+    type Context = policy::PolicyContext;
+    role_glue!(policy, policy::PolicyInfo);
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        ctx: &Self::Context,
+        settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        self.call_configure(store, ctx, settings)
+    }
+    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String> {
+        super::policy::check_info(info, ctx)
+    }
+}
+
+impl RoleGuest for cost::Guest {
+    const ROLE: Role = Role::Cost;
+    type Indices = cost::GuestIndices;
+    type Info = cost::CostInfo;
+    type Context = cost::CostContext;
+    role_glue!(cost, cost::CostInfo);
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        ctx: &Self::Context,
+        settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        self.call_configure(store, ctx, settings)
+    }
+    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String> {
+        super::cost::check_info(info, ctx)
+    }
+}
+
+impl RoleGuest for profile::Guest {
+    const ROLE: Role = Role::Profile;
+    type Indices = profile::GuestIndices;
+    type Info = profile::ProfileInfo;
+    type Context = ();
+    role_glue!(profile, profile::ProfileInfo);
+    /// Profile transforms take their settings with each request: configuring one describes it.
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        _ctx: &(),
+        _settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        let f = self.call_describe(store);
+        async move { f.await.map(Ok) }
+    }
+    fn check(_info: &Self::Info, _ctx: Option<&()>) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// A plugin in one role: a sandboxed instance, its description, and the configuration to
+/// replay on a fresh instance after a trap.
+pub struct Plugin<G: RoleGuest> {
+    slot: Slot<G>,
+    info: G::Info,
+    config: Option<(G::Context, Vec<Setting>)>,
+}
+
+impl<G: RoleGuest> Plugin<G> {
+    /// Instantiate `file` in role `G::ROLE` under `sandbox` and read its description.
+    pub fn new(
+        rt: &Arc<Runtime>,
+        file: &Arc<PluginFile>,
+        sandbox: Sandbox,
+    ) -> Result<Self, LoadError> {
+        let mut slot = Slot::<G>::new(rt, file, sandbox)?;
+        let info = slot
+            .call_plain("describe", async |g, s| g.describe(s).await)
+            .map_err(|source| LoadError::Describe {
+                path: file.path.clone(),
+                source,
+            })?;
+        G::check(&info, None).map_err(|detail| LoadError::BadDescription {
+            path: file.path.clone(),
+            detail,
+        })?;
+        Ok(Plugin {
+            slot,
+            info,
+            config: None,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        self.slot.name()
+    }
+    pub fn file(&self) -> &Arc<PluginFile> {
+        &self.slot.file
+    }
+    /// The description after the last successful `configure`.
+    pub fn info(&self) -> &G::Info {
+        &self.info
+    }
+    /// The context of the last successful `configure`.
+    pub fn context(&self) -> Option<&G::Context> {
+        self.config.as_ref().map(|(c, _)| c)
+    }
+    /// The sandbox the plugin runs under.
+    pub fn sandbox(&self) -> &Sandbox {
+        &self.slot.sandbox
+    }
+    /// Change a per-call limit (e.g. the plant's `reset`).
+    pub fn set_limit(&mut self, func: &str, limit: std::time::Duration) {
+        self.slot.sandbox.set_limit(func, limit);
+    }
+    /// Instances made so far (more than 1 after traps).
+    pub fn instances(&self) -> u64 {
+        self.slot.instances
+    }
+    /// Calls that trapped so far.
+    pub fn traps(&self) -> u64 {
+        self.slot.traps
+    }
+    /// (number of calls, seconds spent in them) so far.
+    pub fn call_stats(&self) -> (u64, f64) {
+        (self.slot.calls, self.slot.call_seconds)
+    }
+
+    /// An error of this plugin: `func` returned output that breaks the contract.
+    pub(crate) fn invalid(&self, func: &'static str, detail: String) -> CallError {
+        self.slot.error(func, Cause::InvalidOutput { detail })
+    }
+
+    /// Make a fresh instance if the last one trapped, and replay the configuration on it.
+    fn ready(&mut self, func: &'static str) -> Result<(), CallError> {
+        self.slot.recover(func)?;
+        if self.slot.take_replay()
+            && let Some((c, s)) = self.config.clone()
+        {
+            self.slot
+                .call("configure", async |g, st| g.configure(st, &c, &s).await)?;
+        }
+        Ok(())
+    }
+
+    /// Call `func` through `f` on a ready instance (see [`Slot::call`]).
+    pub(crate) fn call<R>(
+        &mut self,
+        func: &'static str,
+        f: impl AsyncFnOnce(&G, &mut Store<HostState>) -> wasmtime::Result<Result<R, WitError>>,
+    ) -> Result<R, CallError> {
+        self.ready(func)?;
+        self.slot.call(func, f)
+    }
+
+    /// Ask the plugin to describe itself again.
+    pub fn describe(&mut self) -> Result<G::Info, CallError> {
+        self.ready("describe")?;
+        let info = self
+            .slot
+            .call_plain("describe", async |g, s| g.describe(s).await)?;
+        G::check(&info, self.config.as_ref().map(|(c, _)| c))
+            .map_err(|d| self.invalid("describe", d))?;
+        Ok(info)
+    }
+
+    /// Configure with `ctx` and `settings`; on success the new description is kept and the
+    /// configuration is replayed after any later trap.
+    pub fn configure_with(
+        &mut self,
+        ctx: &G::Context,
+        settings: &[Setting],
+    ) -> Result<G::Info, CallError> {
+        self.ready("configure")?;
+        let info = self
+            .slot
+            .call("configure", async |g, s| {
+                g.configure(s, ctx, settings).await
+            })
+            .map_err(|e| with_known_settings(e, G::settings(&self.info)))?;
+        if let Err(d) = G::check(&info, Some(ctx)) {
+            // the instance now holds a configuration the host refused: start afresh (the
+            // previous configuration is replayed) on the next call
+            self.slot.poison();
+            return Err(self.invalid("configure", d));
+        }
+        self.info = info.clone();
+        self.config = Some((ctx.clone(), settings.to_vec()));
+        Ok(info)
+    }
+}
+
+/// Add the list of known settings to an unknown-setting error.
+pub(crate) fn with_known_settings(mut e: CallError, specs: &[SettingSpec]) -> CallError {
+    if let Cause::Guest(WitError::UnknownSetting(_)) = &e.cause {
+        let known: Vec<&str> = specs.iter().map(|s| s.key.as_str()).collect();
+        e.hint = Some(format!(
+            "this plugin's settings: {}",
+            if known.is_empty() {
+                "none".to_string()
+            } else {
+                known.join(", ")
+            }
+        ));
+    }
+    e
+}

@@ -1,0 +1,193 @@
+//! The `alphabot-daemon` binary refuses bad parameters and unsafe listening addresses before
+//! it starts, an internal error stops the motors and ends it with a non-zero exit code, and
+//! the bridge reconnects at `reset` to a daemon restarted between episodes.
+
+use pilco_host::bindings::types::{Setting, SettingValue};
+use pilco_host::plugin::{PlantPlugin, Sandbox};
+use pilco_tests::{daemon_bin, plugin, runtime, scratch_dir};
+use std::io::{BufRead, BufReader, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Run the daemon with `args` expecting it to exit at once; (code, stderr).
+fn refused(args: &[&str]) -> (i32, String) {
+    let mut child = Command::new(daemon_bin())
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            return (status.code().unwrap_or(-1), err);
+        }
+        if t0.elapsed() > Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("alphabot-daemon {args:?} kept running");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn bad_parameters_and_unsafe_addresses_are_refused_with_the_reason() {
+    let dir = scratch_dir("daemon-params");
+    let cases: [(&str, &str); 4] = [
+        ("drift = nan", "drift must be in [0, 10], got NaN"),
+        ("viscous = inf", "viscous must be in [0, 100], got inf"),
+        ("mass = -1.0", "mass must be in (0, 100], got -1"),
+        ("start = 0.4\ntarget = 0.5", "need start > target > e-stop"),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let f = dir.join(format!("p{i}.toml"));
+        std::fs::write(&f, text).unwrap();
+        let (code, err) = refused(&["--params", f.to_str().unwrap(), "--listen", "127.0.0.1:0"]);
+        assert_eq!(code, 1, "{text}: {err}");
+        assert!(err.contains(want), "{text}: {err}");
+    }
+    for (args, want) in [
+        (vec!["--dt", "inf"], "--dt must be in [0.01, 1] s, got inf"),
+        (vec!["--dt", "0"], "--dt must be in [0.01, 1] s, got 0"),
+        (
+            vec!["--idle-timeout-ms", "0"],
+            "--idle-timeout-ms must be in",
+        ),
+        (vec!["--listen", "0.0.0.0:0"], "name the one interface"),
+        (vec!["--listen", "192.0.2.7:7777"], "give --token-file"),
+    ] {
+        let (code, err) = refused(&args);
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    let short = dir.join("short.token");
+    std::fs::write(&short, "abc").unwrap();
+    let (code, err) = refused(&[
+        "--listen",
+        "127.0.0.1:0",
+        "--token-file",
+        short.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("16 to 128 printable"), "{err}");
+}
+
+struct Daemon(Child);
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn start(port: u16, extra: &[&str]) -> Daemon {
+    let addr = format!("127.0.0.1:{port}");
+    let d = Daemon(
+        Command::new(daemon_bin())
+            .args(["--listen", &addr, "--fast"])
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let t0 = Instant::now();
+    // wait until it listens (a probe that says BYE at once leaves the car free)
+    loop {
+        if let Ok(mut s) = TcpStream::connect(&addr) {
+            let _ = writeln!(s, "BYE");
+            let mut l = String::new();
+            let _ = BufReader::new(s).read_line(&mut l);
+            if l.starts_with("OK bye") {
+                break;
+            }
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "daemon not up on {addr}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    d
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+#[test]
+fn an_internal_error_stops_the_motors_and_ends_the_daemon() {
+    let port = free_port();
+    let mut d = start(port, &["--panic-after", "3"]);
+    let s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut w = s.try_clone().unwrap();
+    let mut r = BufReader::new(s);
+    let mut ask = |cmd: &str| {
+        let _ = writeln!(w, "{cmd}");
+        let mut l = String::new();
+        let _ = r.read_line(&mut l);
+        l
+    };
+    for cmd in ["HELLO 1", "RESET 1", "STEP 0 2", "STEP 1 2", "STEP 2 2"] {
+        assert!(ask(cmd).starts_with(if cmd.starts_with("HELLO") {
+            "HELLO"
+        } else {
+            "STATE"
+        }));
+    }
+    assert_eq!(ask("STEP 3 2"), "", "no reply: the daemon is gone");
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = d.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "the daemon kept running"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(70));
+    let mut err = String::new();
+    std::io::Read::read_to_string(d.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(
+        err.contains("internal error") && err.contains("motors stopped"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_bridge_reconnects_to_a_daemon_restarted_between_episodes() {
+    let port = free_port();
+    let addr: std::net::SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let rt = runtime();
+    let sb = Sandbox {
+        network: vec![addr],
+        ..Sandbox::default()
+    };
+    let mut p = PlantPlugin::new(&rt, &rt.load(&plugin("alphabot_bridge")).unwrap(), sb).unwrap();
+    p.configure(&[Setting {
+        key: "address".into(),
+        value: SettingValue::Text(addr.to_string()),
+    }])
+    .unwrap();
+    let d = start(port, &[]);
+    p.reset(1, 0).unwrap();
+    p.step(&[1.0]).unwrap();
+    p.stop().unwrap();
+    drop(d); // the daemon dies between episodes ...
+    let _d = start(port, &[]); // ... and comes back
+    let o = p.reset(1, 1).expect("the bridge reconnects at reset");
+    assert!(o.state[0].abs() < 0.02);
+    p.step(&[1.0]).unwrap();
+    p.stop().unwrap();
+}

@@ -1,0 +1,138 @@
+//! The sandbox's time limit holds whatever a plugin waits on, and printing cannot hurt the host:
+//! the hostile fixture (plugins/fixtures/hostile) sleeps, sleeps forever, blocks on a silent
+//! granted socket, takes its time in `reset`, and floods its output. Each call returns within
+//! its limit + 10 % (the bound for a hang, not a speed figure; the measured cut-off
+//! latencies are in the README's "Sandbox" section), and the next call on a fresh instance
+//! works.
+
+use pilco_host::bindings::types::{Setting, SettingValue};
+use pilco_host::plugin::{Cause, PlantPlugin, Sandbox};
+use pilco_tests::{plugin, runtime};
+use std::time::{Duration, Instant};
+
+fn text(key: &str, v: &str) -> Setting {
+    Setting {
+        key: key.into(),
+        value: SettingValue::Text(v.into()),
+    }
+}
+
+fn number(key: &str, v: f64) -> Setting {
+    Setting {
+        key: key.into(),
+        value: SettingValue::Number(v),
+    }
+}
+
+fn hostile(sandbox: Sandbox, settings: &[Setting]) -> PlantPlugin {
+    let rt = runtime();
+    let file = rt.load(&plugin("hostile")).unwrap();
+    let mut p = PlantPlugin::new(&rt, &file, sandbox).unwrap();
+    p.configure(settings).unwrap();
+    p
+}
+
+/// `step` fails with a timeout within `limit` + 10 %, then a fresh instance answers `reset`
+/// and (for modes that only misbehave in `step`) `describe`.
+fn cut_off(mode: &[Setting], limit: Duration, network: Vec<std::net::SocketAddr>) {
+    let mut p = hostile(
+        Sandbox {
+            timeout: limit,
+            network,
+            ..Sandbox::default()
+        },
+        mode,
+    );
+    p.reset(1, 0).unwrap();
+    let t0 = Instant::now();
+    let e = p.step(&[0.5]).expect_err("the step must be cut off");
+    let took = t0.elapsed();
+    assert!(
+        matches!(e.cause, Cause::Timeout { blocked: true, .. }),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("while waiting in a host call"),
+        "{e}"
+    );
+    assert!(
+        took >= limit && took <= limit.mul_f64(1.1),
+        "cut off after {took:?} with a limit of {limit:?}"
+    );
+    // a fresh instance, configured as before, answers at once
+    let t1 = Instant::now();
+    let o = p.reset(2, 1).unwrap();
+    assert_eq!(o.state.len(), 2);
+    assert!(t1.elapsed() < limit, "{:?}", t1.elapsed());
+    assert_eq!(p.instances(), 2);
+}
+
+#[test]
+fn a_sleeping_plant_is_cut_off_at_its_limit() {
+    cut_off(
+        &[text("mode", "sleep"), number("sleep-ms", 30_000.0)],
+        Duration::from_millis(1500),
+        vec![],
+    );
+}
+
+#[test]
+fn a_plant_sleeping_forever_is_cut_off_at_its_limit() {
+    cut_off(
+        &[text("mode", "sleep-forever")],
+        Duration::from_millis(1000),
+        vec![],
+    );
+}
+
+#[test]
+fn a_plant_blocked_on_a_silent_granted_socket_is_cut_off() {
+    // a peer that accepts and never answers
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let silent = std::thread::spawn(move || {
+        let (conn, _) = listener.accept().unwrap();
+        std::thread::sleep(Duration::from_secs(5));
+        drop(conn);
+    });
+    cut_off(
+        &[text("mode", "socket"), text("address", &addr.to_string())],
+        Duration::from_millis(1000),
+        vec![addr],
+    );
+    silent.join().unwrap();
+}
+
+#[test]
+fn reset_has_its_own_limit() {
+    let slow = [text("mode", "slow-reset"), number("sleep-ms", 1200.0)];
+    // under the per-call limit of 500 ms alone the reset is cut off ...
+    let mut p = hostile(
+        Sandbox {
+            timeout: Duration::from_millis(500),
+            ..Sandbox::default()
+        },
+        &slow,
+    );
+    let e = p
+        .reset(1, 0)
+        .expect_err("a 1.2 s reset under a 0.5 s limit");
+    assert!(matches!(e.cause, Cause::Timeout { .. }), "{e}");
+    // ... with its own limit it completes, and steps keep the short limit
+    p.set_limit("reset", Duration::from_millis(3000));
+    let o = p.reset(1, 0).unwrap();
+    assert_eq!(o.state, vec![0.0, 0.0]);
+    p.step(&[1.0]).unwrap();
+}
+
+#[test]
+fn printing_without_bound_never_fails_the_plugin() {
+    let mut p = hostile(Sandbox::default(), &[text("mode", "flood")]);
+    // each call prints 1 MiB to stdout and to stderr: 20 MiB in all, far past the kept tail
+    for k in 0..10 {
+        p.reset(1, k).unwrap();
+        p.step(&[0.0]).unwrap();
+    }
+    assert_eq!(p.traps(), 0);
+    assert_eq!(p.instances(), 1);
+}
