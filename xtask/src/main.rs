@@ -7,7 +7,8 @@
 //!   ARGS also `cargo check` of the car daemon's `gpio` backend and the plugins' unit tests.
 //! * `study [ARGS]` — `plugins`, then build the host and run
 //!   `pilco-host run --plant <target-dir>/plugins/double_integrator.wasm [ARGS]`.
-//! * `alphabot [--address HOST:PORT] [--scratch] [--realtime]` — the sim-to-real flow: learn on
+//! * `alphabot [--address HOST:PORT] [--token-file F] [--scratch] [--realtime]` — the sim-to-real
+//!   flow (`--token-file`: the car daemon's pre-shared token): learn on
 //!   the double integrator set up like the car (`examples/alphabot-sim.toml`), then run that
 //!   policy on the car and keep learning there (`examples/alphabot.toml`); `--scratch` learns
 //!   on the car from random controls instead. Without `--address` it starts the simulated car
@@ -158,12 +159,18 @@ impl Drop for Daemon {
 }
 
 fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
-    let (mut address, mut scratch, mut realtime) = (None, false, false);
+    let (mut address, mut scratch, mut realtime, mut token) = (None, false, false, None);
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--address" => {
                 address = Some(it.next().ok_or("--address needs HOST:PORT")?.clone());
+            }
+            "--token-file" => {
+                let p = PathBuf::from(it.next().ok_or("--token-file needs a path")?);
+                let p = std::fs::canonicalize(&p)
+                    .map_err(|e| format!("--token-file {}: {e}", p.display()))?;
+                token = Some(p);
             }
             "--scratch" => scratch = true,
             "--realtime" => realtime = true,
@@ -189,9 +196,20 @@ fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
     // the car's configuration, pointed at the daemon
     let addr = address.clone().unwrap_or_else(|| "127.0.0.1:7777".into());
     let example = root.join("examples/alphabot.toml");
-    let text = std::fs::read_to_string(&example)
+    let mut text = std::fs::read_to_string(&example)
         .map_err(|e| format!("reading {}: {e}", example.display()))?
         .replace("127.0.0.1:7777", &addr);
+    if let Some(t) = &token {
+        // the token stays in its file: the run folder records only the path
+        text = text.replacen(
+            "[plant]",
+            &format!(
+                "[plant]\ntoken = {{ file = {:?} }}",
+                t.display().to_string()
+            ),
+            1,
+        );
+    }
     let car_cfg = out.join("alphabot.toml");
     std::fs::write(&car_cfg, text).map_err(|e| format!("writing {}: {e}", car_cfg.display()))?;
     let _daemon = match address {
@@ -291,7 +309,7 @@ fn main() -> ExitCode {
         }),
         Some("alphabot") => build_plugins().and_then(|dir| alphabot(&dir, &args[1..])),
         _ => Err(
-            "usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args] | alphabot [--address HOST:PORT] [--scratch] [--realtime]>"
+            "usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args] | alphabot [--address HOST:PORT] [--token-file F] [--scratch] [--realtime]>"
                 .into(),
         ),
     };
