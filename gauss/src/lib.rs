@@ -35,6 +35,7 @@ pub mod moments;
 pub mod rbf;
 pub mod rng;
 pub mod squash;
+pub mod trig;
 
 pub use error::GaussError;
 pub use moments::{Jacobians, Moments};

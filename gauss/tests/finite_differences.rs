@@ -6,7 +6,7 @@ use pilco_gauss::gp::GpSet;
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::rng::Rng;
-use pilco_gauss::{Moments, fd, linear, loss_sat, squash};
+use pilco_gauss::{Moments, fd, linear, loss_sat, squash, trig};
 
 fn flat(mo: &Moments) -> Vec<f64> {
     mo.m.iter()
@@ -267,4 +267,34 @@ fn squash_linear_and_loss() {
         )
     };
     check_block("lossSat", &loss, &[], &m, s.as_slice(), 1e-7);
+}
+
+#[test]
+fn trigonometric_augmentation_jacobians() {
+    let mut rng = Rng::new(91);
+    for (d, idx, e) in [
+        (1usize, vec![0usize], vec![1.0]),
+        (3, vec![2, 0], vec![1.0, 2.5]),
+        (4, vec![1, 3, 0], vec![1.0, 0.5, 1.5]),
+    ] {
+        let m: Vec<f64> = (0..d).map(|_| 2.0 * rng.normal()).collect();
+        let s = random_cov(d, 0.6, &mut rng);
+        let f = |_: &[f64], mm: &[f64], ss: &[f64]| {
+            trig::gtrig(
+                &DVector::from_column_slice(mm),
+                &DMatrix::from_column_slice(d, d, ss),
+                &idx,
+                &e,
+                true,
+            )
+        };
+        check_block(
+            &format!("gTrig D={d} I={}", idx.len()),
+            &f,
+            &[],
+            &m,
+            s.as_slice(),
+            1e-7,
+        );
+    }
 }

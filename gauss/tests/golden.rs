@@ -226,3 +226,37 @@ fn rbf_act_equals_moments_at_zero_covariance() {
         );
     }
 }
+
+#[test]
+fn gtrig_matches_pilco() {
+    // tools/octave/golden_gtrig.m: pilco-matlab's gTrig under Octave
+    let g = load("gTrig.json");
+    for (k, case) in g["cases"].as_array().unwrap().iter().enumerate() {
+        let m = vector(&case["m"]);
+        let v = mat(&case["v"]);
+        let idx: Vec<usize> = mat(&case["idx"]).iter().map(|x| *x as usize).collect();
+        let e: Vec<f64> = mat(&case["e"]).iter().copied().collect();
+        let mo = pilco_gauss::trig::gtrig(&m, &v, &idx, &e, true);
+        let tag = format!("gTrig case {k}");
+        // pilco's gTrig puts a cross-covariance derivative into one of (i, j), (j, i) for I > 1
+        // (as its gSin does, see golden/README.md): symmetrise its v-columns before comparing
+        let mut case = case.clone();
+        let d = m.len();
+        for key in ["dMdv", "dSdv", "dCdv"] {
+            let mut g = mat(&case[key]);
+            pilco_gauss::layout::sym_cols(&mut g, d);
+            case[key] = serde_json::Value::Array(
+                (0..g.nrows())
+                    .map(|r| serde_json::json!(g.row(r).iter().collect::<Vec<_>>()))
+                    .collect(),
+            );
+        }
+        check_moments(
+            &tag,
+            &mo,
+            &case,
+            ["dMdm", "dSdm", "dCdm", "dMdv", "dSdv", "dCdv", "", "", ""],
+            "C",
+        );
+    }
+}

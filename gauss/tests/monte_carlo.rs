@@ -7,7 +7,7 @@ use pilco_gauss::gp::{GpSet, kernel_matrix};
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::rng::Rng;
-use pilco_gauss::{Moments, loss_sat, squash};
+use pilco_gauss::{Moments, loss_sat, squash, trig};
 
 const N: usize = 40_000;
 /// Allowed deviation in standard errors.
@@ -217,5 +217,28 @@ fn squashed_rbf_controller_narrow_input() {
         .unwrap();
     check("conCat(congp, gSat)", &mo, &m, &s, &|x| {
         (c.act(&p, x).unwrap(), vec![0.0])
+    });
+}
+
+#[test]
+fn trigonometric_augmentation() {
+    // two angles, one of them wide (variance 1.5 rad²), correlated with each other and with a
+    // third entry that is not augmented
+    let m = [0.7, -1.2, 2.9];
+    let s = DMatrix::from_column_slice(3, 3, &[0.8, 0.2, 0.3, 0.2, 1.5, -0.4, 0.3, -0.4, 0.5]);
+    let mv = DVector::from_column_slice(&m);
+    let g = trig::gtrig(&mv, &s, &[2, 1], &[1.0, 0.5], false);
+    check("gTrig", &g, &m, &s, &|x| {
+        (
+            vec![x[2].sin(), x[2].cos(), 0.5 * x[1].sin(), 0.5 * x[1].cos()],
+            vec![0.0; 4],
+        )
+    });
+    // a narrow angle near the upright, as in a balanced pendulum
+    let s = DMatrix::from_column_slice(2, 2, &[1e-3, 2e-4, 2e-4, 4e-4]);
+    let m = [0.3, std::f64::consts::PI - 0.05];
+    let g = trig::gtrig(&DVector::from_column_slice(&m), &s, &[1], &[1.0], false);
+    check("gTrig narrow", &g, &m, &s, &|x| {
+        (vec![x[1].sin(), x[1].cos()], vec![0.0; 2])
     });
 }
