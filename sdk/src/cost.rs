@@ -21,7 +21,7 @@ pub trait Cost: Default + Clone + 'static {
         ))
     }
 
-    /// Bind to the plant (state dimension, target), after the settings.
+    /// Bind to the plant (augmented state's entries, target, scales), after the settings.
     fn bind(&mut self, context: &CostContext) -> Result<(), PluginError>;
 
     /// Cost of one state (checked already).
@@ -67,9 +67,10 @@ impl<T: Cost> CostCell<T> {
         ctx: CostContext,
         s: Vec<Setting>,
     ) -> Result<CostInfo, PluginError> {
-        if let Some(t) = &ctx.target {
-            checks::vector("context.target", t, ctx.state_dim as usize)?;
-        }
+        let d = ctx.state_dim as usize;
+        checks::vector("context.target", &ctx.target, d)?;
+        checks::vector("context.scales", &ctx.scales, d)?;
+        checks::length("context.entries", &vec![0.0; ctx.entries.len()], d)?;
         let mut next = self.cost.clone();
         let specs = next.info().settings;
         settings::apply(&specs, &s, |k, v| next.set(k, v))?;

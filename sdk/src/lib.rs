@@ -48,24 +48,58 @@ pub mod types {
 pub mod prelude {
     pub use crate::checks::{diag_gaussian, gauss_error};
     pub use crate::cost::{Cost, CostContext, CostInfo};
-    pub use crate::plant::{Plant, PlantInfo, Variable};
+    pub use crate::plant::{Plant, PlantInfo, StateEntry, Task, Variable};
     pub use crate::policy::{Policy, PolicyContext, PolicyInfo};
     pub use crate::profile::{
         Breakpoint, Profile, ProfileInfo, ProfileLimits, Request, VelocityProfile,
     };
     pub use crate::settings::{self, ValueExt};
     pub use crate::types::{
-        Block, Gaussian, Infeasibility, LengthProblem, PluginError, Setting, SettingSpec,
-        SettingValue,
+        AugmentedEntry, Block, EntryKind, Gaussian, Infeasibility, LengthProblem, PluginError,
+        Setting, SettingSpec, SettingValue,
     };
+    pub use crate::{angle, state, task, var};
     pub use pilco_gauss::{DMatrix, DVector, Moments};
 }
 
-/// A state or control variable description.
+/// A control variable description.
 pub fn var(name: &str, unit: &str) -> plant::Variable {
     plant::Variable {
         name: name.to_string(),
         unit: unit.to_string(),
+    }
+}
+
+/// A state entry that is not an angle, with the task's characteristic `scale` (> 0, in `unit`):
+/// how far from the target it may be before the default cost counts it.
+pub fn state(name: &str, unit: &str, scale: f64) -> plant::StateEntry {
+    plant::StateEntry {
+        name: name.to_string(),
+        unit: unit.to_string(),
+        angle: false,
+        scale,
+    }
+}
+
+/// An angle (rad): the policy, the model and the cost see its sine and cosine.
+pub fn angle(name: &str, scale: f64) -> plant::StateEntry {
+    plant::StateEntry {
+        name: name.to_string(),
+        unit: "rad".to_string(),
+        angle: true,
+        scale,
+    }
+}
+
+/// A task with pilco's default index sets: reach `target` (D entries) to within `tolerance`
+/// (D half-widths).
+pub fn task(target: &[f64], tolerance: &[f64]) -> plant::Task {
+    plant::Task {
+        target: target.to_vec(),
+        tolerance: tolerance.to_vec(),
+        policy_inputs: None,
+        model_inputs: None,
+        differences: None,
     }
 }
 

@@ -25,7 +25,8 @@ pub trait Policy: Default + Clone + 'static {
         ))
     }
 
-    /// Bind to the plant (dims, control bounds, initial state, target), after the settings.
+    /// Bind to the plant (inputs, control bounds, initial state, target, scales), after the
+    /// settings.
     fn bind(&mut self, context: &PolicyContext) -> Result<(), PluginError>;
 
     /// Initial parameters (length P) for `seed`.
@@ -107,9 +108,9 @@ impl<T: Policy> PolicyCell<T> {
         checks::finite("context.control-min", &ctx.control_min)?;
         checks::finite("context.control-max", &ctx.control_max)?;
         checks::gaussian("context.initial-state", &ctx.initial_state, d)?;
-        if let Some(t) = &ctx.target {
-            checks::vector("context.target", t, d)?;
-        }
+        checks::vector("context.target", &ctx.target, d)?;
+        checks::vector("context.scales", &ctx.scales, d)?;
+        checks::length("context.inputs", &vec![0.0; ctx.inputs.len()], d)?;
         let mut next = self.policy.clone();
         let specs = next.info().settings;
         settings::apply(&specs, &s, |k, v| next.set(k, v))?;

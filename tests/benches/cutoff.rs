@@ -3,7 +3,6 @@
 //! next call on the fresh instance takes. Prints the figures (README "Sandbox", BENCHMARKS.md).
 //! Run with `cargo bench -p pilco-tests --bench cutoff` (after `cargo plugins`).
 
-use pilco_host::bindings::cost::CostContext;
 use pilco_host::bindings::types::{Setting, SettingValue};
 use pilco_host::plugin::{CostPlugin, PlantPlugin, Runtime, Sandbox};
 use pilco_tests::plugin;
@@ -73,10 +72,8 @@ fn main() {
             ..Sandbox::default()
         };
         let mut c = CostPlugin::new(&rt, &file, sb).unwrap();
-        let ctx = CostContext {
-            state_dim: 2,
-            target: Some(vec![0.0, 0.0]),
-        };
+        let ctx =
+            pilco_host::task::Task::plain(vec![0.0, 0.0], vec![0.1, 0.1], 1).cost_context(1.0);
         c.configure(&ctx, &[]).unwrap();
         let (mut over, mut recover) = (Vec::new(), Vec::new());
         for _ in 0..TRIALS {

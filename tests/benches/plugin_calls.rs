@@ -15,16 +15,14 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 fn ctx() -> PolicyContext {
-    PolicyContext {
-        state_dim: 2,
-        control_min: vec![-4.0],
-        control_max: vec![4.0],
-        initial_state: Gaussian {
+    pilco_host::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1).plain_policy_context(
+        vec![-4.0],
+        vec![4.0],
+        Gaussian {
             mean: vec![0.0, 0.0],
             cov: vec![1e-4, 0.0, 0.0, 1e-4],
         },
-        target: Some(vec![5.0, 0.0]),
-    }
+    )
 }
 
 /// The double integrator's exact step, written out natively for comparison.

@@ -8,6 +8,7 @@ use pilco_host::bindings::types::Gaussian;
 use pilco_host::plugin::{
     CallError, Cause, CostPlugin, PlantPlugin, PolicyPlugin, ProfilePlugin, Role, Sandbox,
 };
+use pilco_host::task::Task;
 use pilco_tests::{plugin, runtime};
 use serde::Deserialize;
 use std::time::Duration;
@@ -54,22 +55,14 @@ fn kind(c: &Cause) -> &'static str {
 }
 
 fn ctx2() -> (PolicyContext, CostContext) {
+    let task = Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1);
     let g = Gaussian {
         mean: vec![0.0, 0.0],
         cov: vec![1e-4, 0.0, 0.0, 1e-4],
     };
     (
-        PolicyContext {
-            state_dim: 2,
-            control_min: vec![-4.0],
-            control_max: vec![4.0],
-            initial_state: g,
-            target: Some(vec![5.0, 0.0]),
-        },
-        CostContext {
-            state_dim: 2,
-            target: Some(vec![5.0, 0.0]),
-        },
+        task.plain_policy_context(vec![-4.0], vec![4.0], g),
+        task.cost_context(1.0),
     )
 }
 

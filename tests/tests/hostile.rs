@@ -136,3 +136,36 @@ fn printing_without_bound_never_fails_the_plugin() {
     assert_eq!(p.traps(), 0);
     assert_eq!(p.instances(), 1);
 }
+
+#[test]
+fn the_host_gives_reset_the_time_the_plant_declares() {
+    // the plant's reset sleeps 1.2 s and declares 1.7 s; the per-call limit is 0.5 s
+    let dir = pilco_tests::scratch_dir("reset-limit");
+    let cfg = dir.join("run.toml");
+    let base = "learning-episodes = 0\n[plant]\nmode = \"slow-reset\"\nsleep-ms = 1200\n[sandbox.plant]\ntimeout-ms = 500\n";
+    std::fs::write(&cfg, base).unwrap();
+    let hostile = plugin("hostile");
+    let run = |out: &str| {
+        pilco_tests::run_host(&[
+            "run",
+            "--plant",
+            hostile.to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.join(out).to_str().unwrap(),
+            "--quiet",
+        ])
+    };
+    let (code, _, err) = run("ok");
+    assert_eq!(code, 0, "{err}");
+    // a host limit below what the plant declares is refused, naming both
+    std::fs::write(&cfg, format!("{base}reset-timeout-ms = 1000\n")).unwrap();
+    let (code, _, err) = run("short");
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("reset-timeout-ms = 1000 is below what plant `hostile` declares")
+            && err.contains("reset-limit-ms = 1700"),
+        "{err}"
+    );
+}

@@ -39,11 +39,13 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
                 let i = p.info();
                 json!({
                     "role": "plant", "name": i.name, "version": i.version, "description": i.description,
-                    "state": i.state.iter().map(|v| format!("{} [{}]", v.name, v.unit)).collect::<Vec<_>>(),
+                    "state": i.state.iter().map(|v| format!("{} [{}]{}, scale {}", v.name, v.unit, if v.angle { " (angle)" } else { "" }, v.scale)).collect::<Vec<_>>(),
                     "control": i.control.iter().map(|v| format!("{} [{}]", v.name, v.unit)).collect::<Vec<_>>(),
                     "dt": i.dt, "control_min": i.control_min, "control_max": i.control_max,
                     "initial_mean": i.initial_state.mean, "initial_cov": i.initial_state.cov,
-                    "target": i.target, "horizon": i.horizon, "settings": settings_json(&i.settings),
+                    "target": i.task.target, "tolerance": i.task.tolerance,
+                    "policy_inputs": i.task.policy_inputs, "model_inputs": i.task.model_inputs, "differences": i.task.differences,
+                    "reset_limit_ms": i.reset_limit_ms, "horizon": i.horizon, "settings": settings_json(&i.settings),
                 })
             }
             Role::Policy => {

@@ -1,6 +1,9 @@
 //! Data for the conformance suites: which inputs to try and the tolerances, from a TOML file
 //! (`--cases FILE`) or the built-in `default_cases.toml`. Every field is optional.
 
+use crate::bindings::cost::CostContext;
+use crate::bindings::policy::PolicyContext;
+use crate::bindings::types::Gaussian;
 use serde::Deserialize;
 
 /// All suites' case data.
@@ -35,6 +38,43 @@ pub struct Context {
     pub initial_cov: Vec<f64>,
     #[serde(default)]
     pub target: Option<Vec<f64>>,
+    /// The contexts a plant's task gives (set when the suite takes them from a plant).
+    #[serde(skip)]
+    pub from_plant: Option<(PolicyContext, CostContext)>,
+}
+
+impl Context {
+    fn task(&self) -> crate::task::Task {
+        let d = self.state_dim as usize;
+        crate::task::Task::plain(
+            self.target.clone().unwrap_or_else(|| vec![0.0; d]),
+            vec![0.1; d],
+            self.control_min.len(),
+        )
+    }
+
+    /// The policy's context: a plant's, or the case data's (no angles, scales 1).
+    pub fn policy(&self) -> PolicyContext {
+        if let Some((p, _)) = &self.from_plant {
+            return p.clone();
+        }
+        self.task().plain_policy_context(
+            self.control_min.clone(),
+            self.control_max.clone(),
+            Gaussian {
+                mean: self.initial_mean.clone(),
+                cov: self.initial_cov.clone(),
+            },
+        )
+    }
+
+    /// The cost's context: a plant's, or the case data's.
+    pub fn cost(&self) -> CostContext {
+        match &self.from_plant {
+            Some((_, c)) => c.clone(),
+            None => self.task().cost_context(1.0),
+        }
+    }
 }
 
 /// A Gaussian test input: mean (D) and column-major covariance (D x D).

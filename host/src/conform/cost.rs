@@ -2,7 +2,6 @@
 
 use super::policy::fd_verdict;
 use super::{Check, Suite, expect_guest_error, mc, settings_checks};
-use crate::bindings::cost::CostContext;
 use crate::conform::cases::{Cases, Context};
 use crate::plugin::{CostPlugin, LoadError, PluginFile, Runtime, Sandbox};
 use pilco_gauss::fd;
@@ -19,11 +18,8 @@ pub fn suite(
 ) -> Result<Vec<Check>, LoadError> {
     let cc = &cases.cost;
     let cx = plant_ctx.unwrap_or(&cc.context);
-    let ctx = CostContext {
-        state_dim: cx.state_dim,
-        target: cx.target.clone(),
-    };
-    let d = cx.state_dim as usize;
+    let ctx = cx.cost();
+    let d = ctx.state_dim as usize;
     let mut s = Suite::new();
     let mut c = CostPlugin::new(rt, file, sandbox.clone())?;
     let info0 = c.info().clone();

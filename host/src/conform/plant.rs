@@ -14,13 +14,19 @@ pub fn context_from_plant(
 ) -> Result<Context, LoadError> {
     let p = PlantPlugin::new(rt, file, sandbox.clone())?;
     let i = p.info();
+    let task = crate::task::Task::from_info(i).map_err(|detail| LoadError::BadDescription {
+        path: file.path.clone(),
+        detail,
+    })?;
+    let pc = task.policy_context(i);
     Ok(Context {
-        state_dim: i.state.len() as u32,
+        state_dim: pc.state_dim,
         control_min: i.control_min.clone(),
         control_max: i.control_max.clone(),
-        initial_mean: i.initial_state.mean.clone(),
-        initial_cov: i.initial_state.cov.clone(),
-        target: i.target.clone(),
+        initial_mean: pc.initial_state.mean.clone(),
+        initial_cov: pc.initial_state.cov.clone(),
+        target: Some(pc.target.clone()),
+        from_plant: Some((pc, task.cost_context(1.0))),
     })
 }
 

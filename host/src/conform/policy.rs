@@ -1,27 +1,12 @@
 //! Conformance suite of the `policy` interface.
 
 use super::{Check, Suite, expect_guest_error, mc, settings_checks};
-use crate::bindings::policy::PolicyContext;
-use crate::bindings::types::Gaussian;
 use crate::conform::cases::{Cases, Context, GaussianCase, Numerics};
 use crate::plugin::{LoadError, PluginFile, PolicyPlugin, Runtime, Sandbox};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, Moments, fd};
 use std::cell::RefCell;
 use std::sync::Arc;
-
-pub(crate) fn policy_context(c: &Context) -> PolicyContext {
-    PolicyContext {
-        state_dim: c.state_dim,
-        control_min: c.control_min.clone(),
-        control_max: c.control_max.clone(),
-        initial_state: Gaussian {
-            mean: c.initial_mean.clone(),
-            cov: c.initial_cov.clone(),
-        },
-        target: c.target.clone(),
-    }
-}
 
 /// vec([M; S; C]) of policy moments.
 fn flat(mo: &Moments) -> Vec<f64> {
@@ -145,7 +130,7 @@ pub fn suite(
 ) -> Result<Vec<Check>, LoadError> {
     let pc = &cases.policy;
     let cx = plant_ctx.unwrap_or(&pc.context);
-    let ctx = policy_context(cx);
+    let ctx = cx.policy();
     let (d, u) = (cx.state_dim as usize, cx.control_min.len());
     let mut s = Suite::new();
     let mut p = PolicyPlugin::new(rt, file, sandbox.clone())?;

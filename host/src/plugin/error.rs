@@ -30,7 +30,7 @@ impl Role {
         }
     }
 
-    /// The fully qualified export name, e.g. `pilco:plugin/plant@0.2.0`.
+    /// The fully qualified export name, e.g. `pilco:plugin/plant@0.3.0`.
     pub fn export_name(self) -> String {
         format!(
             "{}/{}@{}",

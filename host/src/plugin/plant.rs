@@ -53,9 +53,7 @@ pub fn check_info(info: &PlantInfo) -> Result<(), String> {
         }
     }
     validate::gaussian("describe().initial-state", &info.initial_state, d)?;
-    if let Some(t) = &info.target {
-        validate::vector("describe().target", t, d)?;
-    }
+    crate::task::Task::from_info(info)?;
     if info.horizon == 0 || info.horizon > MAX_HORIZON {
         return Err(format!(
             "describe().horizon must be in 1..={MAX_HORIZON}, got {}",

@@ -2,8 +2,8 @@
 //! wrong type is an error naming it (with its line). The `[plant]`, `[policy]` and `[cost]`
 //! tables are handed to the plugins as settings, which check their own keys.
 
-use crate::gp::{GpConfig, TrainConfig};
 use crate::plugin::Sandbox;
+use pilco_core::gp::{GpConfig, TrainConfig};
 use serde::{Deserialize, Serialize};
 
 /// The whole configuration of a study.
@@ -46,9 +46,13 @@ pub struct Learning {
     pub max_iters: usize,
     /// Largest number of J + dJ/dθ evaluations per policy optimisation.
     pub max_evals: usize,
-    /// Cost settings for a warm-up optimisation (with half the evaluations) before the real one,
-    /// used while the policy has not yet reached the target region: a wide cost has gradients
-    /// where a narrow one is flat. Empty: no warm-up.
+    /// The warm-up stage: while the policy has not yet reached the target region, a first
+    /// optimisation (with half the evaluations) runs under a wider cost — the task's scales in
+    /// the cost's context multiplied by this factor — because a narrow cost is flat far from the
+    /// target. 1: no warm-up. In [1, 100].
+    pub warmup_scale: f64,
+    /// Cost settings over `[cost]` for the warm-up stage (for a cost that does not widen with its
+    /// context's scales); a non-empty table turns the warm-up on even at `warmup-scale = 1`.
     pub warmup_cost: toml::Table,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
@@ -75,10 +79,11 @@ pub struct GpSection {
 }
 
 /// The target region used for `steps_to_target` and `settle_step`.
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Default)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
 pub struct TargetRegion {
-    /// Half-widths per state entry: in the region when |x_d − target_d| <= tolerance[d].
+    /// Half-widths per state entry: in the region when |x_d − target_d| <= tolerance[d]
+    /// (angles: around the circle). Empty: the plant's declared tolerance.
     pub tolerance: Vec<f64>,
 }
 
@@ -123,8 +128,6 @@ pub struct SandboxSection {
 
 impl Default for StudyConfig {
     fn default() -> Self {
-        let mut cost = toml::Table::new();
-        cost.insert("width".into(), toml::Value::Float(DEFAULT_WIDTH));
         StudyConfig {
             seed: 1,
             random_episodes: 1,
@@ -132,7 +135,7 @@ impl Default for StudyConfig {
             init_policy: None,
             plant: toml::Table::new(),
             policy: toml::Table::new(),
-            cost,
+            cost: toml::Table::new(),
             learning: Learning::default(),
             gp: GpSection::default(),
             target_region: TargetRegion::default(),
@@ -142,21 +145,18 @@ impl Default for StudyConfig {
     }
 }
 
-/// The saturating cost's default width in the study (see the README for the choice).
-pub const DEFAULT_WIDTH: f64 = 0.5;
-/// The width of the warm-up cost.
-pub const DEFAULT_WARMUP_WIDTH: f64 = 1.5;
+/// The warm-up's default factor on the task's scales (see the README for the choice).
+pub const DEFAULT_WARMUP_SCALE: f64 = 3.0;
 
 impl Default for Learning {
     fn default() -> Self {
-        let mut warmup_cost = toml::Table::new();
-        warmup_cost.insert("width".into(), toml::Value::Float(DEFAULT_WARMUP_WIDTH));
         Learning {
             horizon: 0,
             gamma: 1.0,
             max_iters: 100,
             max_evals: 150,
-            warmup_cost,
+            warmup_scale: DEFAULT_WARMUP_SCALE,
+            warmup_cost: toml::Table::new(),
             use_aborted: false,
         }
     }
@@ -174,14 +174,6 @@ impl Default for GpSection {
             ls: t.ls,
             sparse_above: g.sparse_above,
             inducing: g.inducing,
-        }
-    }
-}
-
-impl Default for TargetRegion {
-    fn default() -> Self {
-        TargetRegion {
-            tolerance: vec![0.1, 0.3],
         }
     }
 }
@@ -309,6 +301,7 @@ impl StudyConfig {
         let l = &self.learning;
         int("learning.horizon", l.horizon as u64, 0, 10_000)?;
         real("learning.gamma", l.gamma, 0.0, 1.0, false)?;
+        real("learning.warmup-scale", l.warmup_scale, 1.0, 100.0, true)?;
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
         let g = &self.gp;
@@ -341,7 +334,7 @@ impl StudyConfig {
             (
                 "target-region.tolerance",
                 &self.target_region.tolerance,
-                false,
+                true,
             ),
             ("stabilizer.radius", &self.stabilizer.radius, true),
             ("stabilizer.q", &self.stabilizer.q, true),
@@ -352,7 +345,7 @@ impl StudyConfig {
                     v.len(),
                     named(),
                     if may_be_empty {
-                        "; leave it empty for the default"
+                        "; leave it out for the plant's default"
                     } else {
                         ""
                     }
@@ -360,6 +353,11 @@ impl StudyConfig {
             }
         }
         Ok(())
+    }
+
+    /// Whether the warm-up stage runs (while the target has not been reached).
+    pub fn warmup_enabled(&self) -> bool {
+        self.learning.warmup_scale > 1.0 || !self.learning.warmup_cost.is_empty()
     }
 
     /// The GP settings.

@@ -165,21 +165,14 @@ impl Episode {
     }
 }
 
-/// In the region: |x_d − target_d| <= tol_d for every d.
-pub fn in_region(x: &[f64], target: &[f64], tol: &[f64]) -> bool {
-    x.iter()
-        .zip(target)
-        .zip(tol)
-        .all(|((x, t), e)| (x - t).abs() <= *e)
-}
-
-/// (first step in the region, first step from which it stays there).
+/// (first step in the region, first step from which it stays there); the region is the task's
+/// target ± `tol` (angles around the circle).
 pub fn region_steps(
     states: &[Vec<f64>],
-    target: &[f64],
+    task: &crate::task::Task,
     tol: &[f64],
 ) -> (Option<usize>, Option<usize>) {
-    let inside: Vec<bool> = states.iter().map(|x| in_region(x, target, tol)).collect();
+    let inside: Vec<bool> = states.iter().map(|x| task.in_region(x, tol)).collect();
     let first = inside.iter().position(|b| *b);
     let settle = match inside.iter().rposition(|b| !*b) {
         None => Some(0),
@@ -240,7 +233,10 @@ mod tests {
     #[test]
     fn region_metrics() {
         let s = |v: &[f64]| v.iter().map(|x| vec![*x, 0.0]).collect::<Vec<_>>();
-        let (t, tol) = ([5.0, 0.0], [0.1, 0.3]);
+        let (t, tol) = (
+            crate::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1),
+            [0.1, 0.3],
+        );
         assert_eq!(
             region_steps(&s(&[0.0, 4.95, 5.2, 5.05, 5.0]), &t, &tol),
             (Some(1), Some(3))

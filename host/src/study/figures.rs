@@ -517,7 +517,7 @@ pub fn write_all(study: &Study) -> Result<()> {
                 }
             })
             .unwrap_or_default(),
-        target: study.target.clone(),
+        target: study.task.target.clone(),
         tol: study.cfg.target_region.tolerance.clone(),
         optimum: study.optimum.as_ref().and_then(|o| {
             super::optimum::continuous(&o.params)

@@ -11,6 +11,7 @@ use super::summary::{self, OptimumSummary, RegionSummary, Summary};
 use super::transfer::InitPolicy;
 use crate::bindings::plant::PlantInfo;
 use crate::plugin::{CostPlugin, PlantPlugin, PolicyPlugin};
+use crate::task::Task;
 use anyhow::{Context, Result, bail};
 use pilco_gauss::DMatrix;
 use pilco_gauss::rng::Rng;
@@ -33,8 +34,11 @@ pub struct Study {
     pub policy: PolicyPlugin,
     pub cost: CostPlugin,
     pub info: PlantInfo,
+    /// The plant's task (layout, target, scales).
+    pub task: Task,
+    /// The target region's half-widths in force.
+    pub tolerance: Vec<f64>,
     pub horizon: usize,
-    pub target: Vec<f64>,
     pub episodes: Vec<Episode>,
     /// Episodes cut short (kept in `aborted/`).
     pub aborted: Vec<Episode>,
@@ -58,8 +62,8 @@ impl Study {
             .map(|e| e.truth.is_some())
             .unwrap_or(true);
         RegionSummary {
-            target: self.target.clone(),
-            tolerance: self.cfg.target_region.tolerance.clone(),
+            target: self.task.target.clone(),
+            tolerance: self.tolerance.clone(),
             measured_on: if truth { "truth" } else { "observation" }.into(),
         }
     }
@@ -75,10 +79,11 @@ impl Study {
         )
     }
 
-    /// Transitions of all episodes: inputs [x_t, u_t] and targets x_{t+1} − x_t.
+    /// Transitions of all episodes as the model learns them (see `pilco_core::predict::Layout::transition`):
+    /// inputs [model inputs of x_t, u_t], targets the change (or the next value) of each entry.
     pub(super) fn data(&self) -> (DMatrix<f64>, DMatrix<f64>) {
-        let d = self.info.state.len();
-        let u = self.info.control.len();
+        let layout = &self.task.layout;
+        let d = layout.d;
         let extra: &[Episode] = if self.cfg.learning.use_aborted {
             &self.aborted
         } else {
@@ -86,17 +91,19 @@ impl Study {
         };
         let all: Vec<&Episode> = self.episodes.iter().chain(extra).collect();
         let n: usize = all.iter().map(|e| e.learnable()).sum();
-        let mut x = DMatrix::zeros(n, d + u);
+        let nin = layout.model_inputs.len() + layout.u;
+        let mut x = DMatrix::zeros(n, nin);
         let mut y = DMatrix::zeros(n, d);
         let mut r = 0;
         for e in all {
             for t in 0..e.learnable() {
-                for k in 0..d {
-                    x[(r, k)] = e.states[t][k];
-                    y[(r, k)] = e.states[t + 1][k] - e.states[t][k];
+                let (input, target) =
+                    layout.transition(&e.states[t], &e.controls[t], &e.states[t + 1]);
+                for (k, v) in input.iter().enumerate() {
+                    x[(r, k)] = *v;
                 }
-                for k in 0..u {
-                    x[(r, d + k)] = e.controls[t][k];
+                for (k, v) in target.iter().enumerate() {
+                    y[(r, k)] = *v;
                 }
                 r += 1;
             }
@@ -109,7 +116,7 @@ impl Study {
         if !s.enabled {
             return None;
         }
-        let tol = &self.cfg.target_region.tolerance;
+        let tol = &self.tolerance;
         let radius: Vec<f64> = if s.radius.is_empty() {
             tol.iter().map(|t| 2.0 * t).collect()
         } else {
@@ -132,7 +139,7 @@ impl Study {
             &xs,
             &us,
             &nx,
-            &self.target,
+            &self.task.target,
             &q,
             s.r,
             &radius,
@@ -177,7 +184,7 @@ impl Study {
                     (Some(_), Some(u)) => (u, true),
                     (Some(p), None) => (
                         self.policy
-                            .act(p, &x)
+                            .act(p, &self.task.layout.policy_input(&x))
                             .with_context(|| format!("step {t}"))?,
                         false,
                     ),
@@ -218,7 +225,7 @@ impl Study {
         // episode an aborted one (saved with the costs computed so far), not a lost one.
         let mut costs = Vec::with_capacity(states.len());
         for (t, x) in states.iter().enumerate() {
-            match self.cost.eval(x) {
+            match self.cost.eval(&self.task.layout.augment(x)) {
                 Ok(c) => costs.push(c),
                 Err(e) => {
                     if aborted.is_none() {
@@ -232,8 +239,7 @@ impl Study {
             }
         }
         let measured = truth.as_ref().unwrap_or(&states);
-        let (steps_to_target, settle_step) =
-            region_steps(measured, &self.target, &self.cfg.target_region.tolerance);
+        let (steps_to_target, settle_step) = region_steps(measured, &self.task, &self.tolerance);
         Ok(Episode {
             index,
             controller,

@@ -2,19 +2,19 @@
 //! reopening one to resume (refusing plugins that changed since), and taking over a policy
 //! from another run (`init-policy`).
 
-use super::config::{DEFAULT_WIDTH, StudyConfig};
+use super::config::StudyConfig;
 use super::learn::{PluginPaths, Study};
 use super::optimum::Params;
 use super::runfolder::{Manifest, PluginRecord, RunFolder};
 use super::summary::{self, OptimumSummary};
 use super::transfer::{self, InitPolicy};
-use crate::bindings::cost::CostContext;
 use crate::bindings::plant::PlantInfo;
-use crate::bindings::policy::PolicyContext;
 use crate::plugin::{CostPlugin, PlantPlugin, PolicyPlugin, Runtime};
+use crate::task::Task;
 use anyhow::{Context, Result, anyhow, bail};
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Duration;
 
 pub(super) fn settings(
     table: &toml::Table,
@@ -34,7 +34,7 @@ fn record(file: &crate::plugin::PluginFile, name: &str, version: &str) -> Plugin
 }
 
 /// The study's optimum, if the plant has the double integrator's settings.
-fn optimum_for(info: &PlantInfo, cfg: &StudyConfig) -> Option<OptimumSummary> {
+fn optimum_for(info: &PlantInfo, cfg: &StudyConfig, tolerance: &[f64]) -> Option<OptimumSummary> {
     let get = |key: &str| -> Option<f64> {
         match cfg.plant.get(key) {
             Some(v) => v.as_float().or_else(|| v.as_integer().map(|i| i as f64)),
@@ -56,30 +56,63 @@ fn optimum_for(info: &PlantInfo, cfg: &StudyConfig) -> Option<OptimumSummary> {
         m: get("mass")?,
         c: get("friction")?,
         u_max: info.control_max[0],
-        length: info.target.as_ref()?[0],
+        length: info.task.target[0],
         dt: info.dt,
     };
-    let tol = [
-        *cfg.target_region.tolerance.first()?,
-        *cfg.target_region.tolerance.get(1)?,
-    ];
+    let tol = [*tolerance.first()?, *tolerance.get(1)?];
     summary::optimum(params, tol)
 }
 
+/// What `setup` makes of a configuration: the configured plugins and the plant's task.
+pub(super) struct Setup {
+    pub plant: PlantPlugin,
+    pub policy: PolicyPlugin,
+    pub cost: CostPlugin,
+    pub info: PlantInfo,
+    pub task: Task,
+    pub horizon: usize,
+    /// The target region in force: `[target-region] tolerance`, else the plant's.
+    pub tolerance: Vec<f64>,
+}
+
+/// Margin the host adds to the `reset` time a plant declares.
+pub const RESET_MARGIN: Duration = Duration::from_secs(2);
+
+/// The time limit of the plant's `reset`: the plant's declared `reset-limit-ms` plus a margin,
+/// at least the per-call limit; `[sandbox.plant] reset-timeout-ms`, if given, must allow it.
+fn reset_limit(cfg: &StudyConfig, info: &PlantInfo) -> Result<Option<Duration>> {
+    let sb = &cfg.sandbox.plant;
+    let declared = Duration::from_millis(info.reset_limit_ms as u64);
+    let needed = declared + RESET_MARGIN;
+    if sb.reset_timeout_ms > 0 {
+        let given = Duration::from_millis(sb.reset_timeout_ms);
+        if info.reset_limit_ms > 0 && given < needed {
+            bail!(
+                "[sandbox.plant] reset-timeout-ms = {} is below what plant `{}` declares a reset may take (reset-limit-ms = {}, plus the host's {} ms margin); raise it to at least {}, or leave it out",
+                sb.reset_timeout_ms,
+                info.name,
+                info.reset_limit_ms,
+                RESET_MARGIN.as_millis(),
+                needed.as_millis()
+            );
+        }
+        return Ok(Some(given));
+    }
+    if info.reset_limit_ms == 0 {
+        return Ok(None);
+    }
+    let per_call = Duration::from_millis(sb.timeout_ms);
+    Ok(Some(needed.max(per_call)))
+}
+
 impl Study {
-    /// Load and configure the plugins for `cfg`.
+    /// Load and configure the plugins for `cfg`: the plant first, then the policy and the cost
+    /// with the contexts its task gives (no setting is passed to any plugin by name).
     pub(super) fn setup(
         rt: &Arc<Runtime>,
         cfg: &StudyConfig,
         paths: &PluginPaths,
-    ) -> Result<(
-        PlantPlugin,
-        PolicyPlugin,
-        CostPlugin,
-        PlantInfo,
-        usize,
-        Vec<f64>,
-    )> {
+    ) -> Result<Setup> {
         let sb =
             |s: &super::config::SandboxConfig, role| s.sandbox(role).map_err(anyhow::Error::msg);
         let file = rt.load(&paths.plant)?;
@@ -88,80 +121,77 @@ impl Study {
         let info = plant
             .configure(&settings(&cfg.plant, "plant")?)
             .context("configuring the plant from [plant]")?;
+        if let Some(limit) = reset_limit(cfg, &info)? {
+            plant.set_limit("reset", limit);
+        }
+        let task = Task::from_info(&info).map_err(anyhow::Error::msg)?;
         let d = info.state.len();
         let horizon = if cfg.learning.horizon > 0 {
             cfg.learning.horizon
         } else {
             info.horizon
         } as usize;
-        let target: Vec<f64> = match (cfg.cost.get("target"), &info.target) {
-            (Some(toml::Value::Array(a)), _) => a
-                .iter()
-                .map(|v| {
-                    v.as_float()
-                        .or_else(|| v.as_integer().map(|i| i as f64))
-                        .unwrap_or(f64::NAN)
-                })
-                .collect(),
-            (_, Some(t)) => t.clone(),
-            _ => bail!(
-                "plant `{}` defines no target state; give one as [cost] target = [...]",
-                info.name
-            ),
+        cfg.validate_for(d, &task.names)
+            .map_err(anyhow::Error::msg)?;
+        let tolerance = if cfg.target_region.tolerance.is_empty() {
+            task.tolerance.clone()
+        } else {
+            cfg.target_region.tolerance.clone()
         };
-        if target.len() != d {
-            bail!(
-                "the target has {} entries but the plant's state has {d}",
-                target.len()
-            );
-        }
-        let names: Vec<String> = info.state.iter().map(|v| v.name.clone()).collect();
-        cfg.validate_for(d, &names).map_err(anyhow::Error::msg)?;
         let pfile = rt.load(&paths.policy)?;
         pfile.expect_role(crate::plugin::Role::Policy)?;
         let mut policy = PolicyPlugin::new(rt, &pfile, sb(&cfg.sandbox.policy, "policy")?)?;
-        let ctx = PolicyContext {
-            state_dim: d as u32,
-            control_min: info.control_min.clone(),
-            control_max: info.control_max.clone(),
-            initial_state: info.initial_state.clone(),
-            target: Some(target.clone()),
-        };
         policy
-            .configure(&ctx, &settings(&cfg.policy, "policy")?)
+            .configure(
+                &task.policy_context(&info),
+                &settings(&cfg.policy, "policy")?,
+            )
             .context("configuring the policy from [policy]")?;
         let cfile = rt.load(&paths.cost)?;
         cfile.expect_role(crate::plugin::Role::Cost)?;
         let mut cost = CostPlugin::new(rt, &cfile, sb(&cfg.sandbox.cost, "cost")?)?;
-        let mut ctable = cfg.cost.clone();
-        if !ctable.contains_key("width") && cost.info().settings.iter().any(|s| s.key == "width") {
-            ctable.insert("width".into(), toml::Value::Float(DEFAULT_WIDTH));
-        }
-        let cctx = CostContext {
-            state_dim: d as u32,
-            target: Some(target.clone()),
-        };
-        if !cfg.learning.warmup_cost.is_empty() {
-            // the warm-up's settings are checked by the cost plugin now, not found wrong (or
-            // silently skipped) episodes later
-            let mut warm = ctable.clone();
+        if cfg.warmup_enabled() {
+            // the warm-up's configuration is checked by the cost plugin now, not found wrong
+            // (or silently skipped) episodes later
+            let mut warm = cfg.cost.clone();
             warm.extend(cfg.learning.warmup_cost.clone());
-            cost.configure(&cctx, &settings(&warm, "learning.warmup-cost")?)
-                .context("checking [learning] warmup-cost (cost settings over [cost])")?;
+            cost.configure(
+                &task.cost_context(cfg.learning.warmup_scale),
+                &settings(&warm, "learning.warmup-cost")?,
+            )
+            .context("checking the warm-up cost ([cost] with [learning] warmup-cost over it)")?;
         }
-        cost.configure(&cctx, &settings(&ctable, "cost")?)
+        cost.configure(&task.cost_context(1.0), &settings(&cfg.cost, "cost")?)
             .context("configuring the cost from [cost]")?;
-        Ok((plant, policy, cost, info, horizon, target))
+        Ok(Setup {
+            plant,
+            policy,
+            cost,
+            info,
+            task,
+            horizon,
+            tolerance,
+        })
     }
 
     /// Start a new study in `dir`.
     pub fn create(
         rt: &Arc<Runtime>,
-        cfg: StudyConfig,
+        mut cfg: StudyConfig,
         paths: &PluginPaths,
         dir: &Path,
     ) -> Result<Self> {
-        let (plant, policy, cost, info, horizon, target) = Self::setup(rt, &cfg, paths)?;
+        let Setup {
+            plant,
+            policy,
+            cost,
+            info,
+            task,
+            horizon,
+            tolerance,
+        } = Self::setup(rt, &cfg, paths)?;
+        // the run's configuration records the region it measures
+        cfg.target_region.tolerance = tolerance.clone();
         let manifest = Manifest {
             host_version: env!("CARGO_PKG_VERSION").into(),
             wit_package: format!("{}@{}", crate::bindings::PACKAGE, crate::bindings::VERSION),
@@ -187,7 +217,7 @@ impl Study {
         if let Some(p) = &init_policy {
             folder.write_json(transfer::FILE, p)?;
         }
-        let optimum = optimum_for(&info, &cfg);
+        let optimum = optimum_for(&info, &cfg, &tolerance);
         Ok(Study {
             cfg,
             folder,
@@ -195,8 +225,9 @@ impl Study {
             policy,
             cost,
             info,
+            task,
+            tolerance,
             horizon,
-            target,
             episodes: Vec::new(),
             aborted: Vec::new(),
             init_policy,
@@ -235,14 +266,22 @@ impl Study {
                 );
             }
         }
-        let (plant, policy, cost, info, horizon, target) = Self::setup(rt, &cfg, &paths)?;
+        let Setup {
+            plant,
+            policy,
+            cost,
+            info,
+            task,
+            horizon,
+            tolerance,
+        } = Self::setup(rt, &cfg, &paths)?;
         let episodes = folder.load_episodes()?;
         let aborted = folder.load_aborted()?;
         let init_policy = InitPolicy::load(&folder)?;
         if let Some(p) = &init_policy {
             p.check(&policy.info().name, policy.param_count())?;
         }
-        let optimum = optimum_for(&info, &cfg);
+        let optimum = optimum_for(&info, &cfg, &tolerance);
         Ok(Study {
             cfg,
             folder,
@@ -250,8 +289,9 @@ impl Study {
             policy,
             cost,
             info,
+            task,
+            tolerance,
             horizon,
-            target,
             episodes,
             aborted,
             init_policy,

@@ -2,14 +2,12 @@
 //! predicted long-term cost J(p) with L-BFGS on analytic gradients (first under the warm-up cost
 //! while the target has not been reached, then under the configured cost).
 
-use super::config::DEFAULT_WIDTH;
 use super::episode::{Controller, Learned};
 use super::learn::Study;
 use super::open::settings;
-use crate::bindings::cost::CostContext;
-use crate::optim::{LbfgsParams, minimize};
-use crate::pilco::{Dynamics, value};
 use anyhow::{Context, Result, anyhow};
+use pilco_core::optim::{LbfgsParams, minimize};
+use pilco_core::predict::{Dynamics, value};
 use pilco_gauss::{DMatrix, DVector};
 use std::io::{IsTerminal, Write};
 use std::time::Instant;
@@ -19,25 +17,28 @@ impl Study {
     pub(super) fn learn(&mut self, index: u32) -> Result<Learned> {
         let d = self.info.state.len();
         let (x, y) = self.data();
-        let names: Vec<String> = self
-            .info
-            .state
+        let layout = &self.task.layout;
+        let names: Vec<String> = layout
+            .model_inputs
             .iter()
-            .chain(&self.info.control)
-            .map(|v| v.name.clone())
+            .map(|&i| self.task.entries[i].name.clone())
+            .chain(self.info.control.iter().map(|v| v.name.clone()))
             .collect();
-        let outs: Vec<String> = self
-            .info
-            .state
-            .iter()
-            .map(|v| format!("change of {}", v.name))
+        let outs: Vec<String> = (0..d)
+            .map(|k| {
+                if layout.differences.contains(&k) {
+                    format!("change of {}", self.task.names[k])
+                } else {
+                    format!("next {}", self.task.names[k])
+                }
+            })
             .collect();
-        crate::gp::check_data(&x, &y, &names, &outs)?;
+        pilco_core::gp::check_data(&x, &y, &names, &outs)?;
         let last = self.episodes.iter().rev().find_map(|e| e.learned.as_ref());
-        let nin = d + self.info.control.len();
+        let nin = names.len();
         let warm = last.map(|l| DMatrix::from_column_slice(nin + 2, d, &l.gp_hyp));
         let t_gp = Instant::now();
-        let (gp, rep) = crate::gp::fit(&x, &y, warm.as_ref(), &self.cfg.gp_config())
+        let (gp, rep) = pilco_core::gp::fit(&x, &y, warm.as_ref(), &self.cfg.gp_config())
             .map_err(|e| anyhow!("training the GP model for episode {index}: {e}"))?;
         let gp_seconds = t_gp.elapsed().as_secs_f64();
         let dynamics = Dynamics { gp };
@@ -61,8 +62,8 @@ impl Study {
             .find(|e| e.controller != Controller::Random)
             .and_then(|e| e.steps_to_target)
             .is_some();
-        // (its keys were checked against the cost plugin when the study was set up)
-        let warmup = !self.cfg.learning.warmup_cost.is_empty() && !reached;
+        // (its configuration was checked against the cost plugin when the study was set up)
+        let warmup = self.cfg.warmup_enabled() && !reached;
         let mut start = start;
         let mut j_start = f64::NAN;
         if warmup {
@@ -94,6 +95,7 @@ impl Study {
             &out.x,
             &m0,
             &s0,
+            &self.task.layout,
             &dynamics,
             &mut self.policy,
             &mut self.cost,
@@ -136,30 +138,23 @@ impl Study {
         Ok(learned)
     }
 
-    /// (Re)configure the cost plugin with [cost], plus `learning.warmup-cost` over it if `warmup`.
+    /// (Re)configure the cost plugin: for the warm-up, with the task's scales widened by
+    /// `learning.warmup-scale` and `learning.warmup-cost` over `[cost]`; else with `[cost]`.
     fn configure_cost(&mut self, warmup: bool) -> Result<()> {
         let mut table = self.cfg.cost.clone();
-        if !table.contains_key("width")
-            && self.cost.info().settings.iter().any(|s| s.key == "width")
-        {
-            table.insert("width".into(), toml::Value::Float(DEFAULT_WIDTH));
-        }
-        if warmup {
-            for (k, v) in &self.cfg.learning.warmup_cost {
-                table.insert(k.clone(), v.clone());
-            }
-        }
-        let ctx = CostContext {
-            state_dim: self.info.state.len() as u32,
-            target: Some(self.target.clone()),
+        let factor = if warmup {
+            table.extend(self.cfg.learning.warmup_cost.clone());
+            self.cfg.learning.warmup_scale
+        } else {
+            1.0
         };
         let what = if warmup {
-            "[learning.warmup-cost]"
+            "the warm-up cost ([cost] with [learning] warmup-cost over it)"
         } else {
             "[cost]"
         };
         self.cost
-            .configure(&ctx, &settings(&table, "cost")?)
+            .configure(&self.task.cost_context(factor), &settings(&table, "cost")?)
             .with_context(|| format!("configuring the cost from {what}"))?;
         Ok(())
     }
@@ -176,7 +171,7 @@ impl Study {
         s0: &DMatrix<f64>,
         budget: usize,
         label: &str,
-    ) -> Result<(crate::optim::Outcome, f64)> {
+    ) -> Result<(pilco_core::optim::Outcome, f64)> {
         let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
         let mut last_err: Option<anyhow::Error> = None;
         let prm = LbfgsParams {
@@ -187,10 +182,10 @@ impl Study {
             ..Default::default()
         };
         let tty = !self.quiet && std::io::stderr().is_terminal();
-        let (policy, cost) = (&mut self.policy, &mut self.cost);
+        let (policy, cost, layout) = (&mut self.policy, &mut self.cost, &self.task.layout);
         let mut j_start = f64::NAN;
         let out = minimize(
-            |p, g| match value(p, m0, s0, dynamics, policy, cost, h, gamma, true) {
+            |p, g| match value(p, m0, s0, layout, dynamics, policy, cost, h, gamma, true) {
                 Ok(pred) => {
                     if j_start.is_nan() {
                         j_start = pred.j;
@@ -222,7 +217,7 @@ impl Study {
         if tty {
             eprint!("\r{}\r", " ".repeat(100));
         }
-        if out.stop == crate::optim::Stop::NonFiniteStart {
+        if out.stop == pilco_core::optim::Stop::NonFiniteStart {
             return Err(last_err
                 .unwrap_or_else(|| anyhow!("the objective is not finite at the start"))
                 .context(format!("optimising the policy for episode {index}")));

@@ -110,7 +110,7 @@ impl Lqr {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pilco::synthetic::zoh;
+    use pilco_core::predict::synthetic::zoh;
 
     #[test]
     fn stabilises_the_double_integrator_at_the_target() {

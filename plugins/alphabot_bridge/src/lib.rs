@@ -16,7 +16,6 @@
 
 use alphabot_protocol::{Limits, MAX_LINE, Reply, Request, State};
 use pilco_sdk::prelude::*;
-use pilco_sdk::var;
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::Duration;
@@ -31,6 +30,8 @@ struct Bridge {
     u_max: f64,
     distance: f64,
     initial_std: [f64; 2],
+    scales: [f64; 2],
+    tolerance: [f64; 2],
     conn: Option<Conn>,
     seq: u64,
     last: Option<State>,
@@ -97,6 +98,8 @@ impl Default for Bridge {
             u_max: 2.0,
             distance: 1.3,
             initial_std: [0.005, 0.005],
+            scales: [0.25, 0.25],
+            tolerance: [0.1, 0.1],
             conn: None,
             seq: 0,
             last: None,
@@ -246,14 +249,19 @@ impl Plant for Bridge {
             description: "Waveshare AlphaBot driven through the car daemon (pilco-alphabot/1 over TCP): position travelled \
                           and velocity estimated on the car; the control changes the PWM duty cycle."
                 .into(),
-            state: vec![var("position", "m"), var("velocity", "m/s")],
+            state: vec![
+                state("position", "m", self.scales[0]),
+                state("velocity", "m/s", self.scales[1]),
+            ],
             control: vec![var("duty-change", "")],
             dt: self.dt,
             control_min: vec![-self.u_max],
             control_max: vec![self.u_max],
             initial_state: diag_gaussian(&[0.0, 0.0], &[self.initial_std[0].powi(2), self.initial_std[1].powi(2)]),
-            target: Some(vec![self.distance, 0.0]),
+            task: task(&[self.distance, 0.0], &self.tolerance),
             horizon: self.horizon,
+            // the host gives `reset` as long as the bridge waits for the car to return
+            reset_limit_ms: self.reset_timeout_ms,
             settings: vec![
                 settings::text("address", "127.0.0.1:7777", "host:port of the car daemon (grant it in [sandbox.plant] network)"),
                 settings::text("token", "", "the daemon's pre-shared token, if it has one (16 to 128 printable characters; best given as { file = \"...\" })"),
@@ -264,6 +272,8 @@ impl Plant for Bridge {
                 settings::number("u-max", 2.0, "", "control bound |u| <= u-max; must match the daemon's"),
                 settings::number("distance", 1.3, "m", "start-to-target distance; must match the daemon's track"),
                 settings::numbers("initial-std", &[0.005, 0.005], "m, m/s", "std of the start state for the predictions"),
+                settings::numbers("scales", &[0.25, 0.25], "m, m/s", "the task's characteristic scales [position, velocity], each > 0"),
+                settings::numbers("tolerance", &[0.1, 0.1], "m, m/s", "the target region's half-widths, each > 0 (the car stops with the dead zone holding it)"),
             ],
         }
     }
@@ -301,6 +311,17 @@ impl Plant for Bridge {
             "dt" => self.dt = v.positive()?,
             "u-max" => self.u_max = v.positive()?,
             "distance" => self.distance = v.positive()?,
+            "scales" | "tolerance" => {
+                let s = v.numbers()?;
+                if s.len() != 2 || s.iter().any(|x| !(*x > 0.0)) {
+                    return Err(format!("expected two numbers > 0, got {s:?}"));
+                }
+                if key == "scales" {
+                    self.scales = [s[0], s[1]];
+                } else {
+                    self.tolerance = [s[0], s[1]];
+                }
+            }
             "initial-std" => {
                 let s = v.numbers()?;
                 if s.len() != 2 || s.iter().any(|x| *x < 0.0) {

@@ -8,7 +8,6 @@
 
 use pilco_sdk::gauss::rng::Rng;
 use pilco_sdk::prelude::*;
-use pilco_sdk::var;
 
 #[derive(Clone)]
 struct DoubleIntegrator {
@@ -20,6 +19,9 @@ struct DoubleIntegrator {
     horizon: u32,
     initial: [f64; 2],
     initial_std: [f64; 2],
+    /// The task's scales and target-region tolerance; empty: from the length.
+    scales: Vec<f64>,
+    tolerance: Vec<f64>,
     mass_spread: f64,
     friction_spread: f64,
     process_std: [f64; 2],
@@ -42,6 +44,8 @@ impl Default for DoubleIntegrator {
             horizon: 40,
             initial: [0.0, 0.0],
             initial_std: [0.01, 0.01],
+            scales: Vec::new(),
+            tolerance: Vec::new(),
             mass_spread: 0.04,
             friction_spread: 0.04,
             process_std: [0.0, 0.0],
@@ -74,6 +78,18 @@ pub fn zoh_step(x: [f64; 2], u: f64, m: f64, c: f64, dt: f64) -> [f64; 2] {
     ]
 }
 
+/// Two numbers > 0, or none (the default).
+fn positive_pair(v: &SettingValue) -> Result<Vec<f64>, String> {
+    let xs = v.numbers()?;
+    if xs.is_empty() {
+        return Ok(xs);
+    }
+    if xs.len() != 2 || xs.iter().any(|x| !(*x > 0.0)) {
+        return Err(format!("expected two numbers > 0, got {xs:?}"));
+    }
+    Ok(xs)
+}
+
 fn pair(v: &SettingValue, non_negative: bool) -> Result<[f64; 2], String> {
     let xs = v.numbers()?;
     if xs.len() != 2 {
@@ -91,20 +107,34 @@ fn pair(v: &SettingValue, non_negative: bool) -> Result<[f64; 2], String> {
 impl Plant for DoubleIntegrator {
     fn info(&self) -> PlantInfo {
         let s = &self;
+        // The task scales with the distance: the study's 5 m gives scales 0.5 m, 0.5 m/s and a
+        // target region of ±0.1 m, ±0.3 m/s.
+        let l = s.length.abs().max(1e-3);
+        let scales = if s.scales.is_empty() {
+            vec![l / 10.0; 2]
+        } else {
+            s.scales.clone()
+        };
+        let tolerance = if s.tolerance.is_empty() {
+            vec![l / 50.0, 3.0 * l / 50.0]
+        } else {
+            s.tolerance.clone()
+        };
         PlantInfo {
             name: "double-integrator".into(),
             version: env!("CARGO_PKG_VERSION").into(),
             description: "Point mass on a track with viscous friction, m dv/dt = -c v + u, exact zero-order-hold steps, \
                           optional per-episode mass/friction perturbation and process/observation noise."
                 .into(),
-            state: vec![var("position", "m"), var("velocity", "m/s")],
+            state: vec![state("position", "m", scales[0]), state("velocity", "m/s", scales[1])],
             control: vec![var("force", "N")],
             dt: s.dt,
             control_min: vec![-s.u_max],
             control_max: vec![s.u_max],
             initial_state: diag_gaussian(&s.initial, &[s.initial_std[0].powi(2), s.initial_std[1].powi(2)]),
-            target: Some(vec![s.length, 0.0]),
+            task: task(&[s.length, 0.0], &tolerance),
             horizon: s.horizon,
+            reset_limit_ms: 0,
             settings: vec![
                 settings::number("mass", 0.5, "kg", "nominal mass m, > 0"),
                 settings::number("friction", 0.1, "N s/m", "nominal viscous friction c, >= 0"),
@@ -113,6 +143,8 @@ impl Plant for DoubleIntegrator {
                 settings::number("dt", 0.1, "s", "sampling interval (zero-order hold), > 0"),
                 settings::integer("horizon", 40, "episode length in steps, >= 1"),
                 settings::numbers("initial", &[0.0, 0.0], "m, m/s", "mean initial state [position, velocity]"),
+                settings::numbers("scales", &[], "m, m/s", "the task's characteristic scales [position, velocity], each > 0 (default: L/10 each)"),
+                settings::numbers("tolerance", &[], "m, m/s", "the target region's half-widths, each > 0 (default: L/50, 3L/50)"),
                 settings::numbers("initial-std", &[0.01, 0.01], "m, m/s", "std of the initial state, >= 0"),
                 settings::number("mass-spread", 0.04, "", "per-episode relative perturbation of m, uniform in ±spread, in [0, 0.5]"),
                 settings::number("friction-spread", 0.04, "", "per-episode relative perturbation of c, uniform in ±spread, in [0, 0.5]"),
@@ -145,6 +177,8 @@ impl Plant for DoubleIntegrator {
             }
             "initial" => self.initial = pair(v, false)?,
             "initial-std" => self.initial_std = pair(v, true)?,
+            "scales" => self.scales = positive_pair(v)?,
+            "tolerance" => self.tolerance = positive_pair(v)?,
             "mass-spread" => self.mass_spread = spread(v)?,
             "friction-spread" => self.friction_spread = spread(v)?,
             "process-std" => self.process_std = pair(v, true)?,

@@ -184,7 +184,7 @@ impl Policy for RbfPolicy {
             }
         }
         let m0 = &ctx.initial_state.mean;
-        let target = ctx.target.clone().unwrap_or_else(|| m0.clone());
+        let target = ctx.target.clone();
         let span = (0..d)
             .map(|k| (target[k] - m0[k]).abs())
             .fold(0.0, f64::max)

@@ -3,11 +3,11 @@
 //! held-out steps within its own error bars, the sparse model against the full one, and bad
 //! data refused with errors that name the column.
 
+use pilco_core::gp::train::{Curb, nlml};
+use pilco_core::gp::{GpConfig, check_data, fit};
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, fd};
-use pilco_host::gp::train::{Curb, nlml};
-use pilco_host::gp::{GpConfig, check_data, fit};
 use serde_json::Value;
 
 fn mat(v: &Value) -> DMatrix<f64> {

@@ -2,11 +2,13 @@
 //! Jacobians) chained by a propagate step over the horizon.
 
 pub mod joint;
+pub mod layout;
 pub mod models;
 pub mod propagate;
 pub mod synthetic;
 pub mod value;
 
-pub use models::{CostModel, Dynamics, NativeRbf, NativeSaturating, PolicyModel};
+pub use layout::{Augmented, Layout};
+pub use models::{CostModel, Dynamics, DynamicsModel, NativeRbf, NativeSaturating, PolicyModel};
 pub use propagate::{Step, StepJac, propagate};
 pub use value::{Prediction, value};

@@ -2,11 +2,54 @@
 //! from x0 ~ N(m0, s0) and sum the discounted expected costs,
 //! `J(p) = Σ_{t=1..H} γ^t E[c(x_t)]`, with dJ/dp by forward accumulation of the state
 //! distribution's Jacobians: `dm_t/dp = dm/dm dm_{t-1}/dp + dm/ds ds_{t-1}/dp + dm/dp` (same for s).
+//! The cost sees the augmented state (see [`Layout`]); its Jacobians are chained through the
+//! augmentation back to the state.
 
-use super::models::{CostModel, Dynamics, PolicyModel};
+use super::layout::Layout;
+use super::models::{CostModel, DynamicsModel, PolicyModel};
 use super::propagate::propagate;
 use anyhow::Result;
 use pilco_gauss::{DMatrix, DVector};
+
+/// The expected cost of x ~ N(m, s), its variance, and dE/dm (1 x D), dE/ds (1 x D²).
+pub struct CostAt {
+    pub mean: f64,
+    pub var: f64,
+    pub grad: Option<(DMatrix<f64>, DMatrix<f64>)>,
+}
+
+/// The cost's moments for the state x ~ N(m, s): on the augmented state when the layout has
+/// angles (Jacobians chained through the augmentation), on x itself otherwise.
+pub fn cost_at(
+    cost: &mut dyn CostModel,
+    layout: &Layout,
+    m: &DVector<f64>,
+    s: &DMatrix<f64>,
+    want_jac: bool,
+) -> Result<CostAt> {
+    if layout.angles.is_empty() {
+        let c = cost.expected(m, s, want_jac)?;
+        return Ok(CostAt {
+            mean: c.m[0],
+            var: c.s[(0, 0)],
+            grad: c.jac.map(|j| (j.dm_dm, j.dm_ds)),
+        });
+    }
+    let aug = layout.augment_gaussian(m, s, want_jac);
+    let c = cost.expected(&aug.m, &aug.s, want_jac)?;
+    let grad = match (c.jac, aug.jac) {
+        (Some(cj), Some([mdm, mds, sdm, sds])) => Some((
+            &cj.dm_dm * &mdm + &cj.dm_ds * &sdm,
+            &cj.dm_dm * &mds + &cj.dm_ds * &sds,
+        )),
+        _ => None,
+    };
+    Ok(CostAt {
+        mean: c.m[0],
+        var: c.s[(0, 0)],
+        grad,
+    })
+}
 
 /// The predicted trajectory and cost.
 #[derive(Clone, Debug)]
@@ -31,7 +74,8 @@ pub fn value(
     p: &[f64],
     m0: &DVector<f64>,
     s0: &DMatrix<f64>,
-    dynamics: &Dynamics,
+    layout: &Layout,
+    dynamics: &dyn DynamicsModel,
     policy: &mut dyn PolicyModel,
     cost: &mut dyn CostModel,
     horizon: usize,
@@ -44,28 +88,28 @@ pub fn value(
     let mut dmdp = DMatrix::zeros(d, np);
     let mut dsdp = DMatrix::zeros(d * d, np);
     let mut grad = vec![0.0; np];
-    let c0 = cost.expected(&m, &s, false)?;
+    let c0 = cost_at(cost, layout, &m, &s, false)?;
     let mut out = Prediction {
         j: 0.0,
         djdp: None,
         means: vec![m.clone()],
         covs: vec![s.clone()],
-        cost_mean: vec![c0.m[0]],
-        cost_var: vec![c0.s[(0, 0)]],
+        cost_mean: vec![c0.mean],
+        cost_var: vec![c0.var],
         u_mean: Vec::with_capacity(horizon),
         u_cov: Vec::with_capacity(horizon),
     };
     let mut disc = 1.0;
     for _ in 0..horizon {
-        let step = propagate(&m, &s, dynamics, policy, p, want_grad)?;
+        let step = propagate(&m, &s, layout, dynamics, policy, p, want_grad)?;
         disc *= gamma;
-        let c = cost.expected(&step.m, &step.s, want_grad)?;
-        out.j += disc * c.m[0];
+        let c = cost_at(cost, layout, &step.m, &step.s, want_grad)?;
+        out.j += disc * c.mean;
         if let Some(sj) = &step.jac {
             let new_dmdp = &sj.dm_dm * &dmdp + &sj.dm_ds * &dsdp + &sj.dm_dp;
             let new_dsdp = &sj.ds_dm * &dmdp + &sj.ds_ds * &dsdp + &sj.ds_dp;
-            let cj = c.jac.as_ref().expect("cost Jacobians were asked for");
-            let g = (&cj.dm_dm * &new_dmdp + &cj.dm_ds * &new_dsdp) * disc;
+            let (dedm, deds) = c.grad.as_ref().expect("cost Jacobians were asked for");
+            let g = (dedm * &new_dmdp + deds * &new_dsdp) * disc;
             for (gi, v) in grad.iter_mut().zip(g.iter()) {
                 *gi += v;
             }
@@ -74,8 +118,8 @@ pub fn value(
         }
         out.u_mean.push(step.u_mean);
         out.u_cov.push(step.u_cov);
-        out.cost_mean.push(c.m[0]);
-        out.cost_var.push(c.s[(0, 0)]);
+        out.cost_mean.push(c.mean);
+        out.cost_var.push(c.var);
         m = step.m;
         s = step.s;
         out.means.push(m.clone());

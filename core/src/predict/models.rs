@@ -1,8 +1,8 @@
 //! What the propagation needs from a policy, a cost and the dynamics: moments in the block
-//! contract. The plugins implement these traits; so do native versions of the shipped
-//! policy and cost, for tests and benchmarks.
+//! contract. `pilco-host` implements the policy and cost traits for its sandboxed plugins; the
+//! GP model implements the dynamics trait (full or FITC, one moment-matching code); native
+//! versions of the shipped policy and cost serve tests and benchmarks.
 
-use crate::plugin::{CostPlugin, PolicyPlugin};
 use anyhow::Result;
 use pilco_gauss::gp::GpSet;
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
@@ -24,38 +24,6 @@ pub trait PolicyModel {
 /// A cost's moments: `m[0]` = E[c], `s[0]` = Var[c], Jacobians `dm_dm`, `dm_ds` (and `ds_*`).
 pub trait CostModel {
     fn expected(&mut self, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments>;
-}
-
-impl PolicyModel for PolicyPlugin {
-    fn n_params(&self) -> usize {
-        self.param_count()
-    }
-    fn moments(
-        &mut self,
-        p: &[f64],
-        m: &DVector<f64>,
-        s: &DMatrix<f64>,
-        want_jac: bool,
-    ) -> Result<Moments> {
-        Ok(PolicyPlugin::moments(
-            self,
-            p,
-            m.as_slice(),
-            s.as_slice(),
-            want_jac,
-        )?)
-    }
-}
-
-impl CostModel for CostPlugin {
-    fn expected(&mut self, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments> {
-        Ok(CostPlugin::expected(
-            self,
-            m.as_slice(),
-            s.as_slice(),
-            want_jac,
-        )?)
-    }
 }
 
 /// The RBF policy computed natively (the same blocks the plugin uses).
@@ -107,14 +75,31 @@ impl CostModel for NativeSaturating {
     }
 }
 
-/// The learned dynamics: E GPs over [x, u] predicting the state change Δx.
+/// A learned dynamics model: the moments of its outputs (one per state entry: the change or the
+/// next value, see [`super::Layout`]) for a Gaussian input (the model inputs, then the
+/// controls), including the model's own uncertainty, with Jacobians w.r.t. the input's m and s.
+pub trait DynamicsModel {
+    /// Number of inputs (model inputs + controls).
+    fn n_inputs(&self) -> usize;
+    /// Number of outputs (the state dimension).
+    fn n_outputs(&self) -> usize;
+    fn moments(&self, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments>;
+}
+
+/// The learned dynamics: E GPs (full or FITC) over the model inputs and the controls.
 pub struct Dynamics {
     pub gp: GpSet,
 }
 
-impl Dynamics {
-    /// Moments of Δx for [x; u] ~ N(m, s), with the GP's model uncertainty (pilco gp0d).
-    pub fn moments(&self, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments> {
+impl DynamicsModel for Dynamics {
+    fn n_inputs(&self) -> usize {
+        self.gp.d()
+    }
+    fn n_outputs(&self) -> usize {
+        self.gp.e()
+    }
+    /// Moments of the outputs with the GP's model uncertainty (pilco gp0d).
+    fn moments(&self, m: &DVector<f64>, s: &DMatrix<f64>, want_jac: bool) -> Result<Moments> {
         let opt = MomentOptions {
             model_variance: true,
             jacobians: want_jac,

@@ -4,10 +4,10 @@
 //! plugin_calls bench). `cargo bench -p pilco-host --bench objective`.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use pilco_core::gp::{GpConfig, fit};
+use pilco_core::predict::synthetic::{dynamics, policy, transitions};
+use pilco_core::predict::{Layout, NativeSaturating, value};
 use pilco_gauss::{DMatrix, DVector};
-use pilco_host::gp::{GpConfig, fit};
-use pilco_host::pilco::synthetic::{dynamics, policy, transitions};
-use pilco_host::pilco::{NativeSaturating, value};
 use std::hint::black_box;
 
 fn objective(c: &mut Criterion) {
@@ -36,9 +36,20 @@ fn objective(c: &mut Criterion) {
             g.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
                 b.iter(|| {
                     black_box(
-                        value(&p, &m0, &s0, &dyn_, &mut pol, &mut cost, 40, 1.0, true)
-                            .unwrap()
-                            .j,
+                        value(
+                            &p,
+                            &m0,
+                            &s0,
+                            &Layout::plain(2, 1),
+                            &dyn_,
+                            &mut pol,
+                            &mut cost,
+                            40,
+                            1.0,
+                            true,
+                        )
+                        .unwrap()
+                        .j,
                     )
                 })
             });

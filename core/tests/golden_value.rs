@@ -2,10 +2,10 @@
 //! value_propagated.json): every step's predicted state distribution, the per-step Jacobians,
 //! J and dJ/dp.
 
+use pilco_core::predict::{Dynamics, Layout, NativeRbf, NativeSaturating, propagate, value};
 use pilco_gauss::gp::GpSet;
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::{DMatrix, DVector};
-use pilco_host::pilco::{Dynamics, NativeRbf, NativeSaturating, propagate, value};
 use serde_json::Value;
 
 fn load() -> Value {
@@ -72,7 +72,8 @@ fn propagated_steps_match_pilco() {
     for step in g["traj"].as_array().unwrap() {
         let t = step["t"].as_u64().unwrap();
         let (m, s) = (vecd(&step["m_in"]), mat(&step["s_in"]));
-        let out = propagate(&m, &s, &dynamics, &mut policy, &p, true).unwrap();
+        let layout = Layout::plain(m.len(), 1);
+        let out = propagate(&m, &s, &layout, &dynamics, &mut policy, &p, true).unwrap();
         close(
             &format!("t={t} m_next"),
             &DMatrix::from_column_slice(2, 1, out.m.as_slice()),
@@ -104,6 +105,7 @@ fn value_and_gradient_match_pilco() {
         &p,
         &vecd(&g["m0"]),
         &mat(&g["S0"]),
+        &Layout::plain(2, 1),
         &dynamics,
         &mut policy,
         &mut cost,

@@ -1,15 +1,19 @@
-//! One step of the long-term prediction (pilco `propagated.m`): x ~ N(m, s) → u = π(x) →
-//! Δ = f(x, u) → x' = x + Δ, with the joint covariance filled in and the Jacobians of
-//! (m', s') with respect to (m, s) and the policy parameters p.
+//! One step of the long-term prediction (pilco `propagated.m`): x ~ N(m, s) → the augmented
+//! state z = [x; sin, cos of the angles] → u = π(z_poli) → y = f(z_dyni, u) → x' with
+//! x'_a = x_a + y_a for the entries learned as differences and x'_a = y_a for the others, with
+//! the joint covariance filled in and the Jacobians of (m', s') with respect to (m, s) and the
+//! policy parameters p. See [`Layout`] for the index sets.
 //!
-//! Joint vector [x (D); u (U); Δ (D)]. Shapes: `dm_dm` D x D, `ds_dm` D² x D, `dm_ds` D x D²,
-//! `ds_ds` D² x D², `dm_dp` D x P, `ds_dp` D² x P; covariance rows and columns symmetric-split.
+//! Joint vector [x (D); sin/cos (2A); u (U); y (D)]. Shapes: `dm_dm` D x D, `ds_dm` D² x D,
+//! `dm_ds` D x D², `ds_ds` D² x D², `dm_dp` D x P, `ds_dp` D² x P; covariance rows and columns
+//! symmetric-split.
 
 use super::joint::Joint;
-use super::models::{Dynamics, PolicyModel};
+use super::layout::Layout;
+use super::models::{DynamicsModel, PolicyModel};
 use anyhow::{Result, ensure};
 use pilco_gauss::layout::{sym_cols, sym_rows};
-use pilco_gauss::{DMatrix, DVector};
+use pilco_gauss::{DMatrix, DVector, trig};
 
 /// Local Jacobians of one step.
 #[derive(Clone, Debug)]
@@ -60,58 +64,95 @@ pub fn repair_psd(s: &DMatrix<f64>) -> std::borrow::Cow<'_, DMatrix<f64>> {
 pub fn propagate(
     m: &DVector<f64>,
     s: &DMatrix<f64>,
-    dynamics: &Dynamics,
+    layout: &Layout,
+    dynamics: &dyn DynamicsModel,
     policy: &mut dyn PolicyModel,
     p: &[f64],
     want_jac: bool,
 ) -> Result<Step> {
     let s = &*repair_psd(s);
     let d = m.len();
+    ensure!(
+        d == layout.d,
+        "the state has {d} entries, the layout {}",
+        layout.d
+    );
     let np = policy.n_params();
     ensure!(
         p.len() == np,
         "policy parameters have length {}, the policy expects {np}",
         p.len()
     );
-    let pol = policy.moments(p, m, s, want_jac)?;
-    let u = pol.m.len();
+    let d1 = layout.d1();
+    let u = layout.u;
+    let d2 = d1 + u;
+    let f = d2 + d;
     ensure!(
-        dynamics.gp.d() == d + u,
-        "the dynamics GP takes {} inputs, but state + control is {}",
-        dynamics.gp.d(),
-        d + u
+        dynamics.n_inputs() == layout.model_inputs.len() + u,
+        "the dynamics model takes {} inputs, but its inputs and the controls are {}",
+        dynamics.n_inputs(),
+        layout.model_inputs.len() + u
     );
     ensure!(
-        dynamics.gp.e() == d,
-        "the dynamics GP predicts {} outputs, the state has {d}",
-        dynamics.gp.e()
+        dynamics.n_outputs() == d,
+        "the dynamics model predicts {} outputs, the state has {d}",
+        dynamics.n_outputs()
     );
-    let f = 2 * d + u;
     let mut joint = Joint::new(m, s, f, np, want_jac);
-    let xi: Vec<usize> = (0..d).collect();
-    let ui: Vec<usize> = (d..d + u).collect();
-    joint.fill_in(&xi, &ui, &pol, true);
-    let xu: Vec<usize> = (0..d + u).collect();
-    let di: Vec<usize> = (d + u..f).collect();
+    // 1) the angles' sine and cosine
+    if !layout.angles.is_empty() {
+        let ones = vec![1.0; layout.angles.len()];
+        let tr = trig::gtrig(m, s, &layout.angles, &ones, want_jac);
+        let xi: Vec<usize> = (0..d).collect();
+        let ti: Vec<usize> = (d..d1).collect();
+        joint.fill_in(&xi, &ti, &tr, false);
+    }
+    // 2) the control
+    let pi = &layout.policy_inputs;
+    let (mp, sp) = joint.marginal(pi);
+    let pol = policy.moments(p, &mp, &sp, want_jac)?;
+    ensure!(
+        pol.m.len() == u,
+        "the policy returned {} controls, the layout has {u}",
+        pol.m.len()
+    );
+    let ui: Vec<usize> = (d1..d2).collect();
+    joint.fill_in(pi, &ui, &pol, true);
+    // 3) the model's prediction
+    let xu: Vec<usize> = layout.model_inputs.iter().copied().chain(d1..d2).collect();
+    let yi: Vec<usize> = (d2..f).collect();
     let (mxu, sxu) = joint.marginal(&xu);
     let delta = dynamics.moments(&mxu, &sxu, want_jac)?;
-    joint.fill_in(&xu, &di, &delta, false);
-    // x' = x + Δ: entry a of x' is joint entries a and d+u+a.
-    let pick = |a: usize| [a, d + u + a];
-    let m_next = DVector::from_fn(d, |a, _| joint.m[a] + joint.m[d + u + a]);
+    joint.fill_in(&xu, &yi, &delta, false);
+    // 4) x'_a = x_a + y_a (differences) or y_a: the joint entries that make up x'_a
+    let pick = |a: usize| -> Vec<usize> {
+        if layout.differences.contains(&a) {
+            vec![a, d2 + a]
+        } else {
+            vec![d2 + a]
+        }
+    };
+    let m_next = DVector::from_fn(d, |a, _| pick(a).iter().map(|&x| joint.m[x]).sum());
     let mut s_next = DMatrix::zeros(d, d);
     for a in 0..d {
         for b in 0..d {
             s_next[(a, b)] = pick(a)
                 .iter()
-                .flat_map(|&x| pick(b).map(|y| joint.s[(x, y)]))
+                .flat_map(|&x| pick(b).into_iter().map(move |y| (x, y)))
+                .map(|(x, y)| joint.s[(x, y)])
                 .sum();
         }
     }
     let s_next = (&s_next + s_next.transpose()) * 0.5;
     let s_next = repair_psd(&s_next).into_owned();
     let jac = joint.jac.as_ref().map(|jj| {
-        let mrow = |mat: &DMatrix<f64>, a: usize| mat.row(a) + mat.row(d + u + a);
+        let mrow = |mat: &DMatrix<f64>, a: usize| {
+            let mut r = mat.row(0) * 0.0;
+            for x in pick(a) {
+                r += mat.row(x);
+            }
+            r
+        };
         let srow = |mat: &DMatrix<f64>, a: usize, b: usize| {
             let mut r = mat.row(0) * 0.0;
             for x in pick(a) {

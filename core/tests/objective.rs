@@ -2,14 +2,14 @@
 //! policy, the saturating cost): dJ/dθ against finite differences of J, and one propagation
 //! step against Monte Carlo.
 
+use pilco_core::gp::GpConfig;
+use pilco_core::predict::synthetic::policy;
+use pilco_core::predict::{Dynamics, Layout, NativeSaturating, propagate, value};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, fd};
-use pilco_host::gp::GpConfig;
-use pilco_host::pilco::synthetic::policy;
-use pilco_host::pilco::{Dynamics, NativeSaturating, propagate, value};
 
 fn dynamics(n: usize, seed: u64, noise: f64) -> Dynamics {
-    pilco_host::pilco::synthetic::dynamics(
+    pilco_core::predict::synthetic::dynamics(
         n,
         seed,
         noise,
@@ -35,16 +35,39 @@ fn gradient_matches_finite_differences() {
         DVector::from_vec(vec![0.0, 0.0]),
         DMatrix::identity(2, 2) * 1e-4,
     );
-    let pred = value(&p, &m0, &s0, &dynamics, &mut pol, &mut cost, 15, 1.0, true).unwrap();
+    let pred = value(
+        &p,
+        &m0,
+        &s0,
+        &Layout::plain(2, 1),
+        &dynamics,
+        &mut pol,
+        &mut cost,
+        15,
+        1.0,
+        true,
+    )
+    .unwrap();
     let g = pred.djdp.unwrap();
     let ana = DMatrix::from_row_slice(1, p.len(), &g);
     let cell = std::cell::RefCell::new((pol, cost));
     let j = |q: &[f64]| {
         let (pol, cost) = &mut *cell.borrow_mut();
         vec![
-            value(q, &m0, &s0, &dynamics, pol, cost, 15, 1.0, false)
-                .unwrap()
-                .j,
+            value(
+                q,
+                &m0,
+                &s0,
+                &Layout::plain(2, 1),
+                &dynamics,
+                pol,
+                cost,
+                15,
+                1.0,
+                false,
+            )
+            .unwrap()
+            .j,
         ]
     };
     // Step 1e-3: the discrepancy scales as 1/h below it (rounding noise of J ~1e-11), so this
@@ -66,7 +89,7 @@ fn one_step_matches_monte_carlo() {
     let (mut pol, p) = policy(20, 2);
     let m = DVector::from_vec(vec![1.0, 2.0]);
     let s = DMatrix::from_column_slice(2, 2, &[0.01, 0.002, 0.002, 0.02]);
-    let step = propagate(&m, &s, &dynamics, &mut pol, &p, false).unwrap();
+    let step = propagate(&m, &s, &Layout::plain(2, 1), &dynamics, &mut pol, &p, false).unwrap();
     // Monte Carlo: x ~ N(m, s), u = π(x), Δ ~ GP posterior at (x, u).
     let opt = pilco_gauss::gp_moments::MomentOptions {
         model_variance: true,
