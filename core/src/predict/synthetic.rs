@@ -61,3 +61,64 @@ pub fn policy(nb: usize, seed: u64) -> (NativeRbf, Vec<f64>) {
     }
     (NativeRbf::new(c), p)
 }
+
+/// One Euler-integrated step (10 substeps) of pilco's pendulum, state (θ', θ), θ an angle,
+/// hanging at 0: θ'' = (u − b θ' − m g l sin θ / 2) / (m l² / 3), l = 1, m = 1, b = 0.01.
+pub fn pendulum_step(x: [f64; 2], u: f64, dt: f64) -> [f64; 2] {
+    let (l, m, b, g) = (1.0f64, 1.0f64, 0.01f64, 9.82f64);
+    let (mut w, mut th) = (x[0], x[1]);
+    let h = dt / 10.0;
+    for _ in 0..10 {
+        let acc = (u - b * w - m * g * l * th.sin() / 2.0) / (m * l * l / 3.0);
+        th += h * w;
+        w += h * acc;
+    }
+    [w, th]
+}
+
+/// The pendulum's layout: angle θ (entry 1); policy and model see (θ', sin θ, cos θ).
+pub fn pendulum_layout() -> super::Layout {
+    super::Layout::with_angles(2, 1, vec![1])
+}
+
+/// A GP of the pendulum from `n` random transitions (inputs θ', sin θ, cos θ, u; targets the
+/// changes of θ' and θ).
+pub fn pendulum_dynamics(n: usize, seed: u64, noise: f64, cfg: &GpConfig) -> Dynamics {
+    let layout = pendulum_layout();
+    let mut rng = Rng::new(seed);
+    let mut x = DMatrix::zeros(n, 4);
+    let mut y = DMatrix::zeros(n, 2);
+    for i in 0..n {
+        let s = [rng.range(-6.0, 6.0), rng.range(-4.0, 4.0)];
+        let u = rng.range(-2.5, 2.5);
+        let next = pendulum_step(s, u, 0.1);
+        let (input, target) = layout.transition(&s, &[u], &next);
+        for k in 0..4 {
+            x[(i, k)] = input[k];
+        }
+        for k in 0..2 {
+            y[(i, k)] = target[k] + noise * rng.normal();
+        }
+    }
+    let (gp, _) = fit(&x, &y, None, cfg).expect("synthetic pendulum fit");
+    Dynamics { gp }
+}
+
+/// An RBF policy (weights form) over (θ', sin θ, cos θ), u_max = 2.5.
+pub fn pendulum_policy(nb: usize, seed: u64) -> (NativeRbf, Vec<f64>) {
+    let c = RbfController::weights(3, 1, nb, vec![2.5]);
+    let mut rng = Rng::new(seed);
+    let mut p = vec![0.0; c.n_params()];
+    let [_, oi, ot] = c.offsets();
+    p[0] = 2.0f64.ln();
+    p[1] = 0.7f64.ln();
+    p[2] = 0.7f64.ln();
+    for i in 0..nb {
+        let th = rng.range(-3.0, 3.0);
+        p[oi + i] = rng.range(-3.0, 3.0);
+        p[oi + nb + i] = th.sin();
+        p[oi + 2 * nb + i] = th.cos();
+        p[ot + i] = 0.5 * rng.normal();
+    }
+    (NativeRbf::new(c), p)
+}
