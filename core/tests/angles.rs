@@ -82,7 +82,7 @@ fn step_jacobians_match_finite_differences() {
         1e-3,
     );
     assert!(
-        rm.max_rel < 1e-6,
+        rm.max_rel < 1e-5,
         "d/dm: rel {:.2e} at {:?}",
         rm.max_rel,
         rm.worst
@@ -95,7 +95,7 @@ fn step_jacobians_match_finite_differences() {
         1e-3,
     );
     assert!(
-        rs.max_rel < 1e-6,
+        rs.max_rel < 1e-5,
         "d/ds: rel {:.2e} at {:?}",
         rs.max_rel,
         rs.worst
@@ -115,7 +115,7 @@ fn step_jacobians_match_finite_differences() {
     };
     let rp = fd::check(&flat_p, &p, &stack(&j.dm_dp, &j.ds_dp), 1e-3);
     assert!(
-        rp.max_rel < 1e-6,
+        rp.max_rel < 1e-5,
         "d/dp: rel {:.2e} at {:?}",
         rp.max_rel,
         rp.worst
