@@ -8,6 +8,7 @@ pub mod bindings;
 pub mod cli;
 pub mod conform;
 pub mod plugin;
+pub mod scenario;
 pub mod settings;
 pub mod study;
 pub mod task;

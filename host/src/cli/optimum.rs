@@ -1,6 +1,6 @@
 //! `pilco-host optimum`: the time optimum of the double integrator with friction.
 
-use crate::study::optimum::{Params, bounded_min_steps, continuous, deviation_table};
+use crate::scenario::optimum::{Params, bounded_min_steps, continuous, deviation_table};
 use clap::Args;
 
 #[derive(Args, Debug)]
@@ -37,6 +37,7 @@ pub fn run(a: OptimumArgs) -> anyhow::Result<i32> {
         anyhow::bail!("--deviation must be in [0, 0.5], got {}", a.deviation);
     }
     let p = Params {
+        k: 0.0,
         m: a.m,
         c: a.c,
         u_max: a.umax,

@@ -4,7 +4,7 @@
 use crate::bindings::profile::{Breakpoint, ProfileLimits, VelocityProfile};
 use crate::bindings::types::{Setting, SettingValue};
 use crate::plugin::{Cause, ProfilePlugin, Sandbox};
-use crate::study::profile::{
+use crate::scenario::profile::{
     Points, fit_triangle, friction_optimum, max_force, setpoint_count, setpoints, stats,
 };
 use anyhow::{Context, Result, bail};
@@ -77,7 +77,7 @@ pub fn parse_request(text: &str) -> Result<Vec<Setting>> {
 struct Source {
     kind: &'static str,
     points: Points,
-    fit: Option<crate::study::profile::TriangleFit>,
+    fit: Option<crate::scenario::profile::TriangleFit>,
     m: f64,
     c: f64,
     u: f64,
@@ -161,7 +161,8 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
     let src = match (&a.run, a.optimum) {
         (Some(dir), _) => from_run(dir)?,
         (None, true) => {
-            crate::study::optimum::Params {
+            crate::scenario::optimum::Params {
+                k: 0.0,
                 m: a.m,
                 c: a.c,
                 u_max: a.umax,
@@ -281,7 +282,7 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         ),
         opt_pts.clone(),
     ));
-    crate::study::figures::profile_figure(&out_dir, &drawn, a.v_max)?;
+    crate::scenario::figures::profile_figure(&out_dir, &drawn, a.v_max)?;
     let result = json!({
         "source": src.kind, "fit": src.fit, "input": input_row,
         "plant": {"m": src.m, "c": src.c, "u_max": src.u, "length": src.length, "a_max": src.u / src.m},

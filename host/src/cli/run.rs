@@ -106,10 +106,12 @@ fn finish(study: &Study) -> Result<i32> {
             .optimum
             .as_ref()
             .map(|o| {
+                let cont = match (o.t_star, o.t_star_steps) {
+                    (Some(t), Some(n)) => format!("; optimum T* = {t:.4} s ({n:.2} steps)"),
+                    _ => String::new(),
+                };
                 format!(
-                    "; optimum T* = {:.4} s ({:.2} steps), fewest steps into the region {}",
-                    o.t_star,
-                    o.t_star_steps,
+                    "{cont}; fewest steps into the region {}",
                     o.discrete_min_steps_region
                         .map(|n| n.to_string())
                         .unwrap_or("-".into())

@@ -1,13 +1,11 @@
-//! The seed study end to end: configuration, the learning loop, the run folder, the summary,
-//! the time optimum it is compared with, and the figures.
+//! The learning loop end to end, for any plant: configuration, episodes, the run folder, the
+//! summary and the generic figures (what only fits the double integrator is in `scenario`).
 
 pub mod config;
 pub mod episode;
 pub mod figures;
 pub mod learn;
 mod open;
-pub mod optimum;
-pub mod profile;
 pub mod runfolder;
 mod search;
 pub mod stabilizer;

@@ -4,9 +4,8 @@
 
 use super::config::StudyConfig;
 use super::learn::{PluginPaths, Study};
-use super::optimum::Params;
 use super::runfolder::{Manifest, PluginRecord, RunFolder};
-use super::summary::{self, OptimumSummary};
+use super::summary::OptimumSummary;
 use super::transfer::{self, InitPolicy};
 use crate::bindings::plant::PlantInfo;
 use crate::plugin::{CostPlugin, PlantPlugin, PolicyPlugin, Runtime};
@@ -33,34 +32,11 @@ fn record(file: &crate::plugin::PluginFile, name: &str, version: &str) -> Plugin
     }
 }
 
-/// The study's optimum, if the plant has the double integrator's settings.
+/// The optimum, when the scenario module recognises the plant.
 fn optimum_for(info: &PlantInfo, cfg: &StudyConfig, tolerance: &[f64]) -> Option<OptimumSummary> {
-    let get = |key: &str| -> Option<f64> {
-        match cfg.plant.get(key) {
-            Some(v) => v.as_float().or_else(|| v.as_integer().map(|i| i as f64)),
-            None => info
-                .settings
-                .iter()
-                .find(|s| s.key == key)
-                .and_then(|s| match s.default {
-                    crate::bindings::types::SettingValue::Number(x) => Some(x),
-                    crate::bindings::types::SettingValue::Integer(i) => Some(i as f64),
-                    _ => None,
-                }),
-        }
-    };
-    if info.state.len() != 2 || info.control.len() != 1 {
-        return None;
-    }
-    let params = Params {
-        m: get("mass")?,
-        c: get("friction")?,
-        u_max: info.control_max[0],
-        length: info.task.target[0],
-        dt: info.dt,
-    };
+    let params = crate::scenario::detect(info, &cfg.plant)?;
     let tol = [*tolerance.first()?, *tolerance.get(1)?];
-    summary::optimum(params, tol)
+    crate::scenario::summary(params, tol)
 }
 
 /// What `setup` makes of a configuration: the configured plugins and the plant's task.

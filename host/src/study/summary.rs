@@ -1,7 +1,8 @@
 //! `summary.json`: per-episode results next to the time optimum.
 
-use super::episode::{Controller, Episode, bang_bang_switches};
-use super::optimum::{Params, bounded_min_steps, continuous};
+use super::episode::{Controller, Episode};
+pub use crate::scenario::OptimumSummary;
+use crate::scenario::bang_bang::bang_bang_switches;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -14,25 +15,13 @@ pub struct EpisodeSummary {
     pub predicted_cost: Option<f64>,
     pub steps_to_target: Option<usize>,
     pub settle_step: Option<usize>,
-    /// Control saturation switches before reaching the target, and whether the input was
-    /// bang-bang with one switch.
-    pub switches: usize,
-    pub bang_bang: bool,
+    /// For the double integrator's scenario: control saturation switches before reaching the
+    /// target, and whether the input was bang-bang with one switch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switches: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bang_bang: Option<bool>,
     pub wall_s: f64,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct OptimumSummary {
-    pub t_switch: f64,
-    pub t_star: f64,
-    pub peak_speed: f64,
-    /// T* in steps of dt.
-    pub t_star_steps: f64,
-    /// Fewest zero-order-hold steps that reach exactly [L, 0] (zonotope test).
-    pub discrete_min_steps: Option<usize>,
-    /// Fewest steps that reach the target region.
-    pub discrete_min_steps_region: Option<usize>,
-    pub params: Params,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -67,20 +56,6 @@ pub struct Summary {
     pub complete: bool,
 }
 
-/// The optimum for plant parameters, if they make sense.
-pub fn optimum(p: Params, tol: [f64; 2]) -> Option<OptimumSummary> {
-    let o = continuous(&p).ok()?;
-    Some(OptimumSummary {
-        t_switch: o.t_switch,
-        t_star: o.t_star,
-        peak_speed: o.peak_speed,
-        t_star_steps: o.t_star / p.dt,
-        discrete_min_steps: bounded_min_steps(&p, [0.0, 0.0]).ok().flatten(),
-        discrete_min_steps_region: bounded_min_steps(&p, tol).ok().flatten(),
-        params: p,
-    })
-}
-
 /// Build the summary of `episodes`.
 pub fn build(
     episodes: &[Episode],
@@ -93,9 +68,12 @@ pub fn build(
     let eps: Vec<EpisodeSummary> = episodes
         .iter()
         .map(|e| {
-            let u: Vec<f64> = e.controls.iter().map(|c| c[0]).collect();
-            let until = e.steps_to_target.unwrap_or(u.len()).min(u.len());
-            let (switches, bang_bang) = bang_bang_switches(&u, u_bounds.0, u_bounds.1, until, 0.1);
+            // the bang-bang shape is the double integrator's optimum; other plants skip it
+            let shape = optimum.as_ref().map(|_| {
+                let u: Vec<f64> = e.controls.iter().map(|c| c[0]).collect();
+                let until = e.steps_to_target.unwrap_or(u.len()).min(u.len());
+                bang_bang_switches(&u, u_bounds.0, u_bounds.1, until, 0.1)
+            });
             let (gp, opt) = e
                 .learned
                 .as_ref()
@@ -116,8 +94,8 @@ pub fn build(
                 predicted_cost: e.learned.as_ref().map(|l| l.j_final),
                 steps_to_target: e.steps_to_target,
                 settle_step: e.settle_step,
-                switches,
-                bang_bang: e.controller == Controller::Policy && bang_bang,
+                switches: shape.map(|s| s.0),
+                bang_bang: shape.map(|s| e.controller == Controller::Policy && s.1),
                 wall_s: e.wall_seconds,
             }
         })

@@ -142,6 +142,7 @@ pub fn friction_optimum(
     v_max: Option<f64>,
 ) -> Result<(f64, Points, f64), String> {
     let p = super::optimum::Params {
+        k: 0.0,
         m,
         c,
         u_max: u,

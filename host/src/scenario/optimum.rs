@@ -16,7 +16,9 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Plant parameters of the optimum.
+/// Plant parameters of the optimum: `m x'' = −k x − c x' + u`, |u| <= U, rest to rest over L.
+/// The continuous-time optimum is for k = 0 (the double integrator with friction); the
+/// discrete-time minimum for any k >= 0 (with a spring, a mass-spring-damper).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
     pub m: f64,
@@ -24,6 +26,9 @@ pub struct Params {
     pub u_max: f64,
     pub length: f64,
     pub dt: f64,
+    /// Spring constant (N/m); 0 for the double integrator.
+    #[serde(default)]
+    pub k: f64,
 }
 
 /// Most zero-order-hold steps the discrete-time minimum is searched over (the search costs
@@ -38,6 +43,7 @@ impl Params {
         for (name, v, lo, hi, closed) in [
             ("m", self.m, 0.0, 1e6, false),
             ("c", self.c, 0.0, 1e6, true),
+            ("k", self.k, 0.0, 1e6, true),
             ("u-max", self.u_max, 0.0, 1e9, false),
             ("length", self.length, 0.0, 1e9, false),
             ("dt", self.dt, 1e-6, 1e3, true),
@@ -63,8 +69,11 @@ pub fn bounded_min_steps(p: &Params, tol: [f64; 2]) -> Result<Option<usize>, Str
             "the target region's half-widths must be finite and >= 0, got {tol:?}"
         ));
     }
-    let t_star = continuous(p)?.t_star;
-    let steps = t_star / p.dt;
+    // the continuous optimum without the spring estimates the number of steps (a spring that
+    // pulls back takes longer: search up to four times as far)
+    let t_star = continuous(&Params { k: 0.0, ..*p })?.t_star;
+    let factor = if p.k > 0.0 { 4.0 } else { 1.0 };
+    let steps = factor * t_star / p.dt;
     if !(steps <= MAX_STEPS as f64) {
         return Err(format!(
             "the optimum takes about {steps:.0} steps of dt = {} s; the discrete minimum is searched over at most {MAX_STEPS} steps (use a larger dt)",
@@ -105,9 +114,12 @@ fn brake_phase(v1: f64, p: &Params) -> (f64, f64) {
     (v1 / a - (u / c) * tau, tau)
 }
 
-/// The continuous-time optimum (errors name the invalid parameter).
+/// The continuous-time optimum (errors name the invalid parameter); without a spring only.
 pub fn continuous(p: &Params) -> Result<Continuous, String> {
     p.check()?;
+    if p.k != 0.0 {
+        return Err("the closed-form time optimum is for k = 0 (no spring)".into());
+    }
     let dist = |t1: f64| {
         let (x1, v1) = accel_phase(t1, p);
         x1 + brake_phase(v1, p).0
@@ -169,8 +181,28 @@ pub fn optimal_state(t: f64, opt: &Continuous, p: &Params) -> (f64, f64) {
     (x, v)
 }
 
-/// The exact zero-order-hold matrices (A, B) of one step.
+/// The exact zero-order-hold matrices (A, B) of one step: closed form without a spring, the
+/// matrix exponential of the augmented system [[A, B], [0, 0]] dt with one.
 pub fn zoh_matrices(p: &Params) -> ([[f64; 2]; 2], [f64; 2]) {
+    if p.k != 0.0 {
+        let (m, c, k, dt) = (p.m, p.c, p.k, p.dt);
+        let a = nalgebra::Matrix3::new(
+            0.0,
+            dt,
+            0.0, //
+            -k / m * dt,
+            -c / m * dt,
+            dt / m, //
+            0.0,
+            0.0,
+            0.0,
+        );
+        let e = a.exp();
+        return (
+            [[e[(0, 0)], e[(0, 1)]], [e[(1, 0)], e[(1, 1)]]],
+            [e[(0, 2)], e[(1, 2)]],
+        );
+    }
     let (m, c, dt) = (p.m, p.c, p.dt);
     let a = c / m;
     let (phi1, phi2, decay) = if a * dt < 1e-9 {
@@ -230,6 +262,7 @@ pub fn deviation_table(p: &Params, rel: f64) -> Result<Vec<Deviation>, String> {
     for dm in [-rel, 0.0, rel] {
         for dc in [-rel, 0.0, rel] {
             let q = Params {
+                k: p.k,
                 m: p.m * (1.0 + dm),
                 c: p.c * (1.0 + dc),
                 ..*p
@@ -255,6 +288,7 @@ mod tests {
 
     fn study(c: f64) -> Params {
         Params {
+            k: 0.0,
             m: 0.5,
             c,
             u_max: 4.0,

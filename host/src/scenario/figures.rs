@@ -1,136 +1,29 @@
-//! Figures of a run, as the study's Figs. 2–4, each as SVG and PNG in the run folder:
-//! `cost` (actual and predicted cost per episode), `position` (position over time, every
-//! episode, with the time optimum), `phase` (predicted mean ± 2 std and actual trajectories in
-//! the phase plane), and `best` (the best episode's position, velocity and control next to the
-//! analytic optimum).
+//! The study's Figs. 3–4 for the double integrator (and the mass–spring–damper, without the
+//! continuous optimum): `position` (position over time, every episode, with the time optimum),
+//! `phase` (predicted mean ± 2 std and actual trajectories in the phase plane), `best` (the best
+//! episode's position, velocity and control next to the analytic optimum), and the velocity
+//! profiles of `pilco-host profile`.
 
-use super::Study;
-use super::episode::{Controller, Episode};
-use super::optimum::{Continuous, optimal_control, optimal_state};
-use anyhow::{Result, anyhow};
+use super::OptimumSummary;
+use super::optimum::{Continuous, Params, optimal_control, optimal_state};
+use crate::study::Study;
+use crate::study::episode::{Controller, Episode};
+use crate::study::figures::{color, e, fonts, range, states};
+use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::sync::Once;
-
-const FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
-
-fn fonts() -> Result<()> {
-    static ONCE: Once = Once::new();
-    let mut err = None;
-    ONCE.call_once(|| {
-        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
-            err = Some(anyhow!("the embedded font is invalid"));
-        }
-    });
-    err.map_or(Ok(()), Err)
-}
-
-fn e<T: std::fmt::Debug>(x: T) -> anyhow::Error {
-    anyhow!("drawing failed: {x:?}")
-}
 
 /// What the figures show, extracted once from the study.
 struct Data<'a> {
+    /// The optimum's breakpoints and parameters (none with a spring).
     episodes: &'a [Episode],
     state_names: Vec<String>,
     control_name: String,
     target: Vec<f64>,
     tol: Vec<f64>,
-    optimum: Option<(Continuous, super::optimum::Params)>,
+    optimum: Option<(Continuous, Params)>,
     best: Option<usize>,
     u_bounds: (f64, f64),
-}
-
-fn states(e: &Episode) -> &Vec<Vec<f64>> {
-    e.truth.as_ref().unwrap_or(&e.states)
-}
-
-fn range(vals: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in vals.filter(|v| v.is_finite()) {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    let w = (hi - lo).max(1e-9);
-    (lo - pad * w, hi + pad * w)
-}
-
-fn color(i: usize, n: usize) -> RGBColor {
-    let t = if n <= 1 {
-        1.0
-    } else {
-        i as f64 / (n - 1) as f64
-    };
-    // light blue (early) to dark red (late)
-    RGBColor(
-        (40.0 + 200.0 * t) as u8,
-        (120.0 - 90.0 * t) as u8,
-        (220.0 - 180.0 * t) as u8,
-    )
-}
-
-fn cost_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, d: &Data) -> Result<()> {
-    root.fill(&WHITE).map_err(e)?;
-    let n = d.episodes.len();
-    let preds: Vec<(f64, f64)> = d
-        .episodes
-        .iter()
-        .filter_map(|ep| ep.learned.as_ref().map(|l| (ep.index as f64, l.j_final)))
-        .collect();
-    let (lo, hi) = range(
-        d.episodes
-            .iter()
-            .map(|ep| ep.cost)
-            .chain(preds.iter().map(|p| p.1)),
-        0.08,
-    );
-    let mut c = ChartBuilder::on(&root)
-        .caption("Cost per episode", ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(-0.5..(n as f64 - 0.5), lo.min(0.0)..hi)
-        .map_err(e)?;
-    c.configure_mesh()
-        .x_desc("episode")
-        .y_desc("cost  Σ γ^t c(x_t), t = 1..H")
-        .x_labels(n.min(20))
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(e)?;
-    let actual: Vec<(f64, f64)> = d
-        .episodes
-        .iter()
-        .map(|ep| (ep.index as f64, ep.cost))
-        .collect();
-    c.draw_series(LineSeries::new(actual.clone(), BLUE.stroke_width(2)))
-        .map_err(e)?
-        .label("actual (executed)")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-    c.draw_series(actual.iter().map(|p| Circle::new(*p, 4, BLUE.filled())))
-        .map_err(e)?;
-    c.draw_series(LineSeries::new(preds.clone(), RED.stroke_width(2)))
-        .map_err(e)?
-        .label("predicted by the model")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
-    c.draw_series(
-        preds
-            .iter()
-            .map(|p| TriangleMarker::new(*p, 5, RED.filled())),
-    )
-    .map_err(e)?;
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
 }
 
 fn position_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, d: &Data) -> Result<()> {
@@ -475,62 +368,41 @@ fn best_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, d: &Data) -> Res
     Ok(())
 }
 
-/// Draw one figure as SVG and PNG.
-macro_rules! both {
-    ($dir:expr, $name:expr, $size:expr, $d:expr, $f:ident) => {{
-        let p = $dir.join(format!("{}.svg", $name));
-        $f(SVGBackend::new(&p, $size).into_drawing_area(), $d)?;
-        let p = $dir.join(format!("{}.png", $name));
-        $f(BitMapBackend::new(&p, $size).into_drawing_area(), $d)?;
-    }};
-}
-
-/// Draw every figure into the run folder (`figures/`).
-pub fn write_all(study: &Study) -> Result<()> {
-    fonts()?;
-    let dir = study.folder.dir.join("figures");
-    std::fs::create_dir_all(&dir)?;
+/// Draw the scenario's figures of `study` into `dir`.
+pub fn write(study: &Study, optimum: &OptimumSummary, dir: &std::path::Path) -> Result<()> {
     let summary = study.summary();
+    let label = |name: &str, unit: &str| {
+        if unit.is_empty() {
+            name.to_string()
+        } else {
+            format!("{name} [{unit}]")
+        }
+    };
     let d = Data {
         episodes: &study.episodes,
         state_names: study
             .info
             .state
             .iter()
-            .map(|v| {
-                if v.unit.is_empty() {
-                    v.name.clone()
-                } else {
-                    format!("{} [{}]", v.name, v.unit)
-                }
-            })
+            .map(|v| label(&v.name, &v.unit))
             .collect(),
         control_name: study
             .info
             .control
             .first()
-            .map(|v| {
-                if v.unit.is_empty() {
-                    v.name.clone()
-                } else {
-                    format!("{} [{}]", v.name, v.unit)
-                }
-            })
+            .map(|v| label(&v.name, &v.unit))
             .unwrap_or_default(),
         target: study.task.target.clone(),
-        tol: study.cfg.target_region.tolerance.clone(),
-        optimum: study.optimum.as_ref().and_then(|o| {
-            super::optimum::continuous(&o.params)
-                .ok()
-                .map(|c| (c, o.params))
-        }),
+        tol: study.tolerance.clone(),
+        optimum: super::optimum::continuous(&optimum.params)
+            .ok()
+            .map(|c| (c, optimum.params)),
         best: summary.best_episode.map(|b| b as usize),
         u_bounds: (study.info.control_min[0], study.info.control_max[0]),
     };
-    both!(dir, "cost", (900, 560), &d, cost_chart);
-    both!(dir, "position", (900, 560), &d, position_chart);
-    both!(dir, "phase", (1200, 760), &d, phase_chart);
-    both!(dir, "best", (900, 900), &d, best_chart);
+    crate::draw_both!(dir, "position", (900, 560), &d, position_chart);
+    crate::draw_both!(dir, "phase", (1200, 760), &d, phase_chart);
+    crate::draw_both!(dir, "best", (900, 900), &d, best_chart);
     Ok(())
 }
 
@@ -623,6 +495,6 @@ pub fn profile_figure(
 ) -> Result<()> {
     fonts()?;
     let d = (profiles, v_max);
-    both!(dir, "profiles", (1000, 600), &d, profiles_chart);
+    crate::draw_both!(dir, "profiles", (1000, 600), &d, profiles_chart);
     Ok(())
 }
