@@ -254,3 +254,59 @@ fn bad_data_is_refused_with_the_column_named() {
     let e = check_data(&x, &y, &names, &outs).unwrap_err();
     assert!(e.to_string().contains("force is constant (4)"), "{e}");
 }
+
+#[test]
+fn fitc_predicts_as_well_as_the_full_gp_on_real_transitions() {
+    // A cart-pole run's transitions (tests/data): train on 440, test on the other 200. FITC on
+    // 200 inducing inputs used to form K_mm⁻¹ − Σ as a difference of two inverses, which lost
+    // its digits on this data (NLPD −7.66 against the full GP's −9.18, and a policy's predicted
+    // cost 37.9 instead of 13.8); the stable form is within 0.15 of the full GP.
+    let v: Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/cart_pole_transitions.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let x = mat(&v["inputs"]);
+    let y = mat(&v["targets"]);
+    let (tr, te) = (440, x.nrows());
+    let (xtr, ytr) = (x.rows(0, tr).into_owned(), y.rows(0, tr).into_owned());
+    let nlpd = |cfg: &GpConfig| {
+        let (gp, rep) = fit(&xtr, &ytr, None, cfg).unwrap();
+        let opt = MomentOptions {
+            model_variance: true,
+            jacobians: false,
+            param_jacobians: false,
+            jitter: 0.0,
+            beta_free: false,
+        };
+        let mut total = 0.0;
+        for r in tr..te {
+            let xi = DVector::from_fn(6, |c, _| x[(r, c)]);
+            let (mo, _) = gp_moments(&gp, &xi, &DMatrix::zeros(6, 6), &opt).unwrap();
+            for a in 0..4 {
+                let var = mo.s[(a, a)] + gp.sn2(a);
+                assert!(var > 0.0, "a non-positive predictive variance {var}");
+                let d = y[(r, a)] - mo.m[a];
+                total += 0.5 * (d * d / var + (2.0 * std::f64::consts::PI * var).ln());
+            }
+        }
+        (total / (te - tr) as f64, rep.sparse)
+    };
+    let (full, s0) = nlpd(&GpConfig {
+        sparse_above: 0,
+        ..GpConfig::default()
+    });
+    let (sparse, s1) = nlpd(&GpConfig {
+        sparse_above: 400,
+        inducing: 200,
+        ..GpConfig::default()
+    });
+    assert!(!s0 && s1);
+    assert!(
+        (sparse - full).abs() < 0.15,
+        "NLPD per point: full {full:.3}, FITC {sparse:.3}"
+    );
+}

@@ -68,6 +68,12 @@ impl Chol {
         out
     }
 
+    /// The lower-triangular factor L.
+    pub fn l(&self) -> DMatrix<f64> {
+        let l = self.llt.L();
+        DMatrix::from_fn(self.n, self.n, |i, j| if i >= j { l[(i, j)] } else { 0.0 })
+    }
+
     /// log det A.
     pub fn log_det(&self) -> f64 {
         let l = self.llt.L();

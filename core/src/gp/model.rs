@@ -235,7 +235,12 @@ pub fn farthest_points(x: &DMatrix<f64>, m: usize, scale: &[f64]) -> Vec<usize> 
 
 /// FITC on `m` inducing inputs chosen by farthest-point sampling in length-scale units:
 /// Λ = diag(K_nn − Q_nn) + sn² I, Σ = (K_mm + K_mn Λ⁻¹ K_nm)⁻¹, β_m = Σ K_mn Λ⁻¹ y, and the
-/// inverse used for the predictive variance K_mm⁻¹ − Σ.
+/// matrix of the predictive variance K_mm⁻¹ − Σ.
+///
+/// Computed in the well-conditioned form (Snelson's): with K_mm = L Lᵀ, V = L⁻¹ K_mn and
+/// B = I + V Λ⁻¹ Vᵀ (eigenvalues >= 1), β_m = L⁻ᵀ B⁻¹ V Λ⁻¹ y and K_mm⁻¹ − Σ = L⁻ᵀ (I − B⁻¹) L⁻¹.
+/// Forming K_mm⁻¹ and Σ and subtracting them loses every digit when K_mm is ill-conditioned
+/// (measured on a cart-pole run: J of a good policy 37.9 instead of 13.6 at 200 inducing inputs).
 pub fn fitc(
     inputs: &DMatrix<f64>,
     targets: &DMatrix<f64>,
@@ -262,25 +267,47 @@ pub fn fitc(
                 &kmm,
                 1e-8 * sf2,
             )?;
-            let v = cmm.solve_mat(&kmn); // K_mm⁻¹ K_mn
+            let l = cmm.l();
+            let singular = || GaussError::NotPositiveDefinite {
+                what: format!("inducing kernel matrix of output {a}"),
+                detail: "a zero on the diagonal of its Cholesky factor".into(),
+            };
+            let v = l.solve_lower_triangular(&kmn).ok_or_else(singular)?; // L⁻¹ K_mn
             let lam: Vec<f64> = (0..n)
-                .map(|i| (sf2 - kmn.column(i).dot(&v.column(i))).max(0.0) + sn2)
+                .map(|i| (sf2 - v.column(i).norm_squared()).max(0.0) + sn2)
                 .collect();
-            let mut kl = kmn.clone();
+            let mut w = v.clone(); // V Λ^-1/2
             for i in 0..n {
-                kl.column_mut(i).scale_mut(1.0 / lam[i]);
+                w.column_mut(i).scale_mut(1.0 / lam[i].sqrt());
             }
-            let mut sinv = &kmm + &kl * kmn.transpose();
+            let mut b = &w * w.transpose();
             for i in 0..mm {
-                sinv[(i, i)] += jit;
+                b[(i, i)] += 1.0;
             }
-            let (cs, _) = chol(
-                &format!("FITC posterior precision of output {a}"),
-                &sinv,
-                1e-10 * sf2,
+            let (cb, _) = chol(
+                &format!("FITC matrix I + V Λ⁻¹ Vᵀ of output {a}"),
+                &b,
+                1e-12,
             )?;
-            let beta = cs.solve(&(&kl * targets.column(a)));
-            let ik = cmm.inverse() - cs.inverse();
+            let ylam = DVector::from_fn(n, |i, _| targets[(i, a)] / lam[i]);
+            let beta = l
+                .tr_solve_lower_triangular(&cb.solve(&(&v * ylam)))
+                .ok_or_else(singular)?;
+            let mut core = -cb.inverse(); // I − B⁻¹
+            for i in 0..mm {
+                core[(i, i)] += 1.0;
+            }
+            let li = l
+                .solve_lower_triangular(&DMatrix::identity(mm, mm))
+                .ok_or_else(singular)?; // L⁻¹
+            let mut ik = li.transpose() * core * &li;
+            for i in 0..mm {
+                for j in 0..i {
+                    let s = 0.5 * (ik[(i, j)] + ik[(j, i)]);
+                    ik[(i, j)] = s;
+                    ik[(j, i)] = s;
+                }
+            }
             Ok((beta, ik, jit))
         })
         .collect::<Result<_, GaussError>>()?;
