@@ -9,8 +9,11 @@ use std::sync::{Arc, OnceLock};
 include!(concat!(env!("OUT_DIR"), "/paths.rs"));
 
 /// Shipped plugins (one per role at least) and the SDK's third-party example.
-pub const SHIPPED: [&str; 5] = [
+pub const SHIPPED: [&str; 8] = [
     "double_integrator",
+    "pendulum",
+    "cart_pole",
+    "mass_spring_damper",
     "rbf_policy",
     "saturating_cost",
     "trapezoid_rescaler",

@@ -34,6 +34,21 @@ fn double_integrator() {
 }
 
 #[test]
+fn pendulum() {
+    conforms(&plugin("pendulum"));
+}
+
+#[test]
+fn cart_pole() {
+    conforms(&plugin("cart_pole"));
+}
+
+#[test]
+fn mass_spring_damper() {
+    conforms(&plugin("mass_spring_damper"));
+}
+
+#[test]
 fn rbf_policy() {
     conforms(&plugin("rbf_policy"));
 }
@@ -66,6 +81,25 @@ fn policy_bound_to_a_plant_description() {
     )
     .unwrap();
     assert!(reports[0].passed(), "{}", reports[0].render());
+}
+
+#[test]
+fn policy_and_cost_bound_to_a_plant_with_an_angle() {
+    // the cart-pole's augmented state: the policy reads (x, x', θ', sin θ, cos θ), the cost all
+    // six entries
+    let rt = runtime();
+    for p in ["rbf_policy", "saturating_cost"] {
+        let reports = run(
+            &rt,
+            &plugin(p),
+            None,
+            &Cases::default(),
+            &Sandbox::default(),
+            Some(&plugin("cart_pole")),
+        )
+        .unwrap();
+        assert!(reports[0].passed(), "{}", reports[0].render());
+    }
 }
 
 #[test]

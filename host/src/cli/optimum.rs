@@ -11,6 +11,9 @@ pub struct OptimumArgs {
     /// Viscous friction c (N s/m), in [0, 1e6].
     #[arg(long, default_value_t = 0.1)]
     pub c: f64,
+    /// Spring constant k (N/m), in [0, 1e6]: a mass-spring-damper (discrete minimum only).
+    #[arg(long, default_value_t = 0.0)]
+    pub k: f64,
     /// Control bound U (N), in (0, 1e9].
     #[arg(long, default_value_t = 4.0)]
     pub umax: f64,
@@ -37,7 +40,7 @@ pub fn run(a: OptimumArgs) -> anyhow::Result<i32> {
         anyhow::bail!("--deviation must be in [0, 0.5], got {}", a.deviation);
     }
     let p = Params {
-        k: 0.0,
+        k: a.k,
         m: a.m,
         c: a.c,
         u_max: a.umax,
@@ -45,10 +48,40 @@ pub fn run(a: OptimumArgs) -> anyhow::Result<i32> {
         dt: a.dt,
     };
     let flag = |e: String| anyhow::anyhow!("--{}", e.replacen("u-max", "umax", 1));
-    let o = continuous(&p).map_err(flag)?;
+    p.check().map_err(flag)?;
     let exact = bounded_min_steps(&p, [0.0, 0.0]).map_err(anyhow::Error::msg)?;
     let region = bounded_min_steps(&p, [a.region[0], a.region[1]])
         .map_err(|e| anyhow::anyhow!("--region: {e}"))?;
+    if p.k > 0.0 {
+        // with a spring: no closed-form continuous optimum, the discrete minimum only
+        let show = |n: Option<usize>| {
+            n.map(|n| format!("{n} steps ({:.2} s)", n as f64 * a.dt))
+                .unwrap_or("unreachable".into())
+        };
+        if a.json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "params": p, "discrete_min_steps": exact, "discrete_min_steps_region": region,
+                    "region": a.region,
+                }))?
+            );
+        } else {
+            println!(
+                "m x'' = -k x - c x' + u, |u| <= {}, rest at 0 to [{}, 0] (m = {}, c = {}, k = {}), zero-order hold dt = {} s:",
+                a.umax, a.length, a.m, a.c, a.k, a.dt
+            );
+            println!("  fewest steps onto [L, 0]:          {}", show(exact));
+            println!(
+                "  fewest steps into the region ±[{}, {}]: {}",
+                a.region[0],
+                a.region[1],
+                show(region)
+            );
+        }
+        return Ok(0);
+    }
+    let o = continuous(&p).map_err(flag)?;
     let table = deviation_table(&p, a.deviation).map_err(anyhow::Error::msg)?;
     if a.json {
         println!(
