@@ -6,7 +6,7 @@
 /// Bindings of the `plant-plugin` world.
 pub mod plant_world {
     wit_bindgen::generate!({
-        path: "../wit",
+        path: "wit",
         world: "plant-plugin",
         pub_export_macro: true,
         export_macro_name: "__export_plant_world",
@@ -19,7 +19,7 @@ pub mod plant_world {
 /// Bindings of the `policy-plugin` world.
 pub mod policy_world {
     wit_bindgen::generate!({
-        path: "../wit",
+        path: "wit",
         world: "policy-plugin",
         pub_export_macro: true,
         export_macro_name: "__export_policy_world",
@@ -33,7 +33,7 @@ pub mod policy_world {
 /// Bindings of the `cost-plugin` world.
 pub mod cost_world {
     wit_bindgen::generate!({
-        path: "../wit",
+        path: "wit",
         world: "cost-plugin",
         pub_export_macro: true,
         export_macro_name: "__export_cost_world",
@@ -47,7 +47,7 @@ pub mod cost_world {
 /// Bindings of the `profile-plugin` world.
 pub mod profile_world {
     wit_bindgen::generate!({
-        path: "../wit",
+        path: "wit",
         world: "profile-plugin",
         pub_export_macro: true,
         export_macro_name: "__export_profile_world",

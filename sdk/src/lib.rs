@@ -35,6 +35,7 @@ pub mod plant;
 pub mod policy;
 pub mod profile;
 pub mod settings;
+pub mod testing;
 
 pub use pilco_gauss as gauss;
 pub use pilco_gauss::fd;
@@ -59,6 +60,7 @@ pub mod prelude {
         Setting, SettingSpec, SettingValue,
     };
     pub use crate::{angle, state, task, var};
+    pub use pilco_gauss::rng::Rng;
     pub use pilco_gauss::{DMatrix, DVector, Moments};
 }
 

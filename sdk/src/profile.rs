@@ -14,6 +14,12 @@ pub struct Request<'a> {
 }
 
 impl<'a> Request<'a> {
+    /// A request of `settings` against the declared `specs` (for a transform's own tests; the
+    /// export macro checks the keys first).
+    pub fn new(specs: &'a [SettingSpec], settings: &'a [Setting]) -> Self {
+        Request { specs, settings }
+    }
+
     /// The value for `key` (the request's, or the declared default).
     pub fn get(&self, key: &str) -> Option<&'a SettingValue> {
         settings::get(self.specs, self.settings, key)

@@ -124,9 +124,28 @@ fn ensure_target() -> Result<(), String> {
     }
 }
 
+/// The SDK packages the contract with it (`sdk/wit`): keep that copy equal to `wit/`.
+fn sync_sdk_wit(root: &Path) -> Result<(), String> {
+    let (src, dst) = (root.join("wit"), root.join("sdk").join("wit"));
+    std::fs::create_dir_all(&dst).map_err(|e| format!("creating {}: {e}", dst.display()))?;
+    for entry in std::fs::read_dir(&src).map_err(|e| format!("listing {}: {e}", src.display()))? {
+        let p = entry.map_err(|e| e.to_string())?.path();
+        if p.extension().is_some_and(|x| x == "wit") {
+            let to = dst.join(p.file_name().expect("a file name"));
+            let text = std::fs::read(&p).map_err(|e| format!("reading {}: {e}", p.display()))?;
+            if std::fs::read(&to).ok().as_deref() != Some(&text[..]) {
+                std::fs::write(&to, &text).map_err(|e| format!("writing {}: {e}", to.display()))?;
+                eprintln!("xtask: updated {} from wit/", to.display());
+            }
+        }
+    }
+    Ok(())
+}
+
 fn build_plugins() -> Result<PathBuf, String> {
     let root = root();
     ensure_target()?;
+    sync_sdk_wit(&root)?;
     let crates = plugin_crates(&root)?;
     let mut cmd = cargo();
     cmd.current_dir(&root)

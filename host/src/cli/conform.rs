@@ -26,7 +26,7 @@ pub struct ConformArgs {
     pub sandbox: SandboxArgs,
 }
 
-fn parse_role(s: &str) -> Result<Role, String> {
+pub(crate) fn parse_role(s: &str) -> Result<Role, String> {
     Role::ALL
         .into_iter()
         .find(|r| r.interface() == s)

@@ -2,6 +2,7 @@
 
 mod conform;
 mod inspect;
+mod new;
 mod optimum;
 mod profile;
 pub mod run;
@@ -33,6 +34,8 @@ pub enum Command {
     Optimum(optimum::OptimumArgs),
     /// Rescale a learned (or the optimal) triangular velocity profile into trapezoids.
     Profile(profile::ProfileArgs),
+    /// Create a plugin crate (plant, policy, cost or profile) that builds and conforms as made.
+    New(new::NewArgs),
 }
 
 /// Sandbox and cache options shared by the commands that load plugins.
@@ -76,6 +79,7 @@ pub fn main(cli: Cli) -> i32 {
         Command::Resume(a) => run::resume(a),
         Command::Optimum(a) => optimum::run(a),
         Command::Profile(a) => profile::run(a),
+        Command::New(a) => new::run(a),
     };
     match result {
         Ok(code) => code,
