@@ -42,12 +42,17 @@ impl Plant for Lag {
     fn set(&mut self, key: &str, v: &SettingValue) -> Result<(), String> {
         match key {
             "tau" => self.tau = v.positive()?,
-            _ => self.gain = v.number()?,
+            "gain" => self.gain = v.number()?,
+            // the SDK refuses undeclared keys before `set` runs; a declared one without an arm
+            // here is this plugin's bug, and says so
+            other => return Err(format!("setting `{other}` is declared but not handled")),
         }
         Ok(())
     }
-    fn reset(&mut self, _seed: u64, _episode: u32) -> Result<Vec<f64>, PluginError> {
-        self.x = 0.0;
+    fn reset(&mut self, seed: u64, episode: u32) -> Result<Vec<f64>, PluginError> {
+        // every random draw from (seed, episode): a repeated episode repeats exactly
+        let mut rng = Rng::with_stream(seed, episode as u64);
+        self.x = 0.01 * rng.normal();
         Ok(vec![self.x])
     }
     fn step(&mut self, u: &[f64]) -> Result<Vec<f64>, PluginError> {
