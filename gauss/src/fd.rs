@@ -12,8 +12,10 @@ pub struct FdReport {
     pub max_rel: f64,
     /// Largest absolute entry-wise discrepancy.
     pub max_abs: f64,
-    /// (row, column) of the largest absolute discrepancy.
+    /// (row, column) of the largest absolute discrepancy, and there the numerical and the
+    /// analytic value.
     pub worst: (usize, usize),
+    pub worst_values: (f64, f64),
     /// Rows skipped as finite-difference noise (all entries below 1e-5 and d > 1e-3).
     pub skipped_rows: usize,
 }
@@ -77,6 +79,7 @@ pub fn compare(num: &DMatrix<f64>, ana: &DMatrix<f64>) -> FdReport {
         max_rel: 0.0,
         max_abs: 0.0,
         worst: (0, 0),
+        worst_values: (0.0, 0.0),
         skipped_rows: 0,
     };
     for r in 0..num.nrows() {
@@ -89,6 +92,7 @@ pub fn compare(num: &DMatrix<f64>, ana: &DMatrix<f64>) -> FdReport {
             if (a - b).abs() > rep.max_abs {
                 rep.max_abs = (a - b).abs();
                 rep.worst = (r, c);
+                rep.worst_values = (a, b);
             }
         }
         let d = if sn > 0.0 { (dn / sn).sqrt() } else { 0.0 };

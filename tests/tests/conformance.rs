@@ -126,3 +126,85 @@ fn third_party_plugins_from_the_environment() {
     }
     let _ = SHIPPED;
 }
+
+/// The behavioural checks find faults that only show away from the default inputs: a plant
+/// that fails at its control bound, a policy that fails far from the origin, a cost that leaves
+/// its range far from the target, a plant whose declared default is not the value it uses. The
+/// hostile fixture in mode `ok` passes the same checks.
+#[test]
+fn the_grids_find_faults_off_the_default_inputs() {
+    use pilco_host::plugin::Role;
+    let rt = runtime();
+    let sb = Sandbox::default();
+    let cases_with = |role: &str, mode: &str| {
+        let mut c = Cases::default();
+        let mut t = toml::Table::new();
+        t.insert("mode".into(), toml::Value::String(mode.into()));
+        match role {
+            "plant" => c.plant.settings = t,
+            "policy" => c.policy.settings = t,
+            _ => c.cost.settings = t,
+        }
+        c
+    };
+    let cases = [
+        (
+            Role::Plant,
+            "plant",
+            "nan-at-bound",
+            "step.outputs",
+            vec!["constant at control-max", "step 0, control [1.0]", "NaN"],
+        ),
+        (
+            Role::Plant,
+            "plant",
+            "lying-default",
+            "configure.defaults-are-the-defaults",
+            vec!["a declared default is not the value used", "step 0"],
+        ),
+        (
+            Role::Policy,
+            "policy",
+            "nan-far",
+            "act.grid",
+            vec!["at the state", "NaN"],
+        ),
+        (
+            Role::Cost,
+            "cost",
+            "above-range-far",
+            "eval.grid",
+            vec!["outside the declared range [0, 1]"],
+        ),
+    ];
+    for (role, name, mode, check, needles) in cases {
+        for m in ["ok", mode] {
+            let reports = run(
+                &rt,
+                &plugin("hostile"),
+                Some(role),
+                &cases_with(name, m),
+                &sb,
+                None,
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
+            let c = reports[0]
+                .checks
+                .iter()
+                .find(|c| c.name == check)
+                .unwrap_or_else(|| panic!("{mode}: no check {check}: {}", reports[0].render()));
+            if m == "ok" {
+                assert!(c.passed, "hostile ok: {}", reports[0].render());
+            } else {
+                assert!(!c.passed, "{mode}: {check} passed: {}", reports[0].render());
+                for n in &needles {
+                    assert!(
+                        c.detail.contains(n),
+                        "{mode}: {check}: `{n}` not in: {}",
+                        c.detail
+                    );
+                }
+            }
+        }
+    }
+}

@@ -23,6 +23,18 @@ pub struct Cases {
 pub struct PlantCases {
     /// Steps of the trajectories that are compared and checked (0 = the plant's horizon).
     pub steps: u32,
+    /// Random control sequences tried after the stated grid (constant at each bound, at the
+    /// middle, and alternating between the bounds), looking for invalid outputs.
+    #[serde(default = "three")]
+    pub random_sequences: u32,
+    /// Settings the plant is configured with for the behavioural checks (its defaults when
+    /// empty), as in a run's `[plant]` table.
+    #[serde(default)]
+    pub settings: toml::Table,
+}
+
+fn three() -> u32 {
+    3
 }
 
 /// The plant a policy or cost is bound to while it is checked (ignored when the suite is given
@@ -106,6 +118,10 @@ pub struct Numerics {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct PolicyCases {
+    /// Settings the plugin is configured with for the behavioural checks (its defaults when
+    /// empty), as in a run's `[policy]` table.
+    #[serde(default)]
+    pub settings: toml::Table,
     pub context: Context,
     pub inputs: Vec<GaussianCase>,
     /// States for `act` checks (each of length D).
@@ -116,6 +132,10 @@ pub struct PolicyCases {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct CostCases {
+    /// Settings the plugin is configured with for the behavioural checks (its defaults when
+    /// empty), as in a run's `[cost]` table.
+    #[serde(default)]
+    pub settings: toml::Table,
     pub context: Context,
     pub inputs: Vec<GaussianCase>,
     pub states: Vec<Vec<f64>>,
@@ -173,7 +193,17 @@ impl Cases {
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let mut base: toml::Value = toml::from_str(DEFAULT).expect("built-in cases");
         merge(&mut base, over);
-        base.try_into()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+        let cases: Cases = base
+            .try_into()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        for (role, table) in [
+            ("plant", &cases.plant.settings),
+            ("policy", &cases.policy.settings),
+            ("cost", &cases.cost.settings),
+        ] {
+            crate::settings::from_table(table)
+                .map_err(|e| anyhow::anyhow!("{}: [{role}.settings]: {e}", path.display()))?;
+        }
+        Ok(cases)
     }
 }

@@ -1,5 +1,6 @@
 //! Conformance suite of the `cost` interface.
 
+use super::names::{Wrt, column, cost_row, entry};
 use super::policy::fd_verdict;
 use super::{Check, Suite, expect_guest_error, mc, settings_checks};
 use crate::conform::cases::{Cases, Context};
@@ -40,8 +41,11 @@ pub fn suite(
     settings_checks(&mut s, &info0.settings, |st| {
         c.configure(&ctx, st).map(|_| ())
     });
+    let Some(cs) = super::case_settings(&mut s, &cases.cost.settings) else {
+        return Ok(s.checks);
+    };
     let ok = s.check("configure.context", || {
-        let i = c.configure(&ctx, &[]).map_err(|e| e.to_string())?;
+        let i = c.configure(&ctx, &cs).map_err(|e| e.to_string())?;
         Ok(format!(
             "bound to D={d}; declared range [{}, {}]",
             i.range.0, i.range.1
@@ -63,6 +67,26 @@ pub fn suite(
             vals.push(format!("{v:.4}"));
         }
         Ok(format!("{} states: {}", vals.len(), vals.join(" ")))
+    });
+    s.check("eval.grid", || {
+        let far: Vec<f64> = ctx
+            .target
+            .iter()
+            .zip(&ctx.scales)
+            .map(|(t, s)| t + 3.0 * s)
+            .collect();
+        let (states, desc) = super::state_grid(&ctx.target, &far, 20, cases.seed);
+        for x in &states {
+            let v = c
+                .eval(x)
+                .map_err(|e| format!("at the state {x:?} (of the grid: {desc}): {e}"))?;
+            if v < lo - 1e-12 || v > hi + 1e-12 {
+                return Err(format!(
+                    "eval({x:?}) = {v} is outside the declared range [{lo}, {hi}] (grid: {desc})"
+                ));
+            }
+        }
+        Ok(format!("finite and within [{lo}, {hi}] at {desc}"))
     });
     s.check("eval.wrong-length", || {
         expect_guest_error(c.eval(&vec![0.0; d + 1]), "a state of length D+1")
@@ -149,15 +173,21 @@ pub fn suite(
         let num = &cc.numerics;
         s.check(&format!("expected.jacobians-m[{k}]"), || {
             let ana = stack(&j.dm_dm, &j.ds_dm);
-            fd_verdict("d(E,Var)/dm vs finite differences", num, |h| {
-                fd::check(&|m| eval(m, &g.cov), &g.mean, &ana, h)
-            })
+            fd_verdict(
+                "d(E,Var)/dm vs finite differences",
+                num,
+                |r, c| entry(&cost_row(r), &column(c, Wrt::Mean, d)),
+                |h| fd::check(&|m| eval(m, &g.cov), &g.mean, &ana, h),
+            )
         });
         s.check(&format!("expected.jacobians-s[{k}]"), || {
             let ana = stack(&j.dm_ds, &j.ds_ds);
-            fd_verdict("d(E,Var)/ds vs finite differences", num, |h| {
-                fd::check_sym(&|sv| eval(&g.mean, sv), &g.cov, d, &ana, h)
-            })
+            fd_verdict(
+                "d(E,Var)/ds vs finite differences",
+                num,
+                |r, c| entry(&cost_row(r), &column(c, Wrt::Cov, d)),
+                |h| fd::check_sym(&|sv| eval(&g.mean, sv), &g.cov, d, &ana, h),
+            )
         });
     }
     s.check("no-traps", || {

@@ -4,6 +4,7 @@
 pub mod cases;
 mod cost;
 mod mc;
+mod names;
 mod plant;
 mod policy;
 mod profile;
@@ -136,6 +137,49 @@ fn report(file: &PluginFile, role: Role, checks: Vec<Check>) -> Report {
     }
 }
 
+/// The states tried for invalid outputs: the corners of the box around `a` and `b` widened by
+/// max(1, |b − a|) per entry (for up to 8 entries), its centre, then `random` uniform draws in it.
+/// Returns the states and a description of the grid for the report.
+pub(crate) fn state_grid(
+    a: &[f64],
+    b: &[f64],
+    random: usize,
+    seed: u64,
+) -> (Vec<Vec<f64>>, String) {
+    let d = a.len();
+    let (lo, hi): (Vec<f64>, Vec<f64>) = (0..d)
+        .map(|k| {
+            let w = (b[k] - a[k]).abs().max(1.0);
+            (a[k].min(b[k]) - w, a[k].max(b[k]) + w)
+        })
+        .unzip();
+    let mut out = Vec::new();
+    if d <= 8 {
+        for mask in 0..(1usize << d) {
+            out.push(
+                (0..d)
+                    .map(|k| if mask >> k & 1 == 1 { hi[k] } else { lo[k] })
+                    .collect(),
+            );
+        }
+    }
+    out.push((0..d).map(|k| 0.5 * (lo[k] + hi[k])).collect());
+    let mut rng = pilco_gauss::rng::Rng::new(seed);
+    for _ in 0..random {
+        out.push((0..d).map(|k| rng.range(lo[k], hi[k])).collect());
+    }
+    let desc = format!(
+        "{} states: {}the centre and {random} random draws of the box [{}]",
+        out.len(),
+        if d <= 8 { "the corners, " } else { "" },
+        (0..d)
+            .map(|k| format!("{:.3}..{:.3}", lo[k], hi[k]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    (out, desc)
+}
+
 /// A value of the wrong kind for a setting with this default (to provoke `invalid-setting`).
 pub(crate) fn wrong_kind(spec: &SettingSpec) -> SettingValue {
     match spec.default {
@@ -209,6 +253,31 @@ pub(crate) fn settings_checks(
     });
     // Leave the plugin configured with its defaults.
     let _ = configure(&[]);
+}
+
+/// The case data's settings for a role's behavioural checks; a check `configure.case-settings`
+/// records them (or why they cannot be used).
+pub(crate) fn case_settings(suite: &mut Suite, table: &toml::Table) -> Option<Vec<Setting>> {
+    if table.is_empty() {
+        return Some(Vec::new());
+    }
+    match crate::settings::from_table(table) {
+        Ok(v) => {
+            let keys: Vec<&str> = v.iter().map(|s| s.key.as_str()).collect();
+            suite.check("configure.case-settings", || {
+                Ok(format!(
+                    "behavioural checks run with the case data's settings {keys:?}"
+                ))
+            });
+            Some(v)
+        }
+        Err(e) => {
+            suite.check("configure.case-settings", || {
+                Err(format!("the case data's settings: {e}"))
+            });
+            None
+        }
+    }
 }
 
 /// "got a guest error (not a trap)" checks: Ok(description) when `r` is a plugin-error.

@@ -68,45 +68,137 @@ pub fn suite(
         Ok(_) => Err("configure with no settings changed the description".into()),
         Err(e) => Err(e.to_string()),
     });
+    let Some(cs) = super::case_settings(&mut s, &cases.plant.settings) else {
+        return Ok(s.checks);
+    };
+    // the description the behavioural checks run under (the defaults' unless the case data
+    // gives settings)
+    let mut info_c = info.clone();
+    if !cs.is_empty() {
+        let ok = s.check("configure.with-case-settings", || match p.configure(&cs) {
+            Ok(i) => {
+                info_c = i.clone();
+                Ok(format!(
+                    "D={} U={} dt={} s, horizon {}",
+                    i.state.len(),
+                    i.control.len(),
+                    i.dt,
+                    i.horizon
+                ))
+            }
+            Err(e) => Err(e.to_string()),
+        });
+        if !ok {
+            return Ok(s.checks);
+        }
+    }
+    let info_c = info_c;
+    let make_c = || -> Result<PlantPlugin, String> {
+        let mut q = make().map_err(|e| e.to_string())?;
+        if !cs.is_empty() {
+            q.configure(&cs).map_err(|e| e.to_string())?;
+        }
+        Ok(q)
+    };
     {
         let mut fresh = make()?;
         s.check("step.before-reset", || {
             expect_guest_error(fresh.step(&vec![0.0; u]), "step before reset")
         });
     }
+    let (d, u) = (info_c.state.len(), info_c.control.len());
     let steps = if cases.plant.steps == 0 {
-        info.horizon
+        info_c.horizon
     } else {
         cases.plant.steps
     } as usize;
     let mut rng = Rng::new(cases.seed);
-    let us = controls(&mut rng, &info.control_min, &info.control_max, steps);
-    let rollout = |p: &mut PlantPlugin, seed: u64| -> Result<Vec<Vec<f64>>, String> {
-        let mut xs = vec![p.reset(seed, 0).map_err(|e| e.to_string())?.state];
-        let mut last_t = 0.0;
-        for (k, uk) in us.iter().enumerate() {
-            let o = p.step(uk).map_err(|e| format!("step {k}: {e}"))?;
-            if o.time <= last_t && k > 0 {
-                return Err(format!(
-                    "observation.time did not increase at step {k} ({} after {last_t})",
-                    o.time
-                ));
+    let us = controls(&mut rng, &info_c.control_min, &info_c.control_max, steps);
+    // A rollout under `us`; an error names the step, the control and the state it started from.
+    let rollout =
+        |p: &mut PlantPlugin, seed: u64, us: &[Vec<f64>]| -> Result<Vec<Vec<f64>>, String> {
+            let mut xs = vec![p.reset(seed, 0).map_err(|e| format!("reset: {e}"))?.state];
+            let mut last_t = 0.0;
+            for (k, uk) in us.iter().enumerate() {
+                let from = xs.last().expect("a state").clone();
+                let o = p
+                    .step(uk)
+                    .map_err(|e| format!("step {k}, control {uk:?} from state {from:?}: {e}"))?;
+                if o.time <= last_t && k > 0 {
+                    return Err(format!(
+                        "observation.time did not increase at step {k} ({} after {last_t})",
+                        o.time
+                    ));
+                }
+                last_t = o.time;
+                xs.push(o.state);
             }
-            last_t = o.time;
-            xs.push(o.state);
-        }
-        Ok(xs)
-    };
+            Ok(xs)
+        };
     s.check("step.outputs", || {
-        let xs = rollout(&mut p, cases.seed)?;
-        let peak = xs.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        Ok(format!("{} steps with random controls in bounds: every state finite, {d} entries, |x| <= {peak:.3}", xs.len() - 1))
+        // a stated grid of control sequences, then random ones
+        let (lo, hi) = (&info_c.control_min, &info_c.control_max);
+        let mid: Vec<f64> = lo.iter().zip(hi).map(|(a, b)| 0.5 * (a + b)).collect();
+        let mut seqs: Vec<(String, Vec<Vec<f64>>)> = vec![
+            ("constant at control-min".into(), vec![lo.clone(); steps]),
+            ("constant at control-max".into(), vec![hi.clone(); steps]),
+            ("constant in the middle".into(), vec![mid; steps]),
+            (
+                "alternating between the bounds".into(),
+                (0..steps).map(|k| if k % 2 == 0 { lo.clone() } else { hi.clone() }).collect(),
+            ),
+        ];
+        let mut rr = Rng::new(cases.seed ^ 0xc0ffee);
+        for k in 0..cases.plant.random_sequences {
+            seqs.push((format!("random sequence {k}"), controls(&mut rr, lo, hi, steps)));
+        }
+        let mut peak = 0.0f64;
+        for (name, seq) in &seqs {
+            let xs = rollout(&mut p, cases.seed, seq).map_err(|e| format!("{name}: {e}"))?;
+            peak = xs.iter().flatten().fold(peak, |m, v| m.max(v.abs()));
+        }
+        Ok(format!(
+            "{} sequences of {steps} steps (each bound, the middle, alternating, {} random): every state finite, {d} entries, |x| <= {peak:.3}",
+            seqs.len(),
+            cases.plant.random_sequences
+        ))
+    });
+    s.check("configure.defaults-are-the-defaults", || {
+        // setting every declared default explicitly (over the case data's settings) must
+        // change nothing: a declared default that differs from the value used would otherwise
+        // show as a plant that changes when a user writes out its defaults
+        let mut all: Vec<crate::bindings::types::Setting> = info
+            .settings
+            .iter()
+            .filter(|st| !cs.iter().any(|c| c.key == st.key))
+            .map(|st| crate::bindings::types::Setting {
+                key: st.key.clone(),
+                value: st.default.clone(),
+            })
+            .collect();
+        let n = all.len();
+        all.extend(cs.iter().cloned());
+        let mut explicit = make().map_err(|e| e.to_string())?;
+        let i2 = explicit.configure(&all).map_err(|e| e.to_string())?;
+        if i2 != info_c {
+            return Err("describe() after configuring every declared default differs from the description without them: a declared default is not the value used".into());
+        }
+        let a = rollout(&mut explicit, cases.seed, &us)?;
+        let b = rollout(&mut make_c()?, cases.seed, &us)?;
+        if a != b {
+            let k = a.iter().zip(&b).position(|(x, y)| x != y).unwrap_or(0);
+            return Err(format!(
+                "the same seed gives different trajectories with the declared defaults set explicitly and left out: a declared default is not the value used (first difference at step {k}: {:?} vs {:?})",
+                a[k], b[k]
+            ));
+        }
+        Ok(format!("{n} declared defaults set explicitly: same description, same trajectory"))
     });
     s.check("reset.deterministic", || {
-        let a = rollout(&mut p, cases.seed)?;
-        let b = rollout(&mut p, cases.seed)?;
-        let mut other = make().map_err(|e| e.to_string())?;
-        let c = rollout(&mut other, cases.seed)?;
+        let a = rollout(&mut p, cases.seed, &us)?;
+        let b = rollout(&mut p, cases.seed, &us)?;
+        let mut other = make_c()?;
+        let c = rollout(&mut other, cases.seed, &us)?;
         if a == b && a == c {
             Ok(format!(
                 "same seed, same {} states (twice in one instance and in a fresh one)",
@@ -129,7 +221,7 @@ pub fn suite(
     });
     s.check("step.out-of-bounds", || {
         p.reset(cases.seed, 0).map_err(|e| e.to_string())?;
-        let big: Vec<f64> = info.control_max.iter().map(|m| m * 10.0 + 1.0).collect();
+        let big: Vec<f64> = info_c.control_max.iter().map(|m| m * 10.0 + 1.0).collect();
         p.step(&big)
             .map(|_| "a control 10x beyond the bound was clipped, not refused".to_string())
             .map_err(|e| e.to_string())

@@ -1,5 +1,6 @@
 //! Conformance suite of the `policy` interface.
 
+use super::names::{Wrt, column, entry, moment_row};
 use super::{Check, Suite, expect_guest_error, mc, settings_checks};
 use crate::conform::cases::{Cases, Context, GaussianCase, Numerics};
 use crate::plugin::{LoadError, PluginFile, PolicyPlugin, Runtime, Sandbox};
@@ -94,9 +95,13 @@ pub(crate) fn monte_carlo(
 /// Run a finite-difference check at the configured step and at 10x and 0.1x of it, and judge
 /// the best: rounding noise in ill-conditioned plugins (an RBF network's weights can reach 1e4)
 /// favours larger steps, curvature smaller ones; a wrong derivative fails at every step.
+/// A finite-difference verdict: the measured errors next to the thresholds, and the worst entry
+/// by name with its analytic and numerical value. Tries a larger and a smaller step when the
+/// configured one fails (the best of the three counts).
 pub(crate) fn fd_verdict(
     what: &str,
     num: &Numerics,
+    name: impl Fn(usize, usize) -> String,
     run: impl Fn(f64) -> fd::FdReport,
 ) -> Result<String, String> {
     let score = |r: &fd::FdReport| r.max_rel.min(r.max_abs / num.fd_abs * num.fd_rel);
@@ -110,9 +115,14 @@ pub(crate) fn fd_verdict(
         }
     }
     let (h, rep) = best;
+    let (numeric, analytic) = rep.worst_values;
     let msg = format!(
-        "{what}: max rel {:.1e}, max abs {:.1e} at {:?} (step {h:.0e})",
-        rep.max_rel, rep.max_abs, rep.worst
+        "{what}: relative error {:.1e} (limit {:.0e}) or absolute {:.1e} (limit {:.0e}); largest at {}: analytic {analytic:.6e}, numeric {numeric:.6e} (step {h:.0e})",
+        rep.max_rel,
+        num.fd_rel,
+        rep.max_abs,
+        num.fd_abs,
+        name(rep.worst.0, rep.worst.1)
     );
     if rep.passes(num.fd_rel, num.fd_abs) {
         Ok(msg)
@@ -152,8 +162,11 @@ pub fn suite(
     settings_checks(&mut s, &info0.settings, |st| {
         p.configure(&ctx, st).map(|_| ())
     });
+    let Some(cs) = super::case_settings(&mut s, &cases.policy.settings) else {
+        return Ok(s.checks);
+    };
     let configured = s.check("configure.context", || {
-        let i = p.configure(&ctx, &[]).map_err(|e| e.to_string())?;
+        let i = p.configure(&ctx, &cs).map_err(|e| e.to_string())?;
         Ok(format!(
             "bound to D={d}, U={u}: P={} parameters in {} blocks",
             i.param_count,
@@ -164,6 +177,7 @@ pub fn suite(
         return Ok(s.checks);
     }
     let np = p.param_count();
+    let info_blocks = p.info().params.clone();
     let params = match p.init_params(cases.seed) {
         Ok(v) => v,
         Err(e) => {
@@ -199,6 +213,15 @@ pub fn suite(
         ))
     });
     let x0 = cx.initial_mean.clone();
+    s.check("act.grid", || {
+        let target = ctx.target.clone();
+        let (states, desc) = super::state_grid(&x0, &target, 20, cases.seed);
+        for x in &states {
+            p.act(&params, x)
+                .map_err(|e| format!("at the state {x:?} (of the grid: {desc}): {e}"))?;
+        }
+        Ok(format!("controls finite and within bounds at {desc}"))
+    });
     s.check("act.wrong-length", || {
         expect_guest_error(p.act(&params, &vec![0.0; d + 1]), "a state of length D+1")?;
         expect_guest_error(
@@ -256,23 +279,32 @@ pub fn suite(
             }
         };
         let num = &pc.numerics;
+        let blocks = info_blocks.clone();
+        let named = |wrt: Wrt, r: usize, c: usize| entry(&moment_row(r, u, d), &column(c, wrt, d));
         s.check(&format!("moments.jacobians-m[{k}]"), || {
             let ana = stack(&j.dm_dm, &j.ds_dm, &j.dc_dm);
-            fd_verdict("d(M,S,C)/dm vs finite differences", num, |h| {
-                fd::check(&|m| eval(&params, m, &g.cov), &g.mean, &ana, h)
-            })
+            fd_verdict(
+                "d(M,S,C)/dm vs finite differences",
+                num,
+                |r, c| named(Wrt::Mean, r, c),
+                |h| fd::check(&|m| eval(&params, m, &g.cov), &g.mean, &ana, h),
+            )
         });
         s.check(&format!("moments.jacobians-s[{k}]"), || {
             let ana = stack(&j.dm_ds, &j.ds_ds, &j.dc_ds);
-            fd_verdict("d(M,S,C)/ds vs finite differences", num, |h| {
-                fd::check_sym(&|sv| eval(&params, &g.mean, sv), &g.cov, d, &ana, h)
-            })
+            fd_verdict(
+                "d(M,S,C)/ds vs finite differences",
+                num,
+                |r, c| named(Wrt::Cov, r, c),
+                |h| fd::check_sym(&|sv| eval(&params, &g.mean, sv), &g.cov, d, &ana, h),
+            )
         });
         s.check(&format!("moments.jacobians-p[{k}]"), || {
             let ana = stack(&j.dm_dp, &j.ds_dp, &j.dc_dp);
             fd_verdict(
                 &format!("d(M,S,C)/dp ({np} parameters) vs finite differences"),
                 num,
+                |r, c| named(Wrt::Params(&blocks), r, c),
                 |h| fd::check(&|pp| eval(pp, &g.mean, &g.cov), &params, &ana, h),
             )
         });

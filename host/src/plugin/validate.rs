@@ -24,7 +24,10 @@ pub fn bound(x: f64) -> String {
 /// `x` has `n` entries, all finite.
 pub fn vector(what: &str, x: &[f64], n: usize) -> Result<(), String> {
     if x.len() != n {
-        return Err(format!("{what} has {} entries, expected {n}", x.len()));
+        return Err(format!(
+            "wrong length: {what} has {} entries, expected {n}",
+            x.len()
+        ));
     }
     finite(what, x)
 }
@@ -32,7 +35,7 @@ pub fn vector(what: &str, x: &[f64], n: usize) -> Result<(), String> {
 /// Every entry is finite.
 pub fn finite(what: &str, x: &[f64]) -> Result<(), String> {
     match x.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(format!("{what}[{i}] is {}", x[i])),
+        Some(i) => Err(format!("non-finite: {what}[{i}] is {}", x[i])),
         None => Ok(()),
     }
 }
