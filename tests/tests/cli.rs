@@ -111,3 +111,33 @@ fn bad_arguments_give_clear_errors() {
     assert_eq!(code, 1);
     assert!(err.contains("is not a WebAssembly component"), "{err}");
 }
+
+/// A reader that goes away (`pilco-host config | head -1`) ends the process quietly, not with
+/// a panic.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(pilco_tests::host_bin())
+        .args([
+            "config",
+            "--plant",
+            plugin("double_integrator").to_str().unwrap(),
+        ])
+        .env("PILCO_CACHE_DIR", pilco_tests::scratch_dir("cache"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // close the read end before the child writes
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(status.code(), Some(101), "{err}");
+}

@@ -54,6 +54,7 @@ fn conforms(wasm: &Path) {
 #[test]
 fn every_role_scaffolds_builds_conforms_and_tests() {
     let base = scratch_dir("scaffold");
+    let mut built = Vec::new();
     for role in ["plant", "policy", "cost", "profile"] {
         let name = format!("third-party-{role}");
         let dir = base.join(&name);
@@ -66,7 +67,21 @@ fn every_role_scaffolds_builds_conforms_and_tests() {
         for f in ["Cargo.toml", "README.md", "src/lib.rs"] {
             assert!(dir.join(f).is_file(), "{f}");
         }
-        conforms(&build(&dir, &name.replace('-', "_")));
+        if role == "plant" {
+            // the newcomer's edit: another default target
+            let src = dir.join("src/lib.rs");
+            let text = std::fs::read_to_string(&src).unwrap();
+            let edited = text.replace(
+                "settings::number(\"target\", 1.0,",
+                "settings::number(\"target\", 0.5,",
+            );
+            assert_ne!(text, edited, "the plant template's target setting moved");
+            let edited = edited.replace("target: 1.0", "target: 0.5");
+            std::fs::write(&src, edited).unwrap();
+        }
+        let wasm = build(&dir, &name.replace('-', "_"));
+        conforms(&wasm);
+        built.push((role, wasm));
         ok(
             cargo()
                 .current_dir(&dir)
@@ -75,6 +90,36 @@ fn every_role_scaffolds_builds_conforms_and_tests() {
             &format!("the native tests of the {role} scaffold"),
         );
     }
+    // ... and learns with the scaffolded plant and cost
+    let wasm = |r: &str| built.iter().find(|(role, _)| *role == r).unwrap().1.clone();
+    let out = base.join("learn");
+    let (code, o, err) = run_host(&[
+        "run",
+        "--plant",
+        wasm("plant").to_str().unwrap(),
+        "--cost",
+        wasm("cost").to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{o}{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        summary["target_region"]["target"][0], 0.5,
+        "the edit did not take"
+    );
+    let reached = summary["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|e| e["controller"] == "policy" && e["steps_to_target"].is_u64());
+    assert!(
+        reached,
+        "no learned episode reached the scaffold's target: {o}"
+    );
     // a second time into the same folder is refused
     let (code, _, err) = run_host(&[
         "new",

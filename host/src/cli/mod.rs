@@ -1,5 +1,6 @@
 //! The `pilco-host` command line.
 
+mod config;
 mod conform;
 mod inspect;
 mod new;
@@ -36,6 +37,9 @@ pub enum Command {
     Profile(profile::ProfileArgs),
     /// Create a plugin crate (plant, policy, cost or profile) that builds and conforms as made.
     New(new::NewArgs),
+    /// Print the full run configuration with every default, commented, including every setting
+    /// the given plugins declare.
+    Config(config::ConfigArgs),
 }
 
 /// Sandbox and cache options shared by the commands that load plugins.
@@ -80,6 +84,7 @@ pub fn main(cli: Cli) -> i32 {
         Command::Optimum(a) => optimum::run(a),
         Command::Profile(a) => profile::run(a),
         Command::New(a) => new::run(a),
+        Command::Config(a) => config::run(a),
     };
     match result {
         Ok(code) => code,

@@ -8,6 +8,14 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
+#[command(after_help = "\
+Plugins: --policy and --cost default to rbf_policy.wasm and saturating_cost.wasm, looked for in
+this order: next to the plant, in $PILCO_PLUGIN_DIR, in plugins/ next to the pilco-host binary
+and one level up, and in the checkout's target/plugins/ (`cargo xtask plugins` builds them).
+
+Configuration: `pilco-host config --plant PLANT.wasm` prints every field with its default and
+every setting the plugins declare, commented; the README's \"Configuration\" section explains
+them. The run folder's config.toml records the configuration used, every default filled in.")]
 pub struct RunArgs {
     /// The plant plugin (e.g. double_integrator.wasm).
     #[arg(long)]
@@ -34,22 +42,50 @@ pub struct RunArgs {
     /// in place of the random episode(s) and learning starts from it (overrides init-policy).
     #[arg(long, value_name = "RUN_DIR")]
     pub init_policy: Option<PathBuf>,
-    /// Only the summary line at the end.
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// Flags shared by `run` and `resume`.
+#[derive(Args, Debug)]
+pub struct OutputArgs {
+    /// Only the summary line at the end (no per-episode lines).
     #[arg(long)]
     pub quiet: bool,
-    /// Do not keep compiled components on disk between runs.
+    /// Do not keep compiled components on disk between runs (compile every plugin afresh).
     #[arg(long)]
     pub no_cache: bool,
+}
+
+/// A plugin role whose changed build `resume` may take.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq)]
+pub enum ChangedRole {
+    Plant,
+    Policy,
+    Cost,
+}
+
+impl ChangedRole {
+    fn name(self) -> &'static str {
+        match self {
+            ChangedRole::Plant => "plant",
+            ChangedRole::Policy => "policy",
+            ChangedRole::Cost => "cost",
+        }
+    }
 }
 
 #[derive(Args, Debug)]
 pub struct ResumeArgs {
     /// The run folder to continue.
     pub dir: PathBuf,
-    #[arg(long)]
-    pub quiet: bool,
-    #[arg(long)]
-    pub no_cache: bool,
+    /// Take a changed build of this plugin (e.g. after fixing a bug in it) instead of refusing
+    /// it: it must be the same plugin (name) and fit the recorded episodes; the old and new
+    /// sha256 and the episode from which it ran go into run.json and summary.json. Repeatable.
+    #[arg(long, value_enum, value_name = "ROLE")]
+    pub accept_changed: Vec<ChangedRole>,
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// Where shipped plugins are looked for, in order.
@@ -171,11 +207,11 @@ pub fn run(a: RunArgs) -> Result<i32> {
             None => find_plugin("saturating_cost.wasm", &a.plant)?,
         },
     };
-    let rt = crate::cli::runtime(a.no_cache)?;
+    let rt = crate::cli::runtime(a.output.no_cache)?;
     let dir = a.out.unwrap_or_else(|| default_dir(cfg.seed));
     let mut study = Study::create(&rt, cfg, &paths, &dir)?;
-    study.quiet = a.quiet;
-    if !a.quiet {
+    study.quiet = a.output.quiet;
+    if !a.output.quiet {
         println!(
             "pilco-host: {} episodes ({} random) of {} steps on {} -> {}",
             study.total_episodes(),
@@ -192,7 +228,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
             );
         }
     }
-    let quiet = a.quiet;
+    let quiet = a.output.quiet;
     study.run(|s, e| {
         if !quiet {
             println!("{}", episode_line(s, e));
@@ -202,10 +238,28 @@ pub fn run(a: RunArgs) -> Result<i32> {
 }
 
 pub fn resume(a: ResumeArgs) -> Result<i32> {
-    let rt = crate::cli::runtime(a.no_cache)?;
-    let mut study = Study::resume(&rt, &a.dir)?;
-    study.quiet = a.quiet;
-    if !a.quiet {
+    let rt = crate::cli::runtime(a.output.no_cache)?;
+    let accept: Vec<&str> = a.accept_changed.iter().map(|r| r.name()).collect();
+    let mut study = Study::resume(&rt, &a.dir, &accept)?;
+    if !a.output.quiet {
+        for c in study
+            .plugin_changes
+            .iter()
+            .filter(|c| c.from_episode as usize == study.episodes.len())
+        {
+            println!(
+                "note: the {} plugin changed (sha256 {} -> {}, version {} -> {}); episodes from {} on run with the new build",
+                c.role,
+                &c.from_sha256[..12.min(c.from_sha256.len())],
+                &c.to_sha256[..12.min(c.to_sha256.len())],
+                c.from_version,
+                c.to_version,
+                c.from_episode
+            );
+        }
+    }
+    study.quiet = a.output.quiet;
+    if !a.output.quiet {
         println!(
             "resuming {} at episode {} of {}",
             a.dir.display(),
@@ -213,7 +267,7 @@ pub fn resume(a: ResumeArgs) -> Result<i32> {
             study.total_episodes()
         );
     }
-    let quiet = a.quiet;
+    let quiet = a.output.quiet;
     study.run(|s, e| {
         if !quiet {
             println!("{}", episode_line(s, e));

@@ -46,6 +46,8 @@ pub struct Study {
     /// the start of the first policy search.
     pub init_policy: Option<InitPolicy>,
     pub optimum: Option<OptimumSummary>,
+    /// Plugins replaced on resume (from `run.json`).
+    pub plugin_changes: Vec<super::runfolder::PluginChange>,
     pub quiet: bool,
 }
 
@@ -70,13 +72,15 @@ impl Study {
 
     /// The summary of the episodes so far.
     pub fn summary(&self) -> Summary {
-        summary::build(
+        let mut s = summary::build(
             &self.episodes,
             self.optimum.clone(),
             self.region(),
             (self.info.control_min[0], self.info.control_max[0]),
             self.total_episodes(),
-        )
+        );
+        s.plugin_changes = self.plugin_changes.clone();
+        s
     }
 
     /// Transitions of all episodes as the model learns them (see `pilco_core::predict::Layout::transition`):
@@ -285,7 +289,7 @@ impl Study {
                 let path = self.folder.write_aborted(&ep)?;
                 self.aborted.push(ep);
                 bail!(
-                    "episode {index} was aborted after {} steps: {}\nits data is saved in {} ({}); fix the cause and continue with `pilco-host resume {}`",
+                    "episode {index} was aborted after {} steps: {}\nits data is saved in {} ({}); fix the cause and continue with `pilco-host resume {}` (if the fix was to a plugin, add `--accept-changed plant|policy|cost`)",
                     a.step,
                     a.error,
                     path.display(),

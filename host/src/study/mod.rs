@@ -6,6 +6,7 @@ pub mod episode;
 pub mod figures;
 pub mod learn;
 mod open;
+pub mod reference;
 pub mod runfolder;
 mod search;
 pub mod stabilizer;

@@ -4,7 +4,7 @@
 
 use super::config::StudyConfig;
 use super::learn::{PluginPaths, Study};
-use super::runfolder::{Manifest, PluginRecord, RunFolder};
+use super::runfolder::{Manifest, PluginChange, PluginRecord, RunFolder};
 use super::summary::OptimumSummary;
 use super::transfer::{self, InitPolicy};
 use crate::bindings::plant::PlantInfo;
@@ -166,8 +166,12 @@ impl Study {
             horizon,
             tolerance,
         } = Self::setup(rt, &cfg, paths)?;
-        // the run's configuration records the region it measures
+        // the run's configuration records the region it measures and every plugin setting
+        // with the value used (a declared default unless the configuration gave one)
         cfg.target_region.tolerance = tolerance.clone();
+        super::reference::fill_defaults(&mut cfg.plant, &info.settings);
+        super::reference::fill_defaults(&mut cfg.policy, &policy.info().settings);
+        super::reference::fill_defaults(&mut cfg.cost, &cost.info().settings);
         let manifest = Manifest {
             host_version: env!("CARGO_PKG_VERSION").into(),
             wit_package: format!("{}@{}", crate::bindings::PACKAGE, crate::bindings::VERSION),
@@ -180,6 +184,7 @@ impl Study {
                 .unwrap_or(0),
             config_sha256: None,
             config: None,
+            changes: Vec::new(),
         };
         let init_policy = match &cfg.init_policy {
             Some(src) => {
@@ -208,19 +213,23 @@ impl Study {
             aborted: Vec::new(),
             init_policy,
             optimum,
+            plugin_changes: Vec::new(),
             quiet: false,
         })
     }
 
-    /// Reopen the study in `dir`, checking that its plugins are unchanged.
-    pub fn resume(rt: &Arc<Runtime>, dir: &Path) -> Result<Self> {
-        let (mut folder, cfg, manifest) = RunFolder::open(dir)?;
+    /// Reopen the study in `dir`, checking that its plugins are unchanged — except for the
+    /// roles in `accept` (`plant`, `policy`, `cost`): a changed build of the same plugin is
+    /// taken and the change recorded in `run.json` (and so in the summary).
+    pub fn resume(rt: &Arc<Runtime>, dir: &Path, accept: &[&str]) -> Result<Self> {
+        let (mut folder, cfg, mut manifest) = RunFolder::open(dir)?;
         folder.lock()?;
         let paths = PluginPaths {
             plant: manifest.plant.path.clone(),
             policy: manifest.policy.path.clone(),
             cost: manifest.cost.path.clone(),
         };
+        let mut changed: Vec<(&'static str, String)> = Vec::new();
         for (role, rec) in [
             ("plant", &manifest.plant),
             ("policy", &manifest.policy),
@@ -233,14 +242,42 @@ impl Study {
                 )
             })?;
             let hash = crate::plugin::runtime::sha256_hex(&bytes);
-            if hash != rec.sha256 {
+            if hash == rec.sha256 {
+                continue;
+            }
+            if !accept.contains(&role) {
                 bail!(
-                    "the {role} plugin {} changed since the run started (sha256 {} now, {} then); a resumed run must use the same plugins",
+                    "the {role} plugin {} changed since the run started (sha256 {} now, {} then); a resumed run uses the same plugins — if you fixed a bug in it, continue with `pilco-host resume {} --accept-changed {role}` (the change is recorded in run.json and the summary)",
                     rec.path.display(),
                     hash,
-                    rec.sha256
+                    rec.sha256,
+                    dir.display()
                 );
             }
+            // the same plugin (by name) before anything is configured with the run's settings
+            let file = rt.load(&rec.path)?;
+            let name = match role {
+                "plant" => PlantPlugin::new(rt, &file, Default::default())?
+                    .info()
+                    .name
+                    .clone(),
+                "policy" => PolicyPlugin::new(rt, &file, Default::default())?
+                    .info()
+                    .name
+                    .clone(),
+                _ => CostPlugin::new(rt, &file, Default::default())?
+                    .info()
+                    .name
+                    .clone(),
+            };
+            if name != rec.name {
+                bail!(
+                    "--accept-changed {role}: {} is now the {role} `{name}`, the run started with `{}`; a resumed run may take a fixed build of the same plugin, not another one",
+                    rec.path.display(),
+                    rec.name
+                );
+            }
+            changed.push((role, hash));
         }
         let Setup {
             plant,
@@ -252,6 +289,17 @@ impl Study {
             tolerance,
         } = Self::setup(rt, &cfg, &paths)?;
         let episodes = folder.load_episodes()?;
+        if !changed.is_empty() {
+            accept_changes(
+                &folder,
+                &mut manifest,
+                &changed,
+                &episodes,
+                &info,
+                &policy,
+                &cost,
+            )?;
+        }
         let aborted = folder.load_aborted()?;
         let init_policy = InitPolicy::load(&folder)?;
         if let Some(p) = &init_policy {
@@ -272,7 +320,81 @@ impl Study {
             aborted,
             init_policy,
             optimum,
+            plugin_changes: manifest.changes.clone(),
             quiet: false,
         })
     }
+}
+
+/// Take changed builds of the run's plugins: each must still be the same plugin (name) and
+/// fit the episodes recorded so far (the plant's dimensions, the policy's parameter count).
+fn accept_changes(
+    folder: &RunFolder,
+    manifest: &mut Manifest,
+    changed: &[(&'static str, String)],
+    episodes: &[super::episode::Episode],
+    info: &PlantInfo,
+    policy: &PolicyPlugin,
+    cost: &CostPlugin,
+) -> Result<()> {
+    let unix_time = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    for (role, hash) in changed {
+        let (name, version) = match *role {
+            "plant" => (info.name.clone(), info.version.clone()),
+            "policy" => (policy.info().name.clone(), policy.info().version.clone()),
+            _ => (cost.info().name.clone(), cost.info().version.clone()),
+        };
+        let rec = match *role {
+            "plant" => &mut manifest.plant,
+            "policy" => &mut manifest.policy,
+            _ => &mut manifest.cost,
+        };
+        if name != rec.name {
+            bail!(
+                "--accept-changed {role}: the {role} `{name}` described itself as `{}` before configuration",
+                rec.name
+            );
+        }
+        if *role == "plant" {
+            if let Some(e) = episodes.first() {
+                let (d, u) = (
+                    e.states.first().map(|x| x.len()).unwrap_or(0),
+                    e.controls.first().map(|x| x.len()).unwrap_or(0),
+                );
+                if d != info.state.len() || (u != 0 && u != info.control.len()) {
+                    bail!(
+                        "--accept-changed plant: `{name}` now has D={} U={}, the run's episodes D={d} U={u}; the recorded data would not fit",
+                        info.state.len(),
+                        info.control.len()
+                    );
+                }
+            }
+        }
+        if *role == "policy" {
+            if let Some(p) = episodes.iter().rev().find_map(|e| e.learned.as_ref()) {
+                if p.policy_params.len() != policy.param_count() {
+                    bail!(
+                        "--accept-changed policy: `{name}` now has {} parameters, the run's learned policies {}",
+                        policy.param_count(),
+                        p.policy_params.len()
+                    );
+                }
+            }
+        }
+        manifest.changes.push(PluginChange {
+            role: role.to_string(),
+            from_sha256: rec.sha256.clone(),
+            to_sha256: hash.clone(),
+            from_version: rec.version.clone(),
+            to_version: version.clone(),
+            from_episode: episodes.last().map(|e| e.index + 1).unwrap_or(0),
+            unix_time,
+        });
+        rec.sha256 = hash.clone();
+        rec.version = version;
+    }
+    folder.write_manifest(manifest)
 }

@@ -22,6 +22,21 @@ pub struct PluginRecord {
     pub version: String,
 }
 
+/// A plugin replaced while the run was resumed (`pilco-host resume --accept-changed ROLE`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PluginChange {
+    /// `plant`, `policy` or `cost`.
+    pub role: String,
+    pub from_sha256: String,
+    pub to_sha256: String,
+    pub from_version: String,
+    pub to_version: String,
+    /// Episodes already in the run folder when the new plugin took over: episodes with this
+    /// index or higher ran with it.
+    pub from_episode: u32,
+    pub unix_time: u64,
+}
+
 /// `run.json`.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Manifest {
@@ -37,6 +52,9 @@ pub struct Manifest {
     /// The configuration the run started with (a resumed run must keep it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub config: Option<StudyConfig>,
+    /// Plugins replaced on resume, oldest first (the records above name the current ones).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub changes: Vec<PluginChange>,
 }
 
 pub struct RunFolder {
@@ -121,6 +139,14 @@ impl RunFolder {
             to_json_checked("run.json", &manifest, true)?.as_bytes(),
         )?;
         Ok(rf)
+    }
+
+    /// Rewrite `run.json` (atomically, checked to read back).
+    pub fn write_manifest(&self, manifest: &Manifest) -> Result<()> {
+        write_atomic(
+            &self.dir.join("run.json"),
+            to_json_checked("run.json", manifest, true)?.as_bytes(),
+        )
     }
 
     /// Take the folder's exclusive lock; if another process holds it, the error names it.

@@ -54,6 +54,10 @@ pub struct Summary {
     pub target_region: RegionSummary,
     /// All configured episodes are done.
     pub complete: bool,
+    /// Plugins replaced on resume (`--accept-changed`): episodes from `from_episode` on ran
+    /// with the new build.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub plugin_changes: Vec<super::runfolder::PluginChange>,
 }
 
 /// Build the summary of `episodes`.
@@ -113,5 +117,6 @@ pub fn build(
         timing,
         target_region: region,
         complete: episodes.len() >= total,
+        plugin_changes: Vec::new(),
     }
 }
