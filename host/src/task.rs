@@ -56,6 +56,31 @@ impl Task {
                 ));
             }
         }
+        if t.suggested.len() > 64 {
+            return Err(format!(
+                "describe().task.suggested has {} entries (at most 64)",
+                t.suggested.len()
+            ));
+        }
+        for (i, s) in t.suggested.iter().enumerate() {
+            let key = &s.setting.key;
+            if key.is_empty() || key.len() > 100 || key.chars().any(|c| c.is_control()) {
+                return Err(format!(
+                    "describe().task.suggested[{i}].setting.key must be 1 to 100 printable characters"
+                ));
+            }
+            use crate::bindings::types::SettingValue as V;
+            let finite = match &s.setting.value {
+                V::Number(x) => x.is_finite(),
+                V::Numbers(xs) => xs.iter().all(|x| x.is_finite()),
+                _ => true,
+            };
+            if !finite {
+                return Err(format!(
+                    "describe().task.suggested[{i}] (`{key}`) holds a non-finite number"
+                ));
+            }
+        }
         let angles: Vec<usize> = (0..d).filter(|&i| info.state[i].angle).collect();
         let base = Layout::with_angles(d, info.control.len(), angles.clone());
         let layout = Layout {

@@ -59,7 +59,7 @@ pub mod prelude {
         AugmentedEntry, Block, EntryKind, Gaussian, Infeasibility, LengthProblem, PluginError,
         Setting, SettingSpec, SettingValue,
     };
-    pub use crate::{angle, state, task, var};
+    pub use crate::{angle, state, suggest_cost, suggest_policy, task, var};
     pub use pilco_gauss::rng::Rng;
     pub use pilco_gauss::{DMatrix, DVector, Moments};
 }
@@ -102,6 +102,30 @@ pub fn task(target: &[f64], tolerance: &[f64]) -> plant::Task {
         policy_inputs: None,
         model_inputs: None,
         differences: None,
+        suggested: Vec::new(),
+    }
+}
+
+/// A setting suggested for the run's policy plugin (`task.suggested`), e.g.
+/// `suggest_policy("basis", SettingValue::Integer(20))`.
+pub fn suggest_policy(key: &str, value: types::SettingValue) -> plant::SuggestedSetting {
+    plant::SuggestedSetting {
+        role: plant::SuggestedFor::Policy,
+        setting: types::Setting {
+            key: key.into(),
+            value,
+        },
+    }
+}
+
+/// A setting suggested for the run's cost plugin (`task.suggested`).
+pub fn suggest_cost(key: &str, value: types::SettingValue) -> plant::SuggestedSetting {
+    plant::SuggestedSetting {
+        role: plant::SuggestedFor::Cost,
+        setting: types::Setting {
+            key: key.into(),
+            value,
+        },
     }
 }
 

@@ -176,3 +176,58 @@ fn resume_takes_a_fixed_build_only_when_told_and_records_it() {
         "a refused change must leave run.json as it was"
     );
 }
+
+/// A plant's suggested settings (`task.suggested`: the pendulum suggests pilco's 20
+/// pseudo-target basis functions) are used where the configuration is silent, are recorded,
+/// and lose to the configuration.
+#[test]
+fn plant_suggestions_fill_in_below_the_configuration() {
+    let dir = scratch_dir("suggested");
+    let plant = plugin("pendulum");
+    let policy_of = |out: &Path| -> toml::Table {
+        let t: toml::Table =
+            toml::from_str(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
+        table(&t, "policy").clone()
+    };
+    let out = dir.join("silent");
+    let (code, _o, err) = run_host(&[
+        "run",
+        "--plant",
+        plant.to_str().unwrap(),
+        "--episodes",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let p = policy_of(&out);
+    assert_eq!(p["basis"].as_integer(), Some(20));
+    assert_eq!(p["parametrization"].as_str(), Some("pseudo-targets"));
+
+    let cfg = dir.join("basis.toml");
+    std::fs::write(&cfg, "learning-episodes = 0\n[policy]\nbasis = 30\n").unwrap();
+    let out = dir.join("given");
+    let (code, _o, err) = run_host(&[
+        "run",
+        "--plant",
+        plant.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let p = policy_of(&out);
+    assert_eq!(p["basis"].as_integer(), Some(30), "the configuration wins");
+    assert_eq!(p["parametrization"].as_str(), Some("pseudo-targets"));
+
+    let (_, text, _) = run_host(&["inspect", plant.to_str().unwrap()]);
+    assert!(text.contains("policy.basis = 20"), "{text}");
+    let (_, text, _) = run_host(&["config", "--plant", plant.to_str().unwrap()]);
+    assert!(
+        text.contains("basis = 20") && text.contains("the plant's suggestion"),
+        "{text}"
+    );
+}

@@ -20,6 +20,11 @@ pub struct LbfgsParams {
     pub gtol: f64,
     /// Stop when an iteration improves f by less than this times max(|f|, 1).
     pub ftol: f64,
+    /// Largest change of any one coordinate in one iteration (a trust region in the max norm;
+    /// infinite: none). Keeps the line search from running far out along a direction where the
+    /// objective flattens (e.g. a policy's log-length-scale growing until its output is
+    /// constant), which the Wolfe conditions accept.
+    pub max_step: f64,
     pub line_search: LineSearchParams,
 }
 
@@ -31,6 +36,7 @@ impl Default for LbfgsParams {
             max_evals: 600,
             gtol: 1e-8,
             ftol: 1e-12,
+            max_step: f64::INFINITY,
             line_search: LineSearchParams::default(),
         }
     }
@@ -145,6 +151,12 @@ pub fn minimize(
         }
         let mut ls = prm.line_search;
         ls.max_evals = ls.max_evals.min(budget);
+        if prm.max_step.is_finite() {
+            let dmax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if dmax > 0.0 {
+                ls.stpmax = ls.stpmax.min(prm.max_step / dmax).max(ls.stpmin);
+            }
+        }
         let mut last_step = f64::NAN;
         let res = more_thuente(
             |a| {
@@ -278,6 +290,45 @@ mod tests {
             "x = {:?} ({:?})",
             out.x,
             out.stop
+        );
+    }
+
+    #[test]
+    fn max_step_bounds_every_coordinate_change() {
+        // f = -exp(-(x-10)^2 / 50) + tiny slope: from 0 an unbounded search jumps far; with
+        // max_step 0.5 no iteration moves a coordinate by more than 0.5
+        let f = |x: &[f64], g: &mut [f64]| {
+            let mut v = 0.0;
+            for (i, xi) in x.iter().enumerate() {
+                let e = (-(xi - 10.0).powi(2) / 50.0).exp();
+                v += -e;
+                g[i] = e * 2.0 * (xi - 10.0) / 50.0;
+            }
+            v
+        };
+        let prm = LbfgsParams {
+            max_step: 0.5,
+            max_iters: 200,
+            max_evals: 2000,
+            ..Default::default()
+        };
+        let out = minimize(f, &[0.0, 3.0], &prm, |_, _| {});
+        let free = minimize(f, &[0.0, 3.0], &LbfgsParams::default(), |_, _| {});
+        assert!(
+            (out.x[0] - 10.0).abs() < 1e-3 && (out.x[1] - 10.0).abs() < 1e-3,
+            "{:?}",
+            out.x
+        );
+        assert!(out.history.windows(2).all(|w| w[1] <= w[0]));
+        assert!(
+            out.iters >= 20,
+            "10 units at 0.5 per iteration take at least 20: {}",
+            out.iters
+        );
+        assert!(
+            free.iters < 20,
+            "without the bound it is a few steps: {}",
+            free.iters
         );
     }
 

@@ -39,6 +39,10 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
     let policy = pick(&a.policy, "rbf_policy.wasm")?;
     let cost = pick(&a.cost, "saturating_cost.wasm")?;
     let mut found = Vec::new();
+    let mut suggested: Vec<(
+        crate::bindings::plant::SuggestedFor,
+        crate::bindings::types::Setting,
+    )> = Vec::new();
     let title = |name: &str, version: &str, path: &std::path::Path| {
         format!("{name} {version} ({})", path.display())
     };
@@ -46,6 +50,12 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
         let file = rt.load(p)?;
         file.expect_role(Role::Plant)?;
         let i = PlantPlugin::new(&rt, &file, sb.clone())?.info().clone();
+        suggested = i
+            .task
+            .suggested
+            .iter()
+            .map(|s| (s.role, s.setting.clone()))
+            .collect();
         found.push(("plant", title(&i.name, &i.version, p), i.settings));
     }
     if let Some(p) = &policy {
@@ -62,10 +72,23 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
     }
     let sections: Vec<PluginSection> = found
         .iter()
-        .map(|(role, title, specs)| PluginSection {
-            role,
-            title: title.clone(),
-            specs,
+        .map(|(role, title, specs)| {
+            use crate::bindings::plant::SuggestedFor;
+            let want = match *role {
+                "policy" => Some(SuggestedFor::Policy),
+                "cost" => Some(SuggestedFor::Cost),
+                _ => None,
+            };
+            PluginSection {
+                role,
+                title: title.clone(),
+                specs,
+                suggested: suggested
+                    .iter()
+                    .filter(|(r, _)| Some(*r) == want)
+                    .map(|(_, s)| s.clone())
+                    .collect(),
+            }
         })
         .collect();
     let text = reference(&sections);

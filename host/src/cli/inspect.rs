@@ -46,6 +46,9 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
                     "target": i.task.target, "tolerance": i.task.tolerance,
                     "policy_inputs": i.task.policy_inputs, "model_inputs": i.task.model_inputs, "differences": i.task.differences,
                     "reset_limit_ms": i.reset_limit_ms, "horizon": i.horizon, "settings": settings_json(&i.settings),
+                    "suggested": i.task.suggested.iter().map(|s| format!("{}.{} = {}",
+                        match s.role { crate::bindings::plant::SuggestedFor::Policy => "policy", crate::bindings::plant::SuggestedFor::Cost => "cost" },
+                        s.setting.key, crate::settings::show(&s.setting.value))).collect::<Vec<_>>(),
                 })
             }
             Role::Policy => {
@@ -97,6 +100,7 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
             "initial_mean",
             "target",
             "horizon",
+            "suggested",
             "range",
             "note",
         ] {

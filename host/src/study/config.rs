@@ -46,6 +46,8 @@ pub struct Learning {
     pub max_iters: usize,
     /// Largest number of J + dJ/dθ evaluations per policy optimisation.
     pub max_evals: usize,
+    /// Largest change of any one policy parameter in one L-BFGS iteration (0: no bound).
+    pub max_step: f64,
     /// The warm-up stage: while the policy has not yet reached the target region, a first
     /// optimisation (with half the evaluations) runs under a wider cost — the task's scales in
     /// the cost's context multiplied by this factor — because a narrow cost is flat far from the
@@ -145,6 +147,9 @@ impl Default for StudyConfig {
     }
 }
 
+/// Default bound on a policy parameter's change per iteration (see BENCHMARKS.md).
+pub const DEFAULT_MAX_STEP: f64 = 0.0;
+
 /// The warm-up's default factor on the task's scales (see the README for the choice).
 pub const DEFAULT_WARMUP_SCALE: f64 = 3.0;
 
@@ -155,6 +160,7 @@ impl Default for Learning {
             gamma: 1.0,
             max_iters: 100,
             max_evals: 150,
+            max_step: DEFAULT_MAX_STEP,
             warmup_scale: DEFAULT_WARMUP_SCALE,
             warmup_cost: toml::Table::new(),
             use_aborted: false,
@@ -304,6 +310,9 @@ impl StudyConfig {
         real("learning.warmup-scale", l.warmup_scale, 1.0, 100.0, true)?;
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
+        if l.max_step != 0.0 {
+            real("learning.max-step", l.max_step, 0.0, 1e6, false)?;
+        }
         let g = &self.gp;
         int("gp.max-evals", g.max_evals as u64, 1, 100_000)?;
         int("gp.warm-max-evals", g.warm_max_evals as u64, 1, 100_000)?;

@@ -49,6 +49,31 @@ pub(super) struct Setup {
     pub horizon: usize,
     /// The target region in force: `[target-region] tolerance`, else the plant's.
     pub tolerance: Vec<f64>,
+    /// `[policy]` and `[cost]` as used: the configuration's, plus what the plant suggests
+    /// (`task.suggested`) for keys it does not give.
+    pub policy_table: toml::Table,
+    pub cost_table: toml::Table,
+}
+
+/// `table` plus the plant's suggestions for `role` that it does not give, when the plugin in
+/// use declares the key.
+fn with_suggestions(
+    table: &toml::Table,
+    info: &PlantInfo,
+    role: crate::bindings::plant::SuggestedFor,
+    specs: &[crate::bindings::types::SettingSpec],
+) -> toml::Table {
+    let mut t = table.clone();
+    for s in info.task.suggested.iter().filter(|s| s.role == role) {
+        let key = &s.setting.key;
+        if !t.contains_key(key) && specs.iter().any(|sp| &sp.key == key) {
+            t.insert(
+                key.clone(),
+                crate::settings::value_to_toml(&s.setting.value),
+            );
+        }
+    }
+    t
 }
 
 /// Margin the host adds to the `reset` time a plant declares.
@@ -117,19 +142,37 @@ impl Study {
         let pfile = rt.load(&paths.policy)?;
         pfile.expect_role(crate::plugin::Role::Policy)?;
         let mut policy = PolicyPlugin::new(rt, &pfile, sb(&cfg.sandbox.policy, "policy")?)?;
+        use crate::bindings::plant::SuggestedFor;
+        let policy_table = with_suggestions(
+            &cfg.policy,
+            &info,
+            SuggestedFor::Policy,
+            &policy.info().settings,
+        );
         policy
             .configure(
                 &task.policy_context(&info),
-                &settings(&cfg.policy, "policy")?,
+                &settings(&policy_table, "policy")?,
             )
-            .context("configuring the policy from [policy]")?;
+            .with_context(|| {
+                if policy_table == cfg.policy {
+                    "configuring the policy from [policy]".to_string()
+                } else {
+                    format!(
+                        "configuring the policy from [policy] and the settings plant `{}` suggests",
+                        info.name
+                    )
+                }
+            })?;
         let cfile = rt.load(&paths.cost)?;
         cfile.expect_role(crate::plugin::Role::Cost)?;
         let mut cost = CostPlugin::new(rt, &cfile, sb(&cfg.sandbox.cost, "cost")?)?;
+        let cost_table =
+            with_suggestions(&cfg.cost, &info, SuggestedFor::Cost, &cost.info().settings);
         if cfg.warmup_enabled() {
             // the warm-up's configuration is checked by the cost plugin now, not found wrong
             // (or silently skipped) episodes later
-            let mut warm = cfg.cost.clone();
+            let mut warm = cost_table.clone();
             warm.extend(cfg.learning.warmup_cost.clone());
             cost.configure(
                 &task.cost_context(cfg.learning.warmup_scale),
@@ -137,7 +180,7 @@ impl Study {
             )
             .context("checking the warm-up cost ([cost] with [learning] warmup-cost over it)")?;
         }
-        cost.configure(&task.cost_context(1.0), &settings(&cfg.cost, "cost")?)
+        cost.configure(&task.cost_context(1.0), &settings(&cost_table, "cost")?)
             .context("configuring the cost from [cost]")?;
         Ok(Setup {
             plant,
@@ -147,6 +190,8 @@ impl Study {
             task,
             horizon,
             tolerance,
+            policy_table,
+            cost_table,
         })
     }
 
@@ -165,10 +210,15 @@ impl Study {
             task,
             horizon,
             tolerance,
+            policy_table,
+            cost_table,
         } = Self::setup(rt, &cfg, paths)?;
         // the run's configuration records the region it measures and every plugin setting
-        // with the value used (a declared default unless the configuration gave one)
+        // with the value used (the configuration's, else the plant's suggestion, else the
+        // plugin's declared default)
         cfg.target_region.tolerance = tolerance.clone();
+        cfg.policy = policy_table;
+        cfg.cost = cost_table;
         super::reference::fill_defaults(&mut cfg.plant, &info.settings);
         super::reference::fill_defaults(&mut cfg.policy, &policy.info().settings);
         super::reference::fill_defaults(&mut cfg.cost, &cost.info().settings);
@@ -222,7 +272,7 @@ impl Study {
     /// roles in `accept` (`plant`, `policy`, `cost`): a changed build of the same plugin is
     /// taken and the change recorded in `run.json` (and so in the summary).
     pub fn resume(rt: &Arc<Runtime>, dir: &Path, accept: &[&str]) -> Result<Self> {
-        let (mut folder, cfg, mut manifest) = RunFolder::open(dir)?;
+        let (mut folder, mut cfg, mut manifest) = RunFolder::open(dir)?;
         folder.lock()?;
         let paths = PluginPaths {
             plant: manifest.plant.path.clone(),
@@ -287,7 +337,12 @@ impl Study {
             task,
             horizon,
             tolerance,
+            policy_table,
+            cost_table,
         } = Self::setup(rt, &cfg, &paths)?;
+        // (a run folder written since suggestions exist holds them already)
+        cfg.policy = policy_table;
+        cfg.cost = cost_table;
         let episodes = folder.load_episodes()?;
         if !changed.is_empty() {
             accept_changes(

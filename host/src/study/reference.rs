@@ -18,6 +18,9 @@ pub struct PluginSection<'a> {
     /// e.g. `double-integrator 0.3.0 (target/plugins/double_integrator.wasm)`.
     pub title: String,
     pub specs: &'a [SettingSpec],
+    /// Values the plant suggests for some of these settings (`task.suggested`), used in place
+    /// of the plugin's defaults.
+    pub suggested: Vec<crate::bindings::types::Setting>,
 }
 
 /// A TOML key: bare when it can be, quoted otherwise.
@@ -45,11 +48,18 @@ fn commented(line: String, comment: &str) -> String {
 pub fn plugin_table(s: &PluginSection) -> String {
     let mut out = vec![commented(format!("[{}]", s.role), &s.title)];
     for spec in s.specs {
-        let value = value_to_toml(&spec.default).to_string();
-        let doc = match spec.unit.trim() {
+        let suggested = s.suggested.iter().find(|x| x.key == spec.key);
+        let value = value_to_toml(suggested.map(|x| &x.value).unwrap_or(&spec.default)).to_string();
+        let mut doc = match spec.unit.trim() {
             "" => spec.doc.clone(),
             u => format!("[{u}] {}", spec.doc),
         };
+        if suggested.is_some() {
+            doc = format!(
+                "(the plant's suggestion; the plugin's default: {}) {doc}",
+                crate::settings::show(&spec.default)
+            );
+        }
         out.push(commented(format!("{} = {value}", key(&spec.key)), &doc));
     }
     if s.specs.is_empty() {
@@ -156,6 +166,7 @@ mod tests {
             role: "plant",
             title: "test 1.0".into(),
             specs: &specs,
+            suggested: Vec::new(),
         }]);
         assert!(!text.contains('\u{1b}'));
         let cfg = parse(&text).unwrap();

@@ -179,6 +179,10 @@ impl Study {
             max_evals: budget,
             gtol: 1e-7,
             ftol: 1e-9,
+            max_step: match self.cfg.learning.max_step {
+                0.0 => f64::INFINITY,
+                m => m,
+            },
             ..Default::default()
         };
         let tty = !self.quiet && std::io::stderr().is_terminal();

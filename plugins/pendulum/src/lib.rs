@@ -101,7 +101,17 @@ impl Plant for Pendulum {
             control_min: vec![-self.u_max],
             control_max: vec![self.u_max],
             initial_state: diag_gaussian(&self.initial, &[self.initial_std[0].powi(2), self.initial_std[1].powi(2)]),
-            task: task(&[0.0, PI], &[1.5, 0.1 * PI]),
+            task: Task {
+                // pilco's pendulum policy (settings_pendulum.m): 20 basis functions with
+                // pseudo-targets; with the default 100 weights, 3 of 5 seeds (11-13) fixed
+                // the policy's length-scales at e^9-e^25 (a constant torque) in the first
+                // search and never swung up (BENCHMARKS.md)
+                suggested: vec![
+                    suggest_policy("basis", SettingValue::Integer(20)),
+                    suggest_policy("parametrization", SettingValue::Text("pseudo-targets".into())),
+                ],
+                ..task(&[0.0, PI], &[1.5, 0.1 * PI])
+            },
             horizon: self.horizon,
             reset_limit_ms: 0,
             settings: vec![
