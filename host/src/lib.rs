@@ -11,4 +11,5 @@ pub mod plugin;
 pub mod scenario;
 pub mod settings;
 pub mod study;
+pub mod sweep;
 pub mod task;

@@ -7,6 +7,7 @@ mod new;
 mod optimum;
 mod profile;
 pub mod run;
+mod sweep;
 
 use crate::plugin::{Runtime, Sandbox, default_cache_dir};
 use clap::{Args, Parser, Subcommand};
@@ -31,6 +32,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Continue a run that was interrupted.
     Resume(run::ResumeArgs),
+    /// Run the same study over seeds and configuration variants, then tabulate the results.
+    Sweep(sweep::SweepArgs),
     /// The time optimum of the double integrator with friction, and its discrete-time minimum.
     Optimum(optimum::OptimumArgs),
     /// Rescale a learned (or the optimal) triangular velocity profile into trapezoids.
@@ -81,6 +84,7 @@ pub fn main(cli: Cli) -> i32 {
         Command::Conform(a) => conform::run(a),
         Command::Run(a) => run::run(a),
         Command::Resume(a) => run::resume(a),
+        Command::Sweep(a) => sweep::run(a),
         Command::Optimum(a) => optimum::run(a),
         Command::Profile(a) => profile::run(a),
         Command::New(a) => new::run(a),

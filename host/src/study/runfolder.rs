@@ -375,6 +375,11 @@ fn lookup<'a>(v: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
 
 /// A fresh run folder name under `runs/`: `runs/<YYYYmmdd-HHMMSS>-seed<S>`.
 pub fn default_dir(seed: u64) -> PathBuf {
+    PathBuf::from("runs").join(format!("{}-seed{seed}", stamp()))
+}
+
+/// The current UTC time as `YYYYMMDD-HHMMSS` (for default folder names).
+pub fn stamp() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
@@ -390,10 +395,10 @@ pub fn default_dir(seed: u64) -> PathBuf {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
-    PathBuf::from("runs").join(format!(
-        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}-seed{seed}",
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
         rem / 3600,
         rem % 3600 / 60,
         rem % 60
-    ))
+    )
 }
