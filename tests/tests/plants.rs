@@ -1,6 +1,7 @@
 //! The classic PILCO benchmarks as plugins, end to end through `pilco-host run`: a plant with an
 //! angle needs no host change. The pendulum swings up and stays upright (seed 1, deterministic),
-//! the mass–spring–damper reaches its region at its discrete-time minimum, the cart-pole runs
+//! the mass–spring–damper reaches its region at its discrete-time minimum, the cart-pole swings up
+//! with no configuration and runs
 //! with pilco's own cost (its example configuration), and their run folders hold the generic
 //! figures but not the double integrator's.
 
@@ -97,7 +98,7 @@ fn the_cart_pole_runs_with_pilcos_own_cost() {
         &cfg,
         text.replace("learning-episodes = 15", "learning-episodes = 1")
             .replace("[learning]", "[learning]\nmax-evals = 8\nmax-iters = 8")
-            + "\n[policy]\nbasis = 10\n",
+            .replace("basis = 30", "basis = 10"),
     )
     .unwrap();
     let out = dir.join("run");
@@ -108,4 +109,44 @@ fn the_cart_pole_runs_with_pilcos_own_cost() {
         used.contains("weights") && used.contains("width = 0.25"),
         "{used}"
     );
+}
+
+/// The cart-pole with no configuration at all (the plant's task, its suggested policy, the
+/// default cost) swings the pole up and balances it: in some learning episode the tip stays
+/// within 0.1 m of the upright tip position (cart at 0) for the last second (the README's
+/// "solved"). Seed 11 is one of the tuning seeds; it swings up at learning episode 4
+/// (BENCHMARKS.md has the fresh seeds).
+#[test]
+fn the_cart_pole_swings_up_with_no_configuration() {
+    let out = scratch_dir("cart-pole-default").join("run");
+    let s = run(
+        "cart_pole",
+        &out,
+        None,
+        &["--episodes", "4", "--seed", "11"],
+    );
+    let n = s["episodes"].as_array().unwrap().len();
+    assert_eq!(n, 5);
+    let l = 0.5;
+    let tip_miss = |i: usize| -> f64 {
+        let ep: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(format!("episodes/ep-{i:03}.json"))).unwrap(),
+        )
+        .unwrap();
+        let x = ep["truth"].as_array().unwrap();
+        x[x.len() - 11..]
+            .iter()
+            .map(|s| {
+                let s: Vec<f64> = serde_json::from_value(s.clone()).unwrap();
+                (s[0] + l * s[3].sin()).hypot(l * s[3].cos() + l)
+            })
+            .fold(0.0, f64::max)
+    };
+    let misses: Vec<f64> = (1..n).map(tip_miss).collect();
+    assert!(
+        misses.iter().any(|&m| m <= 0.1),
+        "the tip never stayed within 0.1 m of upright for the last second: worst distance per learning episode {misses:?}"
+    );
+    let used = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(used.contains("pseudo-targets"), "{used}");
 }

@@ -125,7 +125,17 @@ impl Plant for CartPole {
                 &self.initial,
                 &self.initial_std.map(|s| s * s),
             ),
-            task: task(&[0.0, 0.0, 0.0, PI], &[0.1, 1.0, 2.0, 0.2]),
+            task: Task {
+                // an RBF policy with pseudo-targets, as pilco's settings_cp.m (which has 10
+                // basis functions): on the tuning seeds 11-15, 30 of them swung up in 5 of 5 by
+                // learning episode 6, 10 in 3 of 4 and the default 100 weights in 1 of 5
+                // (BENCHMARKS.md)
+                suggested: vec![
+                    suggest_policy("basis", SettingValue::Integer(30)),
+                    suggest_policy("parametrization", SettingValue::Text("pseudo-targets".into())),
+                ],
+                ..task(&[0.0, 0.0, 0.0, PI], &[0.1, 1.0, 2.0, 0.2])
+            },
             horizon: self.horizon,
             reset_limit_ms: 0,
             settings: vec![
