@@ -386,3 +386,36 @@ fn the_linear_stabiliser_takes_over_near_the_target() {
         "the random episode is never stabilised"
     );
 }
+
+/// A flat warm-up is widened: with a narrow cost (width 0.3, so the warm-up's σ is 0.45 m) seed
+/// 6's first policy pushes away from the target, where J = 40 of 40 is flat and the search would
+/// stop at once; the warm-up triples the scales again and the car reaches the region in the
+/// first learning episode. With `warmup-widen = 0` it does not move.
+#[test]
+fn a_flat_warm_up_search_is_widened_until_it_learns() {
+    let dir = scratch_dir("warmup-widen");
+    let text = "seed = 6\nlearning-episodes = 1\n[cost]\nwidth = 0.3\n";
+    for (widen, reaches) in [(None, true), (Some(0), false)] {
+        let cfg = write_config(
+            &dir,
+            "c.toml",
+            &match widen {
+                Some(w) => format!("{text}[learning]\nwarmup-widen = {w}\n"),
+                None => text.to_string(),
+            },
+        );
+        let out = dir.join(format!("run-{widen:?}"));
+        let (code, _, err) = run_small(&out, &cfg);
+        assert_eq!(code, 0, "{err}");
+        let ep = read(&out.join("episodes/ep-001.json"));
+        let l = &ep["learned"];
+        if reaches {
+            assert!(l["warmup_factor"].as_f64().unwrap() > 3.0, "{l}");
+            assert!(ep["steps_to_target"].as_u64().is_some(), "{}", ep["cost"]);
+        } else {
+            assert_eq!(l["warmup_factor"].as_f64(), Some(3.0));
+            assert_eq!(l["opt_iters"].as_u64(), Some(0), "flat: {}", l["opt_stop"]);
+            assert!(ep["steps_to_target"].is_null());
+        }
+    }
+}

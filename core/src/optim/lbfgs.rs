@@ -3,7 +3,11 @@
 //!
 //! Robustness: a non-finite value or gradient makes the line search back off; an objective
 //! that keeps failing stops the run with the best point found so far; an uphill direction
-//! resets the memory to steepest descent.
+//! resets the memory to steepest descent, and so does a quasi-Newton step that fails (its line
+//! search finds no decrease, or it gains less than `ftol`): the run stops only when a steepest-
+//! descent step fails too. (Stale curvature pairs from a region the iterate has left can point
+//! the quasi-Newton direction nearly along a level set; the policy searches of the seed study
+//! stopped after 0-5 iterations that way.)
 
 use super::line_search::{LineSearchParams, more_thuente};
 
@@ -25,6 +29,9 @@ pub struct LbfgsParams {
     /// objective flattens (e.g. a policy's log-length-scale growing until its output is
     /// constant), which the Wolfe conditions accept.
     pub max_step: f64,
+    /// When a quasi-Newton step fails (no decrease, or less than `ftol`), reset the memory and
+    /// try steepest descent before stopping.
+    pub retry_steepest: bool,
     pub line_search: LineSearchParams,
 }
 
@@ -37,6 +44,7 @@ impl Default for LbfgsParams {
             gtol: 1e-8,
             ftol: 1e-12,
             max_step: f64::INFINITY,
+            retry_steepest: false,
             line_search: LineSearchParams::default(),
         }
     }
@@ -62,6 +70,8 @@ pub struct Outcome {
     pub iters: usize,
     pub evals: usize,
     pub stop: Stop,
+    /// How often a failed quasi-Newton step made the memory reset to steepest descent.
+    pub resets: usize,
     /// Best f after each iteration (for progress reports and tests).
     pub history: Vec<f64>,
 }
@@ -91,6 +101,7 @@ pub fn minimize(
             iters: 0,
             evals,
             stop: Stop::NonFiniteStart,
+            resets: 0,
             history,
         };
     }
@@ -103,6 +114,7 @@ pub fn minimize(
     let mut gt = vec![0.0; n];
     let mut stop = Stop::MaxIterations;
     let mut iters = 0;
+    let mut resets = 0;
     while iters < prm.max_iters {
         if g.iter().fold(0.0f64, |a, v| a.max(v.abs())) <= prm.gtol {
             stop = Stop::GradientSmall;
@@ -133,11 +145,11 @@ pub fn minimize(
             *di = -*di;
         }
         let mut g0 = dot(&g, &d);
+        let mut steepest = ss.is_empty();
         if !(g0 < 0.0) {
+            steepest = true;
             // Not a descent direction: forget the curvature pairs.
-            ss.clear();
-            ys.clear();
-            rhos.clear();
+            forget(&mut ss, &mut ys, &mut rhos);
             let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
             for (di, gi) in d.iter_mut().zip(&g) {
                 *di = -gi / gn;
@@ -174,6 +186,11 @@ pub fn minimize(
         );
         evals += res.evals;
         if !(res.step > 0.0) || !(res.f < fx) {
+            if prm.retry_steepest && !steepest && evals < prm.max_evals {
+                forget(&mut ss, &mut ys, &mut rhos);
+                resets += 1;
+                continue;
+            }
             stop = if evals >= prm.max_evals {
                 Stop::MaxEvaluations
             } else {
@@ -214,6 +231,11 @@ pub fn minimize(
             rhos.push(1.0 / sy);
         }
         if improvement <= prm.ftol * fx.abs().max(1.0) {
+            if prm.retry_steepest && !steepest && evals < prm.max_evals {
+                forget(&mut ss, &mut ys, &mut rhos);
+                resets += 1;
+                continue;
+            }
             stop = Stop::NoProgress;
             break;
         }
@@ -228,8 +250,16 @@ pub fn minimize(
         iters,
         evals,
         stop,
+        resets,
         history,
     }
+}
+
+/// Forget the curvature pairs: the next direction is steepest descent.
+fn forget(ss: &mut Vec<Vec<f64>>, ys: &mut Vec<Vec<f64>>, rhos: &mut Vec<f64>) {
+    ss.clear();
+    ys.clear();
+    rhos.clear();
 }
 
 #[cfg(test)]
@@ -330,6 +360,42 @@ mod tests {
             "without the bound it is a few steps: {}",
             free.iters
         );
+    }
+
+    #[test]
+    fn a_failed_quasi_newton_step_retries_along_steepest_descent() {
+        // Rosenbrock with a coarse ftol: plain L-BFGS stops at the first small gain (NoProgress);
+        // with retry_steepest it resets its memory, goes on, and ends lower
+        let prm = LbfgsParams {
+            ftol: 1e-3,
+            max_iters: 1000,
+            max_evals: 5000,
+            ..Default::default()
+        };
+        let x0 = [-1.2, 1.0, -1.2, 1.0, -1.2, 1.0];
+        let plain = minimize(rosenbrock, &x0, &prm, |_, _| {});
+        let retry = minimize(
+            rosenbrock,
+            &x0,
+            &LbfgsParams {
+                retry_steepest: true,
+                ..prm.clone()
+            },
+            |_, _| {},
+        );
+        assert_eq!(plain.stop, Stop::NoProgress);
+        assert_eq!(plain.resets, 0);
+        assert!(retry.resets > 0, "{retry:?}");
+        assert!(retry.iters > plain.iters);
+        assert!(
+            retry.f < plain.f,
+            "retry {} ({:?}) vs plain {} ({:?})",
+            retry.f,
+            retry.stop,
+            plain.f,
+            plain.stop
+        );
+        assert!(retry.history.windows(2).all(|w| w[1] <= w[0]));
     }
 
     #[test]

@@ -48,6 +48,9 @@ pub struct Learning {
     pub max_evals: usize,
     /// Largest change of any one policy parameter in one L-BFGS iteration (0: no bound).
     pub max_step: f64,
+    /// When a quasi-Newton step of the policy search fails, reset the L-BFGS memory and try
+    /// steepest descent before stopping (see BENCHMARKS.md, issue 12).
+    pub retry_steepest: bool,
     /// The warm-up stage: while the policy has not yet reached the target region, a first
     /// optimisation (with half the evaluations) runs under a wider cost — the task's scales in
     /// the cost's context multiplied by this factor — because a narrow cost is flat far from the
@@ -56,6 +59,10 @@ pub struct Learning {
     /// Cost settings over `[cost]` for the warm-up stage (for a cost that does not widen with its
     /// context's scales); a non-empty table turns the warm-up on even at `warmup-scale = 1`.
     pub warmup_cost: toml::Table,
+    /// When a warm-up search finds J flat (no iteration, or less than 0.1 % decrease — the
+    /// policy drives the plant where even the widened cost is saturated), widen the scales
+    /// another 3x and search again, at most this many times. In [0, 10].
+    pub warmup_widen: usize,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
 }
@@ -161,8 +168,10 @@ impl Default for Learning {
             max_iters: 100,
             max_evals: 150,
             max_step: DEFAULT_MAX_STEP,
+            retry_steepest: false,
             warmup_scale: DEFAULT_WARMUP_SCALE,
             warmup_cost: toml::Table::new(),
+            warmup_widen: 2,
             use_aborted: false,
         }
     }
@@ -308,6 +317,7 @@ impl StudyConfig {
         int("learning.horizon", l.horizon as u64, 0, 10_000)?;
         real("learning.gamma", l.gamma, 0.0, 1.0, false)?;
         real("learning.warmup-scale", l.warmup_scale, 1.0, 100.0, true)?;
+        int("learning.warmup-widen", l.warmup_widen as u64, 0, 10)?;
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
         if l.max_step != 0.0 {

@@ -40,6 +40,13 @@ pub struct Learned {
     pub opt_iters: usize,
     pub opt_evals: usize,
     pub opt_stop: String,
+    /// How often a failed quasi-Newton step reset the search to steepest descent.
+    #[serde(default)]
+    pub opt_resets: usize,
+    /// The factor on the task's scales of the warm-up search whose result was kept (None: no
+    /// warm-up); above `learning.warmup-scale` when a flat search was widened.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warmup_factor: Option<f64>,
     /// Predicted state means (H+1 x D) and variances (diagonal, H+1 x D), expected costs.
     pub predicted_mean: Vec<Vec<f64>>,
     pub predicted_var: Vec<Vec<f64>>,

@@ -12,6 +12,9 @@ use pilco_gauss::{DMatrix, DVector};
 use std::io::{IsTerminal, Write};
 use std::time::Instant;
 
+/// Each widening of a flat warm-up multiplies the cost's scales by this.
+const WIDEN: f64 = 3.0;
+
 impl Study {
     /// Train the model and optimise the policy for episode `index`.
     pub(super) fn learn(&mut self, index: u32) -> Result<Learned> {
@@ -66,13 +69,29 @@ impl Study {
         let warmup = self.cfg.warmup_enabled() && !reached;
         let mut start = start;
         let mut j_start = f64::NAN;
+        let mut resets = 0;
+        let mut warmup_factor = None;
         if warmup {
-            self.configure_cost(true)?;
             let budget = (self.cfg.learning.max_evals / 2).max(1);
-            let (out, j0) = self.optimise(index, &start, &dynamics, &m0, &s0, budget, "warm-up")?;
-            self.configure_cost(false)?;
-            j_start = j0;
-            start = out.x;
+            let mut factor = self.cfg.learning.warmup_scale;
+            for widening in 0..=self.cfg.learning.warmup_widen {
+                self.configure_cost(Some(factor))?;
+                let (out, j0) =
+                    self.optimise(index, &start, &dynamics, &m0, &s0, budget, "warm-up")?;
+                resets += out.resets;
+                // flat: the policy keeps the predictions where even this cost is saturated
+                // (e.g. a first policy pushing away from the target), so L-BFGS stops at once
+                let flat = out.iters == 0 || j0 - out.f <= 1e-3 * j0.abs().max(1.0);
+                if flat && widening < self.cfg.learning.warmup_widen {
+                    factor *= WIDEN;
+                    continue;
+                }
+                j_start = j0;
+                start = out.x;
+                warmup_factor = Some(factor);
+                break;
+            }
+            self.configure_cost(None)?;
         }
         let (out, j0) = self.optimise(
             index,
@@ -114,6 +133,8 @@ impl Study {
             opt_iters: out.iters,
             opt_evals: out.evals,
             opt_stop: format!("{:?}", out.stop),
+            opt_resets: resets + out.resets,
+            warmup_factor,
             predicted_mean: pred
                 .means
                 .iter()
@@ -139,16 +160,17 @@ impl Study {
     }
 
     /// (Re)configure the cost plugin: for the warm-up, with the task's scales widened by
-    /// `learning.warmup-scale` and `learning.warmup-cost` over `[cost]`; else with `[cost]`.
-    fn configure_cost(&mut self, warmup: bool) -> Result<()> {
+    /// `factor` and `learning.warmup-cost` over `[cost]`; else (None) with `[cost]`.
+    fn configure_cost(&mut self, warmup: Option<f64>) -> Result<()> {
         let mut table = self.cfg.cost.clone();
-        let factor = if warmup {
-            table.extend(self.cfg.learning.warmup_cost.clone());
-            self.cfg.learning.warmup_scale
-        } else {
-            1.0
+        let factor = match warmup {
+            Some(f) => {
+                table.extend(self.cfg.learning.warmup_cost.clone());
+                f
+            }
+            None => 1.0,
         };
-        let what = if warmup {
+        let what = if warmup.is_some() {
             "the warm-up cost ([cost] with [learning] warmup-cost over it)"
         } else {
             "[cost]"
@@ -183,6 +205,7 @@ impl Study {
                 0.0 => f64::INFINITY,
                 m => m,
             },
+            retry_steepest: self.cfg.learning.retry_steepest,
             ..Default::default()
         };
         let tty = !self.quiet && std::io::stderr().is_terminal();
