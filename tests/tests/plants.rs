@@ -52,6 +52,31 @@ fn the_pendulum_swings_up_and_stays_upright() {
         assert!(out.join("figures").join(f).exists(), "{f}");
     }
     assert!(!out.join("figures/position.png").exists());
+    // the stabiliser is on by default, but a linear model does not describe a pendulum near
+    // upright: once there are transitions there it measures that, and never takes over
+    let mut judged = false;
+    for i in 1..s["episodes"].as_array().unwrap().len() {
+        let ep: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(format!("episodes/ep-{i:03}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert!(
+            ep["stabilized"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|b| b == false),
+            "episode {i}"
+        );
+        if let Some(fit) = ep["stabilizer_fit"].as_array() {
+            judged = true;
+            assert!(fit.iter().any(|e| e.as_f64().unwrap() > 0.1), "{fit:?}");
+        }
+    }
+    assert!(
+        judged,
+        "no episode had transitions near upright to judge the linear model by"
+    );
     // the policy sees (θ', sin θ, cos θ): 3 inputs; the model 3 + the torque
     let ep: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("episodes/ep-001.json")).unwrap())

@@ -348,7 +348,12 @@ fn the_linear_stabiliser_takes_over_near_the_target() {
     let cfg = write_config(
         &dir,
         "stab.toml",
-        &format!("{SMALL}\n[stabilizer]\nenabled = true\nradius = [0.5, 1.0]\n"),
+        // a third learning episode: the stabiliser needs transitions near the target to check
+        // its linear model against (the first two episodes do not get there)
+        &format!(
+            "{}\n[stabilizer]\nenabled = true\nradius = [0.5, 1.0]\n",
+            SMALL.replace("learning-episodes = 2", "learning-episodes = 3")
+        ),
     );
     let out = dir.join("run");
     let (code, o, e) = run_small(&out, &cfg);
@@ -369,6 +374,11 @@ fn the_linear_stabiliser_takes_over_near_the_target() {
             (x[0].as_f64().unwrap() - 5.0).abs() <= 0.5 && x[1].as_f64().unwrap().abs() <= 1.0;
         assert_eq!(*s, near, "step {t}: stabilised {s} but near = {near}");
     }
+    let fit: Vec<f64> = serde_json::from_value(last["stabilizer_fit"].clone()).unwrap();
+    assert!(
+        fit.iter().all(|e| *e <= 0.1),
+        "the linear model's error near the target, relative to the region: {fit:?}"
+    );
     assert!(
         stabilized.iter().filter(|s| **s).count() >= 5,
         "the stabiliser never took over: {stabilized:?}"

@@ -102,6 +102,10 @@ pub struct TargetRegion {
 #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
 pub struct Stabilizer {
     pub enabled: bool,
+    /// Hand over only if the linear model's one-step RMS error near the target is at most this
+    /// fraction of the target region's half-width, for every state entry (a plant a linear
+    /// model does not describe, e.g. a pendulum, is left to the policy). In (0, 1e6].
+    pub max_fit_error: f64,
     /// Hand over when |x_d − target_d| <= radius[d] for every d (empty: twice the target region).
     pub radius: Vec<f64>,
     /// State weights of the LQR cost (empty: 1 / tolerance²).
@@ -157,6 +161,9 @@ impl Default for StudyConfig {
 /// Default bound on a policy parameter's change per iteration (see BENCHMARKS.md).
 pub const DEFAULT_MAX_STEP: f64 = 0.0;
 
+/// Default bound on the stabiliser's linear-model error, relative to the target region.
+pub const DEFAULT_MAX_FIT_ERROR: f64 = 0.1;
+
 /// The warm-up's default factor on the task's scales (see the README for the choice).
 pub const DEFAULT_WARMUP_SCALE: f64 = 3.0;
 
@@ -196,7 +203,8 @@ impl Default for GpSection {
 impl Default for Stabilizer {
     fn default() -> Self {
         Stabilizer {
-            enabled: false,
+            enabled: true,
+            max_fit_error: DEFAULT_MAX_FIT_ERROR,
             radius: Vec::new(),
             q: Vec::new(),
             r: 1.0,
@@ -334,6 +342,13 @@ impl StudyConfig {
         positive_list("target-region.tolerance", &self.target_region.tolerance)?;
         let st = &self.stabilizer;
         real("stabilizer.r", st.r, 0.0, 1e12, false)?;
+        real(
+            "stabilizer.max-fit-error",
+            st.max_fit_error,
+            0.0,
+            1e6,
+            false,
+        )?;
         positive_list("stabilizer.radius", &st.radius)?;
         positive_list("stabilizer.q", &st.q)?;
         for (role, s) in [

@@ -76,6 +76,11 @@ pub struct Episode {
     pub controls: Vec<Vec<f64>>,
     /// Whether the stabilising controller chose u_t.
     pub stabilized: Vec<bool>,
+    /// The stabiliser's linear-model error near the target per state entry, relative to the
+    /// region's half-width (None: stabiliser off, or no model yet); above
+    /// `stabilizer.max-fit-error` the policy kept control.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stabilizer_fit: Option<Vec<f64>>,
     /// Plant clock at each observation (s).
     pub times: Vec<f64>,
     /// Immediate cost c(x_t) of each observed state, t = 0..H.
@@ -241,6 +246,7 @@ mod tests {
             truth: None,
             controls: vec![vec![0.0]; controls],
             stabilized: vec![false; controls],
+            stabilizer_fit: None,
             times: vec![0.0; states],
             costs: vec![1.0; states],
             cost: 0.0,

@@ -115,10 +115,23 @@ impl Study {
         (x, y)
     }
 
-    fn stabilizer(&self) -> Option<Lqr> {
+    /// `x` with every angle entry in (target − π, target + π].
+    fn around_target(&self, x: &[f64]) -> Vec<f64> {
+        x.iter()
+            .zip(&self.task.target)
+            .zip(&self.task.angle)
+            .map(|((v, t), a)| if *a { t + wrap(v - t) } else { *v })
+            .collect()
+    }
+
+    /// The stabiliser for the next episode, and its linear model's one-step RMS error near the
+    /// target per state entry relative to the region's half-width (None: off, no fit, or too
+    /// few transitions near the target to tell). It is used only if every relative error is
+    /// within `stabilizer.max-fit-error`.
+    fn stabilizer(&self) -> (Option<Lqr>, Option<Vec<f64>>) {
         let s = &self.cfg.stabilizer;
         if !s.enabled {
-            return None;
+            return (None, None);
         }
         let tol = &self.tolerance;
         let radius: Vec<f64> = if s.radius.is_empty() {
@@ -132,14 +145,22 @@ impl Study {
             s.q.clone()
         };
         let (mut xs, mut us, mut nx) = (Vec::new(), Vec::new(), Vec::new());
+        // angles in the branch around the target, the next state continuous with the state
         for e in &self.episodes {
             for t in 0..e.learnable() {
-                xs.push(e.states[t].clone());
+                let x = self.around_target(&e.states[t]);
+                let next: Vec<f64> = (0..x.len())
+                    .map(|k| {
+                        let step = e.states[t + 1][k] - e.states[t][k];
+                        x[k] + if self.task.angle[k] { wrap(step) } else { step }
+                    })
+                    .collect();
+                xs.push(x);
                 us.push(e.controls[t].clone());
-                nx.push(e.states[t + 1].clone());
+                nx.push(next);
             }
         }
-        Lqr::fit(
+        let Some(lqr) = Lqr::fit(
             &xs,
             &us,
             &nx,
@@ -149,7 +170,19 @@ impl Study {
             &radius,
             &self.info.control_min,
             &self.info.control_max,
-        )
+        ) else {
+            return (None, None);
+        };
+        let Some(rms) = &lqr.fit_rms else {
+            // no transitions near the target yet: the model is not known to hold there
+            return (None, None);
+        };
+        let rel: Vec<f64> = rms.iter().zip(tol).map(|(e, t)| e / t).collect();
+        if rel.iter().all(|e| *e <= s.max_fit_error) {
+            (Some(lqr), Some(rel))
+        } else {
+            (None, Some(rel))
+        }
     }
 
     /// Run one episode on the plant with `params` (None: random controls). A failure of the
@@ -162,10 +195,10 @@ impl Study {
         controller: Controller,
     ) -> Result<Episode> {
         let t0 = Instant::now();
-        let stab = if params.is_some() {
+        let (stab, stabilizer_fit) = if params.is_some() {
             self.stabilizer()
         } else {
-            None
+            (None, None)
         };
         let mut rng = Rng::with_stream(self.cfg.seed, 0x7a3d_0000 + index as u64);
         let (mut states, mut times, mut truth) = (Vec::new(), Vec::new(), None);
@@ -184,7 +217,10 @@ impl Study {
             }
             for t in 0..self.horizon {
                 let x = states.last().expect("a state").clone();
-                let (u, s) = match (params, stab.as_ref().and_then(|l| l.control(&x))) {
+                let near = stab
+                    .as_ref()
+                    .and_then(|l| l.control(&self.around_target(&x)));
+                let (u, s) = match (params, near) {
                     (Some(_), Some(u)) => (u, true),
                     (Some(p), None) => (
                         self.policy
@@ -255,6 +291,7 @@ impl Study {
             truth,
             controls,
             stabilized,
+            stabilizer_fit,
             times,
             steps_to_target,
             settle_step,
@@ -339,4 +376,11 @@ pub fn episode_line(study: &Study, e: &Episode) -> String {
         step(e.settle_step),
         e.wall_seconds
     )
+}
+
+/// An angle difference in (−π, π].
+fn wrap(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w == -PI { PI } else { w }
 }

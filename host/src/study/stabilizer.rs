@@ -2,7 +2,10 @@
 //! linear stabilising controller. The linear model `x' = A x + B u + c` is identified by least
 //! squares from all transitions so far, the equilibrium control u* holds the target, and the
 //! gain is the discrete-time LQR gain (Riccati iteration) for weights Q, R:
-//! `u = clip(u* − K (x − x*))`.
+//! `u = clip(u* − K (x − x*))`. The fit reports its one-step RMS error per state entry over
+//! the transitions that start within the hand-over radius (`fit_rms`, None if fewer than twice
+//! the model's parameters per output start there), so that the study hands over only where a
+//! linear model is known to describe the plant near the target.
 
 use pilco_gauss::{DMatrix, DVector};
 
@@ -14,6 +17,9 @@ pub struct Lqr {
     pub radius: Vec<f64>,
     pub lo: Vec<f64>,
     pub hi: Vec<f64>,
+    /// RMS of the linear model's one-step error per state entry, near the target (None: too
+    /// few transitions there to tell).
+    pub fit_rms: Option<Vec<f64>>,
 }
 
 impl Lqr {
@@ -48,10 +54,22 @@ impl Lqr {
         });
         let y = DMatrix::from_fn(n, d, |i, j| next[i][j]);
         let ztz = z.transpose() * &z + DMatrix::identity(p, p) * 1e-9;
-        let theta = ztz.cholesky()?.solve(&(z.transpose() * y)); // p x d
+        let theta = ztz.cholesky()?.solve(&(z.transpose() * &y)); // p x d
         let a = theta.rows(0, d).transpose();
         let b = theta.rows(d, nu).transpose();
         let c = theta.row(d + nu).transpose();
+        let resid = &y - &z * &theta; // n x d
+        let near: Vec<usize> = (0..n)
+            .filter(|&i| (0..d).all(|k| (xs[i][k] - target[k]).abs() <= radius[k]))
+            .collect();
+        let fit_rms = (near.len() >= 2 * p).then(|| {
+            (0..d)
+                .map(|k| {
+                    (near.iter().map(|&i| resid[(i, k)].powi(2)).sum::<f64>() / near.len() as f64)
+                        .sqrt()
+                })
+                .collect::<Vec<f64>>()
+        });
         let xs_t = DVector::from_column_slice(target);
         // B u* = (I − A) x* − c, least squares.
         let rhs = (DMatrix::identity(d, d) - &a) * &xs_t - c;
@@ -80,6 +98,7 @@ impl Lqr {
                     radius: radius.to_vec(),
                     lo: lo.to_vec(),
                     hi: hi.to_vec(),
+                    fit_rms,
                 });
             }
         }
@@ -146,5 +165,61 @@ mod tests {
             "ended at {x:?}"
         );
         assert!(lqr.control(&[0.0, 0.0]).is_none());
+        assert!(
+            lqr.fit_rms.as_ref().unwrap().iter().all(|e| *e < 1e-9),
+            "{:?}",
+            lqr.fit_rms
+        );
+    }
+
+    #[test]
+    fn reports_how_badly_a_linear_model_fits_a_pendulum() {
+        // θ'' = −(g/l) sin θ, state (θ, θ'): swinging data far from linear near the top
+        let step = |x: [f64; 2], u: f64| {
+            let (mut th, mut w) = (x[0], x[1]);
+            for _ in 0..10 {
+                w += 0.01 * (-9.81 * th.sin() + u);
+                th += 0.01 * w;
+            }
+            [th, w]
+        };
+        let mut rng = pilco_gauss::rng::Rng::new(3);
+        let (mut xs, mut us, mut nx) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..300 {
+            let x = [rng.range(-3.5, 3.5), rng.range(-6.0, 6.0)];
+            let u = rng.range(-2.0, 2.0);
+            xs.push(x.to_vec());
+            us.push(vec![u]);
+            nx.push(step(x, u).to_vec());
+        }
+        let lqr = Lqr::fit(
+            &xs,
+            &us,
+            &nx,
+            &[std::f64::consts::PI, 0.0],
+            &[1.0, 1.0],
+            1.0,
+            &[0.6, 3.0],
+            &[-2.0],
+            &[2.0],
+        )
+        .unwrap();
+        assert!(lqr.fit_rms.as_ref().unwrap()[1] > 0.1, "{:?}", lqr.fit_rms);
+        // no data near the target: no verdict
+        let far: Vec<usize> = (0..xs.len()).filter(|&i| xs[i][0].abs() < 2.0).collect();
+        let pick = |v: &Vec<Vec<f64>>| far.iter().map(|&i| v[i].clone()).collect::<Vec<_>>();
+        let lqr = Lqr::fit(
+            &pick(&xs),
+            &pick(&us),
+            &pick(&nx),
+            &[std::f64::consts::PI, 0.0],
+            &[1.0, 1.0],
+            1.0,
+            &[0.6, 3.0],
+            &[-2.0],
+            &[2.0],
+        )
+        .unwrap();
+        assert!(lqr.fit_rms.is_none());
     }
 }
