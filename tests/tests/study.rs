@@ -429,3 +429,37 @@ fn a_flat_warm_up_search_is_widened_until_it_learns() {
         }
     }
 }
+
+/// A stalled warm-up search is restarted from random policies: seed 35's first learned policy
+/// stops short at 4.3 m and creeps (the warm-up search of learning episode 2 from it stalls
+/// after a few iterations); a restart from a random policy wins by predicted J and the car
+/// reaches the region in episode 2. With `restarts = 0` it does not.
+#[test]
+fn a_stalled_warm_up_search_restarts_from_random_policies() {
+    let dir = scratch_dir("restarts");
+    let text = "seed = 35\nlearning-episodes = 2\n";
+    for (restarts, reaches) in [(None, true), (Some(0), false)] {
+        let cfg = write_config(
+            &dir,
+            "c.toml",
+            &match restarts {
+                Some(r) => format!("{text}[learning]\nrestarts = {r}\n"),
+                None => text.to_string(),
+            },
+        );
+        let out = dir.join(format!("run-{restarts:?}"));
+        let (code, _, err) = run_small(&out, &cfg);
+        assert_eq!(code, 0, "{err}");
+        let first = read(&out.join("episodes/ep-001.json"));
+        assert!(first["steps_to_target"].is_null(), "episode 1 creeps");
+        let ep = read(&out.join("episodes/ep-002.json"));
+        let l = &ep["learned"];
+        if reaches {
+            assert!(l["warmup_restarts"].as_u64().unwrap_or(0) >= 1, "{l}");
+            assert!(ep["steps_to_target"].as_u64().is_some(), "{}", ep["cost"]);
+        } else {
+            assert!(l["warmup_restarts"].is_null(), "{l}");
+            assert!(ep["steps_to_target"].is_null(), "{}", ep["cost"]);
+        }
+    }
+}

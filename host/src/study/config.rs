@@ -63,6 +63,10 @@ pub struct Learning {
     /// policy drives the plant where even the widened cost is saturated), widen the scales
     /// another 3x and search again, at most this many times. In [0, 10].
     pub warmup_widen: usize,
+    /// When a warm-up search stalls (stops within a fifth of `max-iters` on a failed line
+    /// search or no progress), search again from up to this many random policies, keeping the
+    /// lowest J under the warm-up cost. In [0, 20].
+    pub restarts: usize,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
 }
@@ -179,6 +183,7 @@ impl Default for Learning {
             warmup_scale: DEFAULT_WARMUP_SCALE,
             warmup_cost: toml::Table::new(),
             warmup_widen: 2,
+            restarts: 2,
             use_aborted: false,
         }
     }
@@ -326,6 +331,7 @@ impl StudyConfig {
         real("learning.gamma", l.gamma, 0.0, 1.0, false)?;
         real("learning.warmup-scale", l.warmup_scale, 1.0, 100.0, true)?;
         int("learning.warmup-widen", l.warmup_widen as u64, 0, 10)?;
+        int("learning.restarts", l.restarts as u64, 0, 20)?;
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
         if l.max_step != 0.0 {

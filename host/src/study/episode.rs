@@ -47,6 +47,10 @@ pub struct Learned {
     /// warm-up); above `learning.warmup-scale` when a flat search was widened.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub warmup_factor: Option<f64>,
+    /// Which warm-up search was kept: 0 the one from the previous policy, k the k-th search
+    /// from a random policy after a stalled one.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub warmup_restarts: usize,
     /// Predicted state means (H+1 x D) and variances (diagonal, H+1 x D), expected costs.
     pub predicted_mean: Vec<Vec<f64>>,
     pub predicted_var: Vec<Vec<f64>>,
@@ -265,4 +269,8 @@ mod tests {
         // aborted after 7 controls whose last reply never came: 7 states, 7 controls
         assert_eq!(ep(7, 7, None).learnable(), 6);
     }
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
