@@ -127,9 +127,9 @@ impl Plant for CartPole {
             ),
             task: Task {
                 // an RBF policy with pseudo-targets, as pilco's settings_cp.m (which has 10
-                // basis functions): on the tuning seeds 11-15, 30 of them swung up in 5 of 5 by
-                // learning episode 6, 10 in 3 of 4 and the default 100 weights in 1 of 5
-                // (BENCHMARKS.md)
+                // basis functions): on the tuning seeds 11-15, 30 of them first swung up by
+                // learning episode 4-6 in 5 of 5, 10 in 3 of 4 and the host's default 100
+                // weights in 1 of 5 (BENCHMARKS.md)
                 suggested: vec![
                     suggest_policy("basis", SettingValue::Integer(30)),
                     suggest_policy("parametrization", SettingValue::Text("pseudo-targets".into())),
