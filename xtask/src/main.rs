@@ -4,7 +4,8 @@
 //!   if it is missing) and copy them to `<target-dir>/plugins/`, the one folder the host and the
 //!   tests look in.
 //! * `test [ARGS]` — `plugins`, then `cargo test --release [ARGS]` on the native crates; without
-//!   ARGS also `cargo check` of the car daemon's `gpio` backend and the plugins' unit tests.
+//!   ARGS also `cargo check` of the car daemon's `gpio` backend (for this machine and for the Pi,
+//!   aarch64-unknown-linux-gnu, installing that target if it is missing) and the plugins' unit tests.
 //! * `study [ARGS]` — `plugins`, then build the host and run
 //!   `pilco-host run --plant <target-dir>/plugins/double_integrator.wasm [ARGS]`.
 //! * `alphabot [--address HOST:PORT] [--token-file F] [--scratch] [--realtime]` — the sim-to-real
@@ -105,6 +106,14 @@ fn plugin_crates(root: &Path) -> Result<Vec<(String, PathBuf)>, String> {
 }
 
 fn ensure_target() -> Result<(), String> {
+    ensure(TARGET)
+}
+
+/// The Raspberry Pi's target, for checking the car daemon's `gpio` backend.
+const PI_TARGET: &str = "aarch64-unknown-linux-gnu";
+
+/// Install `target` with rustup unless it is there (without rustup: assume it is).
+fn ensure(target: &str) -> Result<(), String> {
     let out = Command::new("rustup")
         .args(["target", "list", "--installed"])
         .output();
@@ -112,13 +121,13 @@ fn ensure_target() -> Result<(), String> {
         Ok(o)
             if String::from_utf8_lossy(&o.stdout)
                 .lines()
-                .any(|l| l.trim() == TARGET) =>
+                .any(|l| l.trim() == target) =>
         {
             Ok(())
         }
-        Ok(_) => run(Command::new("rustup").args(["target", "add", TARGET])),
+        Ok(_) => run(Command::new("rustup").args(["target", "add", target])),
         Err(e) => {
-            eprintln!("xtask: rustup not found ({e}); assuming the {TARGET} target is installed");
+            eprintln!("xtask: rustup not found ({e}); assuming the {target} target is installed");
             Ok(())
         }
     }
@@ -298,6 +307,18 @@ fn main() -> ExitCode {
             run(cargo().current_dir(root()).args([
                 "check",
                 "-q",
+                "-p",
+                "alphabot-daemon",
+                "--features",
+                "gpio",
+            ]))?;
+            // ... and for the Pi itself (a check compiles without a cross linker)
+            ensure(PI_TARGET)?;
+            run(cargo().current_dir(root()).args([
+                "check",
+                "-q",
+                "--target",
+                PI_TARGET,
                 "-p",
                 "alphabot-daemon",
                 "--features",
