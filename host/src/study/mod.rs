@@ -12,6 +12,7 @@ mod search;
 pub mod stabilizer;
 pub mod summary;
 pub mod transfer;
+mod warmup;
 
 pub use config::StudyConfig;
 pub use learn::{PluginPaths, Study};
