@@ -1,7 +1,7 @@
 //! One J + dJ/dθ evaluation of the study's objective (40 steps, n_b = 100, 2 states, 1 control)
 //! at n = 40, 160, 320, 640 training points, full and sparse GP, and GP training at the same
 //! sizes. Native policy and cost (the plugin overhead is measured in pilco-tests'
-//! plugin_calls bench). `cargo bench -p pilco-host --bench objective`.
+//! plugin_calls bench). `cargo bench -p pilco-core --bench objective`.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use pilco_core::gp::{GpConfig, fit};
