@@ -397,37 +397,42 @@ fn the_linear_stabiliser_takes_over_near_the_target() {
     );
 }
 
+/// Runs `base` twice — as it is (the defaults) and with `[learning] key = 0` — and returns the
+/// two run folders.
+fn with_and_without(name: &str, base: &str, key: &str) -> (PathBuf, PathBuf) {
+    let dir = scratch_dir(name);
+    let mut outs = Vec::new();
+    for (label, text) in [
+        ("default", base.to_string()),
+        ("off", format!("{base}[learning]\n{key} = 0\n")),
+    ] {
+        let cfg = write_config(&dir, &format!("{label}.toml"), &text);
+        let out = dir.join(label);
+        let (code, _, err) = run_small(&out, &cfg);
+        assert_eq!(code, 0, "{label}: {err}");
+        outs.push(out);
+    }
+    let off = outs.pop().unwrap();
+    (outs.pop().unwrap(), off)
+}
+
 /// A flat warm-up is widened: with a narrow cost (width 0.3, so the warm-up's σ is 0.45 m) seed
 /// 6's first policy pushes away from the target, where J = 40 of 40 is flat and the search would
 /// stop at once; the warm-up triples the scales again and the car reaches the region in the
 /// first learning episode. With `warmup-widen = 0` it does not move.
 #[test]
 fn a_flat_warm_up_search_is_widened_until_it_learns() {
-    let dir = scratch_dir("warmup-widen");
     let text = "seed = 6\nlearning-episodes = 1\n[cost]\nwidth = 0.3\n";
-    for (widen, reaches) in [(None, true), (Some(0), false)] {
-        let cfg = write_config(
-            &dir,
-            "c.toml",
-            &match widen {
-                Some(w) => format!("{text}[learning]\nwarmup-widen = {w}\n"),
-                None => text.to_string(),
-            },
-        );
-        let out = dir.join(format!("run-{widen:?}"));
-        let (code, _, err) = run_small(&out, &cfg);
-        assert_eq!(code, 0, "{err}");
-        let ep = read(&out.join("episodes/ep-001.json"));
-        let l = &ep["learned"];
-        if reaches {
-            assert!(l["warmup_factor"].as_f64().unwrap() > 3.0, "{l}");
-            assert!(ep["steps_to_target"].as_u64().is_some(), "{}", ep["cost"]);
-        } else {
-            assert_eq!(l["warmup_factor"].as_f64(), Some(3.0));
-            assert_eq!(l["opt_iters"].as_u64(), Some(0), "flat: {}", l["opt_stop"]);
-            assert!(ep["steps_to_target"].is_null());
-        }
-    }
+    let (widened, off) = with_and_without("warmup-widen", text, "warmup-widen");
+    let ep = read(&widened.join("episodes/ep-001.json"));
+    let l = &ep["learned"];
+    assert!(l["warmup_factor"].as_f64().unwrap() > 3.0, "{l}");
+    assert!(ep["steps_to_target"].as_u64().is_some(), "{}", ep["cost"]);
+    let ep = read(&off.join("episodes/ep-001.json"));
+    let l = &ep["learned"];
+    assert_eq!(l["warmup_factor"].as_f64(), Some(3.0));
+    assert_eq!(l["opt_iters"].as_u64(), Some(0), "flat: {}", l["opt_stop"]);
+    assert!(ep["steps_to_target"].is_null());
 }
 
 /// A stalled warm-up search is restarted from random policies: seed 35's first learned policy
@@ -436,30 +441,18 @@ fn a_flat_warm_up_search_is_widened_until_it_learns() {
 /// reaches the region in episode 2. With `restarts = 0` it does not.
 #[test]
 fn a_stalled_warm_up_search_restarts_from_random_policies() {
-    let dir = scratch_dir("restarts");
-    let text = "seed = 35\nlearning-episodes = 2\n";
-    for (restarts, reaches) in [(None, true), (Some(0), false)] {
-        let cfg = write_config(
-            &dir,
-            "c.toml",
-            &match restarts {
-                Some(r) => format!("{text}[learning]\nrestarts = {r}\n"),
-                None => text.to_string(),
-            },
-        );
-        let out = dir.join(format!("run-{restarts:?}"));
-        let (code, _, err) = run_small(&out, &cfg);
-        assert_eq!(code, 0, "{err}");
+    let (restarted, off) =
+        with_and_without("restarts", "seed = 35\nlearning-episodes = 2\n", "restarts");
+    for out in [&restarted, &off] {
         let first = read(&out.join("episodes/ep-001.json"));
         assert!(first["steps_to_target"].is_null(), "episode 1 creeps");
-        let ep = read(&out.join("episodes/ep-002.json"));
-        let l = &ep["learned"];
-        if reaches {
-            assert!(l["warmup_restarts"].as_u64().unwrap_or(0) >= 1, "{l}");
-            assert!(ep["steps_to_target"].as_u64().is_some(), "{}", ep["cost"]);
-        } else {
-            assert!(l["warmup_restarts"].is_null(), "{l}");
-            assert!(ep["steps_to_target"].is_null(), "{}", ep["cost"]);
-        }
     }
+    let ep = read(&restarted.join("episodes/ep-002.json"));
+    let l = &ep["learned"];
+    assert!(l["warmup_restarts"].as_u64().unwrap_or(0) >= 1, "{l}");
+    assert!(ep["steps_to_target"].as_u64().is_some(), "{}", ep["cost"]);
+    let ep = read(&off.join("episodes/ep-002.json"));
+    let l = &ep["learned"];
+    assert!(l["warmup_restarts"].is_null(), "{l}");
+    assert!(ep["steps_to_target"].is_null(), "{}", ep["cost"]);
 }

@@ -62,6 +62,7 @@ impl Lqr {
         let near: Vec<usize> = (0..n)
             .filter(|&i| (0..d).all(|k| (xs[i][k] - target[k]).abs() <= radius[k]))
             .collect();
+        // (None also when the fit is not finite: no verdict, and nothing non-finite recorded)
         let fit_rms = (near.len() >= 2 * p).then(|| {
             (0..d)
                 .map(|k| {
@@ -70,6 +71,7 @@ impl Lqr {
                 })
                 .collect::<Vec<f64>>()
         });
+        let fit_rms = fit_rms.filter(|r| r.iter().all(|e| e.is_finite()));
         let xs_t = DVector::from_column_slice(target);
         // B u* = (I − A) x* − c, least squares.
         let rhs = (DMatrix::identity(d, d) - &a) * &xs_t - c;
@@ -192,34 +194,16 @@ mod tests {
             us.push(vec![u]);
             nx.push(step(x, u).to_vec());
         }
-        let lqr = Lqr::fit(
-            &xs,
-            &us,
-            &nx,
-            &[std::f64::consts::PI, 0.0],
-            &[1.0, 1.0],
-            1.0,
-            &[0.6, 3.0],
-            &[-2.0],
-            &[2.0],
-        )
-        .unwrap();
+        let fit = |xs: &[Vec<f64>], us: &[Vec<f64>], nx: &[Vec<f64>]| {
+            let (target, q, radius) = ([std::f64::consts::PI, 0.0], [1.0, 1.0], [0.6, 3.0]);
+            Lqr::fit(xs, us, nx, &target, &q, 1.0, &radius, &[-2.0], &[2.0]).unwrap()
+        };
+        let lqr = fit(&xs, &us, &nx);
         assert!(lqr.fit_rms.as_ref().unwrap()[1] > 0.1, "{:?}", lqr.fit_rms);
         // no data near the target: no verdict
         let far: Vec<usize> = (0..xs.len()).filter(|&i| xs[i][0].abs() < 2.0).collect();
         let pick = |v: &Vec<Vec<f64>>| far.iter().map(|&i| v[i].clone()).collect::<Vec<_>>();
-        let lqr = Lqr::fit(
-            &pick(&xs),
-            &pick(&us),
-            &pick(&nx),
-            &[std::f64::consts::PI, 0.0],
-            &[1.0, 1.0],
-            1.0,
-            &[0.6, 3.0],
-            &[-2.0],
-            &[2.0],
-        )
-        .unwrap();
+        let lqr = fit(&pick(&xs), &pick(&us), &pick(&nx));
         assert!(lqr.fit_rms.is_none());
     }
 }
