@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::{Arc, OnceLock};
 
+pub mod car;
+
 include!(concat!(env!("OUT_DIR"), "/paths.rs"));
 
 /// Shipped plugins (one per role at least) and the SDK's third-party example.

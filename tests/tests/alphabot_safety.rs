@@ -6,36 +6,10 @@
 
 use alphabot_daemon::{CarParams, Config, spawn_sim};
 use pilco_host::bindings::types::{Setting, SettingValue};
-use pilco_host::plugin::{PlantPlugin, Sandbox};
-use pilco_tests::{plugin, runtime};
-use std::io::{BufRead, BufReader, Write};
-use std::net::{SocketAddr, TcpStream};
+use pilco_tests::car::{Client, bridge};
+use std::io::BufRead;
+use std::net::SocketAddr;
 use std::time::{Duration, Instant};
-
-struct Client {
-    s: TcpStream,
-    r: BufReader<TcpStream>,
-}
-
-impl Client {
-    fn connect(addr: SocketAddr) -> Client {
-        let s = TcpStream::connect(addr).unwrap();
-        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-        let r = BufReader::new(s.try_clone().unwrap());
-        Client { s, r }
-    }
-    /// Send one line, return the reply ("" when the daemon closed the connection).
-    fn ask(&mut self, cmd: &str) -> String {
-        let _ = writeln!(self.s, "{cmd}");
-        let mut line = String::new();
-        let _ = self.r.read_line(&mut line);
-        line.trim_end().to_string()
-    }
-    fn closed(&mut self) -> bool {
-        let mut rest = String::new();
-        matches!(self.r.read_line(&mut rest), Ok(0) | Err(_))
-    }
-}
 
 fn daemon(cfg: Config, realtime: bool) -> SocketAddr {
     spawn_sim("127.0.0.1:0", CarParams::default(), cfg, realtime, 5).unwrap()
@@ -109,8 +83,8 @@ fn only_steps_feed_the_watchdog() {
 fn the_emergency_stop_acts_between_steps() {
     // real time: the car keeps moving after a STEP as a real one does
     let params = CarParams {
-        start: 0.32,
-        target: 0.25,
+        start: 0.5,
+        target: 0.3,
         e_stop: 0.2,
         ..CarParams::default()
     };
@@ -179,18 +153,6 @@ fn with_a_token_only_clients_that_send_it_may_drive() {
     assert_eq!(o.state.len(), 2);
     p.step(&[1.0]).unwrap();
     p.stop().unwrap();
-}
-
-fn bridge(addr: SocketAddr, settings: &[Setting]) -> PlantPlugin {
-    let rt = runtime();
-    let sb = Sandbox {
-        network: vec![addr],
-        timeout: Duration::from_secs(20),
-        ..Sandbox::default()
-    };
-    let mut p = PlantPlugin::new(&rt, &rt.load(&plugin("alphabot_bridge")).unwrap(), sb).unwrap();
-    p.configure(settings).unwrap();
-    p
 }
 
 #[test]

@@ -58,6 +58,14 @@ fn bad_parameters_and_unsafe_addresses_are_refused_with_the_reason() {
         ),
         (vec!["--listen", "0.0.0.0:0"], "name the one interface"),
         (vec!["--listen", "192.0.2.7:7777"], "give --token-file"),
+        (
+            vec!["--backend", "gpio-sim", "--fast"],
+            "the gpio-sim backend runs in real time",
+        ),
+        (
+            vec!["--backend", "lego"],
+            "unknown backend `lego` (sim, gpio-sim",
+        ),
     ] {
         let (code, err) = refused(&args);
         assert_eq!(code, 1, "{args:?}: {err}");

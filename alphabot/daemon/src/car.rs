@@ -64,9 +64,10 @@ pub struct CarParams {
     /// Distance from the wall at the start and at the target (m).
     pub start: f64,
     pub target: f64,
-    /// Emergency stop when the wall is closer than this (m).
+    /// Emergency stop when braking at the next control period would end closer to the wall
+    /// than this (m); see `control::near_wall`.
     pub e_stop: f64,
-    /// Emergency stop when the car is this far behind the start (m).
+    /// Emergency stop when braking would end this far behind the start (m).
     pub back_limit: f64,
 }
 
@@ -194,6 +195,12 @@ impl CarParams {
         v_ss + (v - v_ss) * (-dt * k / self.mass).exp()
     }
 
+    /// Distance a car at speed `v` (m/s, ≥ 0) covers with the motors shorted, by the braking
+    /// and viscous forces alone (friction and drag only shorten it): m v / (brake + viscous).
+    pub fn stopping_distance(&self, v: f64) -> f64 {
+        self.mass * v / (self.brake + self.viscous).max(1e-9)
+    }
+
     /// Distance travelled per encoder tick (m).
     pub fn tick(&self) -> f64 {
         std::f64::consts::PI * self.wheel_diameter / self.encoder_slots
@@ -273,6 +280,11 @@ impl SimCar {
     pub fn brake(&mut self) {
         self.braking = true;
         self.drive = 0.0;
+    }
+
+    /// The motors no longer shorted (they coast).
+    pub fn release_brake(&mut self) {
+        self.braking = false;
     }
 
     fn force(&self, drive: f64, v: f64) -> f64 {

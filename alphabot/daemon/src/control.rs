@@ -8,14 +8,28 @@ use crate::server::{Daemon, Status};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// The wall ahead is closer than `e-stop`, or the car is more than `back-limit` behind the
-/// start: from the true position when the backend knows it, else from the ultrasonic range.
-pub fn near_wall(r: &Reading, p: &CarParams, truth_known: bool) -> bool {
-    match (truth_known, r.range) {
-        (true, _) => p.start - r.truth.0 < p.e_stop || r.truth.0 < -p.back_limit,
-        (false, Some(range)) => range < p.e_stop || range > p.start + p.back_limit,
-        (false, None) => false,
-    }
+/// How old a range can be when it is acted on: measured this long before the period's end,
+/// plus the handler's latency (s).
+pub const RANGE_AGE: f64 = 0.035;
+
+/// The emergency stop is due: braking at the next check, `dt` from now, would leave the car
+/// closer to the wall than `e-stop` or more than `back-limit` behind the start. The car's
+/// distance comes from the true position when the backend knows it, else from the ultrasonic
+/// range (from the estimate `est` = (x, v) on a dropout); it is projected along the velocity
+/// over the time to the next check and the stopping distance with the motors shorted. Checking
+/// the distance alone lets a car at top speed cover a period and its braking distance past the
+/// limit (8 + 8 cm at 0.83 m/s and 10 Hz: into the wall from 0.15 m).
+pub fn near_wall(r: &Reading, p: &CarParams, truth_known: bool, est: (f64, f64), dt: f64) -> bool {
+    let (x, v) = if truth_known { r.truth } else { est };
+    let wall = match (truth_known, r.range) {
+        (false, Some(range)) => range,
+        _ => p.start - x,
+    };
+    let coast = |s: f64| s.max(0.0) * (dt + RANGE_AGE) + p.stopping_distance(s.max(0.0));
+    // distance from the wall, and behind the start, where braking would end
+    let ahead = wall - coast(v);
+    let behind = (p.start - wall) - coast(-v);
+    ahead < p.e_stop || behind < -p.back_limit
 }
 
 impl Daemon {
@@ -63,9 +77,18 @@ impl Daemon {
                 let mut b = self.lock_backend();
                 (b.sense(), b.params().clone(), b.has_truth())
             };
+            let (x, v) = {
+                let e = self.estimator.lock().unwrap_or_else(|e| e.into_inner());
+                (e.x, e.v)
+            };
             let mut st = self.lock_status();
             st.last_sensed = Instant::now();
-            if st.episode && near_wall(&reading, &p, truth) {
+            // between STEPs the estimate is not updated: take the motor model's speed under the
+            // duty since the last STEP when it is faster (the car may still be speeding up)
+            let since = st.last_motion.elapsed().as_secs_f64();
+            let vp = p.predict_velocity(v, st.duty, since);
+            let v = if vp.abs() > v.abs() { vp } else { v };
+            if st.episode && near_wall(&reading, &p, truth, (x, v), self.cfg.dt) {
                 self.emergency_stop(&mut st);
             }
         }

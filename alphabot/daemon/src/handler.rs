@@ -206,13 +206,23 @@ impl Daemon {
             (r, b.params().clone(), b.has_truth())
         };
         let mut st = self.lock_status();
+        let reading = match reading {
+            Ok(r) => r,
+            Err(e) => {
+                // the motors are cut; brake and end the episode: a car with a broken pin
+                // must not be driven on
+                self.emergency_stop(&mut st);
+                st.episode = false;
+                return (Some(Self::err("hardware", e)), false);
+            }
+        };
         st.last_motion = Instant::now();
         st.last_sensed = Instant::now();
-        if crate::control::near_wall(&reading, &p, truth_known) {
-            self.emergency_stop(&mut st);
-        }
         let mut est = self.estimator.lock().unwrap_or_else(|e| e.into_inner());
         est.update(&reading, &p, self.cfg.dt, duty);
+        if crate::control::near_wall(&reading, &p, truth_known, (est.x, est.v), self.cfg.dt) {
+            self.emergency_stop(&mut st);
+        }
         st.steps = steps + 1;
         let truth = truth_known.then_some(reading.truth);
         let range = reading.range.unwrap_or(p.start - est.x);

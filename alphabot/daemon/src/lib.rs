@@ -5,12 +5,19 @@
 pub mod backend;
 pub mod car;
 pub mod control;
+pub mod gpio;
 pub mod handler;
+pub mod pins;
+#[cfg(feature = "gpio")]
+pub mod rppal_pins;
 pub mod server;
+pub mod sim_pins;
 
 pub use backend::{Backend, SimBackend};
 pub use car::{CarParams, SimCar};
+pub use gpio::PinBackend;
 pub use server::{Config, Daemon};
+pub use sim_pins::SimPins;
 
 /// Start a simulated daemon on `addr` (e.g. 127.0.0.1:0) in a background thread; returns the
 /// bound address. For tests and the `--fast` simulated mode.
@@ -30,4 +37,22 @@ pub fn spawn_sim(
     d.spawn_control_loop();
     std::thread::spawn(move || d.run(listener));
     Ok(local)
+}
+
+/// Start a daemon with the `gpio` backend on the simulated pin layer (real time) on `addr`;
+/// returns the bound address and the pin layer (whose world holds the car's true state).
+pub fn spawn_pins_sim(
+    addr: &str,
+    params: CarParams,
+    cfg: Config,
+    seed: u64,
+) -> std::io::Result<(std::net::SocketAddr, SimPins)> {
+    let pins = SimPins::new(params.clone(), seed);
+    let backend = PinBackend::new(pins.clone(), params).map_err(std::io::Error::other)?;
+    let listener = std::net::TcpListener::bind(addr)?;
+    let local = listener.local_addr()?;
+    let d = Daemon::new(Box::new(backend), cfg);
+    d.spawn_control_loop();
+    std::thread::spawn(move || d.run(listener));
+    Ok((local, pins))
 }

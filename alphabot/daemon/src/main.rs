@@ -1,4 +1,4 @@
-use alphabot_daemon::{CarParams, Config, Daemon, SimBackend, SimCar};
+use alphabot_daemon::{CarParams, Config, Daemon, PinBackend, SimBackend, SimCar};
 use clap::Parser;
 use std::net::{SocketAddr, ToSocketAddrs};
 use std::path::PathBuf;
@@ -17,7 +17,9 @@ struct Args {
     /// characters, no spaces; surrounding whitespace is ignored). Required off loopback.
     #[arg(long)]
     token_file: Option<PathBuf>,
-    /// `sim` (a simulated car) or `gpio` (the Raspberry Pi; needs the `gpio` feature).
+    /// `sim` (a simulated car), `gpio` (the Raspberry Pi; needs the `gpio` feature) or
+    /// `gpio-sim` (the gpio backend's code on a simulated pin layer: the car model produces
+    /// the encoder edges and echo pulses, in real time).
     #[arg(long, default_value = "sim")]
     backend: String,
     /// Car, sensor and track parameters (TOML; every field optional, `--print-params` lists
@@ -126,13 +128,20 @@ fn main() {
     let (addr, token) = listen_rules(&a).unwrap_or_else(|e| fail(e));
     let backend: Box<dyn alphabot_daemon::Backend> = match a.backend.as_str() {
         "sim" => Box::new(SimBackend::new(SimCar::new(params, a.seed), !a.fast)),
+        "gpio-sim" => {
+            if a.fast {
+                fail("--fast: the gpio-sim backend runs in real time (its pins are timed)");
+            }
+            let pins = alphabot_daemon::SimPins::new(params.clone(), a.seed);
+            Box::new(PinBackend::new(pins, params).unwrap_or_else(|e| fail(e)))
+        }
         #[cfg(feature = "gpio")]
-        "gpio" => match alphabot_daemon::backend::gpio::GpioBackend::open(params) {
-            Ok(b) => Box::new(b),
-            Err(e) => fail(e),
-        },
+        "gpio" => {
+            let pins = alphabot_daemon::rppal_pins::RppalPins::open().unwrap_or_else(|e| fail(e));
+            Box::new(PinBackend::new(pins, params).unwrap_or_else(|e| fail(e)))
+        }
         other => fail(format!(
-            "unknown backend `{other}` (sim{})",
+            "unknown backend `{other}` (sim, gpio-sim{})",
             if cfg!(feature = "gpio") {
                 ", gpio"
             } else {

@@ -14,7 +14,8 @@
 //! | `BYE` | `OK bye` | close the connection |
 //!
 //! Errors: `ERR <code> <message>` with code `bad-request`, `unknown-command`, `version`,
-//! `out-of-order`, `e-stop`, `busy`, `unauthorized`, `idle` or `too-long`. A line longer than
+//! `out-of-order`, `e-stop`, `busy`, `unauthorized`, `idle`, `too-long` or `hardware` (a pin
+//! could not be set: the motors are cut and the episode ended). A line longer than
 //! [`MAX_LINE`] gets `ERR too-long` and the connection is closed.
 //!
 //! **Who drives.** One client at a time holds the car, from its connection until it sends
