@@ -368,43 +368,43 @@ impl SimCar {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Best rest-to-rest time over start − target: full forward duty, then from the switch step
-    /// a constant braking duty (both searched), the duty changing by at most 2 duty-per-u per
-    /// 0.1 s step; a run counts if it stops within 3 cm of the target.
-    fn best_run(p: &CarParams) -> f64 {
-        let dist = p.start - p.target;
-        let mut best = f64::INFINITY;
-        for sw in 3..40 {
-            for b in 1..=10 {
-                let brake = -(b as f64) / 10.0;
-                let mut car = SimCar::new(
-                    CarParams {
-                        drift: 0.0,
-                        ..p.clone()
-                    },
-                    1,
-                );
-                let mut duty: f64 = 0.0;
-                for k in 0..100 {
-                    let want = if k < sw { 1.0 } else { brake };
-                    let step = 2.0 * p.duty_per_u;
-                    duty = (duty + (want - duty).clamp(-step, step)).clamp(-1.0, 1.0);
-                    car.advance(duty, 0.1);
-                    if k >= sw && car.v <= 0.02 {
-                        if (car.x - dist).abs() < 0.03 && car.v.abs() < 0.05 {
-                            best = best.min((k + 1) as f64 * 0.1);
-                        }
-                        break;
+/// Best rest-to-rest time over start − target: full forward duty, then from the switch step
+/// a constant braking duty (both searched), the duty changing by at most 2 duty-per-u per
+/// 0.1 s step; a run counts if it stops within 3 cm of the target.
+pub fn best_run(p: &CarParams) -> f64 {
+    let dist = p.start - p.target;
+    let mut best = f64::INFINITY;
+    for sw in 3..40 {
+        for b in 1..=10 {
+            let brake = -(b as f64) / 10.0;
+            let mut car = SimCar::new(
+                CarParams {
+                    drift: 0.0,
+                    ..p.clone()
+                },
+                1,
+            );
+            let mut duty: f64 = 0.0;
+            for k in 0..100 {
+                let want = if k < sw { 1.0 } else { brake };
+                let step = 2.0 * p.duty_per_u;
+                duty = (duty + (want - duty).clamp(-step, step)).clamp(-1.0, 1.0);
+                car.advance(duty, 0.1);
+                if k >= sw && car.v <= 0.02 {
+                    if (car.x - dist).abs() < 0.03 && car.v.abs() < 0.05 {
+                        best = best.min((k + 1) as f64 * 0.1);
                     }
+                    break;
                 }
             }
         }
-        best
     }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
 
     #[test]
     fn calibration_best_run_takes_about_two_seconds() {

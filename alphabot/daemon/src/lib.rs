@@ -3,6 +3,9 @@
 //! and returns the car to the start between episodes. See `alphabot-protocol` for the protocol.
 
 pub mod backend;
+pub mod calibrate;
+pub mod calibrate_fit;
+pub mod calibration;
 pub mod car;
 pub mod control;
 pub mod gpio;

@@ -9,6 +9,8 @@ use std::time::Duration;
 #[derive(Parser, Debug)]
 #[command(name = "alphabot-daemon", version)]
 struct Args {
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
     /// Address to listen on. Anything but loopback must name one interface's address (not
     /// 0.0.0.0) and needs --token-file.
     #[arg(long, default_value = "127.0.0.1:7777")]
@@ -50,6 +52,46 @@ struct Args {
     /// Print the car parameters (the defaults, or those of --params) as TOML and exit.
     #[arg(long)]
     print_params: bool,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum Cmd {
+    /// Measure the car on the track instead of serving: pings at rest, then from the start one
+    /// run per duty (0.1 to 1: drive up to 1.5 s, then coast; a last run at full duty brakes),
+    /// each ending well before the wall, with the slow return to the start between them. Fits
+    /// the car model to it and writes the parameters with their standard deviations; the file
+    /// works as `--params` (its `[car]`). Uses --backend, --params (the track and the nominal
+    /// car), --seed, --fast as the daemon does.
+    Calibrate {
+        /// Where to write the calibration (TOML).
+        #[arg(long, default_value = "calibration.toml")]
+        out: PathBuf,
+    },
+}
+
+/// Run the calibration on `backend` and write its file.
+fn calibrate(
+    backend: &mut dyn alphabot_daemon::Backend,
+    out: &std::path::Path,
+) -> Result<(), String> {
+    use alphabot_daemon::{calibrate, calibrate_fit, calibration::Calibration};
+    let nominal = backend.params().clone();
+    let rec = calibrate::record(backend, &mut |m| eprintln!("calibrate: {m}"))?;
+    let fit = calibrate_fit::fit(&nominal, &rec);
+    let cal = Calibration::new(&nominal, &rec, &fit);
+    let text = cal.to_toml()?;
+    std::fs::write(out, text).map_err(|e| format!("{}: {e}", out.display()))?;
+    eprintln!(
+        "calibrate: fit over {} periods, rms {:.3} m / {:.3} m/s; top speed {:.3} m/s, time constant {:.3} s, dead zone {:.3}; written to {}",
+        cal.fit.periods,
+        cal.fit.rms_x,
+        cal.fit.rms_v,
+        cal.measured.top_speed,
+        cal.measured.time_constant,
+        cal.car.dead_zone,
+        out.display()
+    );
+    Ok(())
 }
 
 fn fail(msg: impl std::fmt::Display) -> ! {
@@ -103,7 +145,9 @@ fn main() {
     let params = match &a.params {
         Some(p) => std::fs::read_to_string(p)
             .map_err(|e| format!("{}: {e}", p.display()))
-            .and_then(|t| CarParams::from_toml(&t, &p.display().to_string()))
+            .and_then(|t| {
+                alphabot_daemon::calibration::params_from_toml(&t, &p.display().to_string())
+            })
             .unwrap_or_else(|e| fail(e)),
         None => CarParams::default(),
     };
@@ -125,7 +169,6 @@ fn main() {
             a.idle_timeout_ms
         ));
     }
-    let (addr, token) = listen_rules(&a).unwrap_or_else(|e| fail(e));
     let backend: Box<dyn alphabot_daemon::Backend> = match a.backend.as_str() {
         "sim" => Box::new(SimBackend::new(SimCar::new(params, a.seed), !a.fast)),
         "gpio-sim" => {
@@ -149,6 +192,15 @@ fn main() {
             }
         )),
     };
+    let mut backend = backend;
+    if let Some(Cmd::Calibrate { out }) = &a.cmd {
+        if let Err(e) = calibrate(backend.as_mut(), out) {
+            backend.stop_motors();
+            fail(e);
+        }
+        return;
+    }
+    let (addr, token) = listen_rules(&a).unwrap_or_else(|e| fail(e));
     let listener = std::net::TcpListener::bind(addr)
         .unwrap_or_else(|e| fail(format!("cannot listen on {addr}: {e}")));
     eprintln!(
