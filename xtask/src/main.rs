@@ -8,27 +8,26 @@
 //!   aarch64-unknown-linux-gnu, installing that target if it is missing) and the plugins' unit tests.
 //! * `study [ARGS]` — `plugins`, then build the host and run
 //!   `pilco-host run --plant <target-dir>/plugins/double_integrator.wasm [ARGS]`.
-//! * `alphabot [--address HOST:PORT] [--token-file F] [--scratch] [--realtime]` — the sim-to-real
-//!   flow (`--token-file`: the car daemon's pre-shared token): learn on
-//!   the double integrator set up like the car (`examples/alphabot-sim.toml`), then run that
-//!   policy on the car and keep learning there (`examples/alphabot.toml`); `--scratch` learns
-//!   on the car from random controls instead. Without `--address` it starts the simulated car
-//!   daemon on 127.0.0.1:7777 (faster than real time unless `--realtime`) and stops it after.
-//!   Run folders: `runs/alphabot-<time>/{sim,car}`.
+//! * `alphabot [--address HOST:PORT] [--token-file F] [--calibration F] [--params F]
+//!   [--uncalibrated] [--scratch] [--realtime] [--seed N]` — the sim-to-real flow, see
+//!   `alphabot.rs`. Run folders: `runs/alphabot-<time>/{calibration.toml,sim,car}`.
 
+mod alphabot;
+
+use alphabot::alphabot;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 const TARGET: &str = "wasm32-wasip2";
 
-fn root() -> PathBuf {
+pub(crate) fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("xtask lives in the workspace")
         .to_path_buf()
 }
 
-fn target_dir(root: &Path) -> PathBuf {
+pub(crate) fn target_dir(root: &Path) -> PathBuf {
     match std::env::var_os("CARGO_TARGET_DIR") {
         Some(d) => {
             let d = PathBuf::from(d);
@@ -42,7 +41,7 @@ fn cargo() -> Command {
     Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
 }
 
-fn run(cmd: &mut Command) -> Result<(), String> {
+pub(crate) fn run(cmd: &mut Command) -> Result<(), String> {
     eprintln!("xtask: running {cmd:?}");
     let status = cmd
         .status()
@@ -177,120 +176,6 @@ fn build_plugins() -> Result<PathBuf, String> {
 }
 
 /// Stops the daemon it holds when dropped.
-struct Daemon(std::process::Child);
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
-    let (mut address, mut scratch, mut realtime, mut token) = (None, false, false, None);
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--address" => {
-                address = Some(it.next().ok_or("--address needs HOST:PORT")?.clone());
-            }
-            "--token-file" => {
-                let p = PathBuf::from(it.next().ok_or("--token-file needs a path")?);
-                let p = std::fs::canonicalize(&p)
-                    .map_err(|e| format!("--token-file {}: {e}", p.display()))?;
-                token = Some(p);
-            }
-            "--scratch" => scratch = true,
-            "--realtime" => realtime = true,
-            other => return Err(format!("alphabot: unknown argument `{other}`")),
-        }
-    }
-    let root = root();
-    run(cargo().current_dir(&root).args([
-        "build",
-        "--release",
-        "-p",
-        "pilco-host",
-        "-p",
-        "alphabot-daemon",
-    ]))?;
-    let bin = target_dir(&root).join("release");
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    let out = root.join("runs").join(format!("alphabot-{secs}"));
-    std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
-    // the car's configuration, pointed at the daemon
-    let addr = address.clone().unwrap_or_else(|| "127.0.0.1:7777".into());
-    let example = root.join("examples/alphabot.toml");
-    let mut text = std::fs::read_to_string(&example)
-        .map_err(|e| format!("reading {}: {e}", example.display()))?
-        .replace("127.0.0.1:7777", &addr);
-    if let Some(t) = &token {
-        // the token stays in its file: the run folder records only the path
-        text = text.replacen(
-            "[plant]",
-            &format!(
-                "[plant]\ntoken = {{ file = {:?} }}",
-                t.display().to_string()
-            ),
-            1,
-        );
-    }
-    let car_cfg = out.join("alphabot.toml");
-    std::fs::write(&car_cfg, text).map_err(|e| format!("writing {}: {e}", car_cfg.display()))?;
-    let _daemon = match address {
-        Some(_) => None,
-        None => {
-            let mut cmd = Command::new(bin.join("alphabot-daemon"));
-            cmd.args(["--listen", &addr]);
-            if !realtime {
-                cmd.arg("--fast");
-            }
-            eprintln!("xtask: starting the simulated car: {cmd:?}");
-            let child = cmd
-                .spawn()
-                .map_err(|e| format!("could not start {cmd:?}: {e}"))?;
-            let d = Daemon(child);
-            let t0 = std::time::Instant::now();
-            while std::net::TcpStream::connect(&addr).is_err() {
-                if t0.elapsed() > std::time::Duration::from_secs(10) {
-                    return Err(format!(
-                        "the simulated car daemon does not listen on {addr} (is the port taken?)"
-                    ));
-                }
-                std::thread::sleep(std::time::Duration::from_millis(50));
-            }
-            Some(d)
-        }
-    };
-    let host = bin.join("pilco-host");
-    let mut car = Command::new(&host);
-    car.arg("run")
-        .arg("--plant")
-        .arg(plugins.join("alphabot_bridge.wasm"))
-        .arg("--config")
-        .arg(&car_cfg)
-        .arg("--out")
-        .arg(out.join("car"));
-    if !scratch {
-        let sim = out.join("sim");
-        run(Command::new(&host)
-            .arg("run")
-            .arg("--plant")
-            .arg(plugins.join("double_integrator.wasm"))
-            .arg("--config")
-            .arg(root.join("examples/alphabot-sim.toml"))
-            .arg("--out")
-            .arg(&sim))?;
-        car.arg("--init-policy").arg(&sim);
-    }
-    run(&mut car)?;
-    eprintln!("xtask: run folders in {}", out.display());
-    Ok(())
-}
-
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
@@ -349,7 +234,7 @@ fn main() -> ExitCode {
         }),
         Some("alphabot") => build_plugins().and_then(|dir| alphabot(&dir, &args[1..])),
         _ => Err(
-            "usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args] | alphabot [--address HOST:PORT] [--token-file F] [--scratch] [--realtime]>"
+            "usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args] | alphabot [--address HOST:PORT] [--token-file F] [--calibration F] [--params F] [--uncalibrated] [--scratch] [--realtime] [--seed N]>"
                 .into(),
         ),
     };

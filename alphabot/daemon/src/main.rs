@@ -67,6 +67,10 @@ enum Cmd {
         #[arg(long, default_value = "calibration.toml")]
         out: PathBuf,
     },
+    /// Print the car's best possible rest-to-rest run from the start to the target by its
+    /// model (--params): full duty, then the best constant braking duty, the duty changing by
+    /// at most 2 duty-per-u per 0.1 s step, stopping within 3 cm of the target.
+    Optimum,
 }
 
 /// Run the calibration on `backend` and write its file.
@@ -168,6 +172,17 @@ fn main() {
             "--idle-timeout-ms must be in 100..=600000, got {}",
             a.idle_timeout_ms
         ));
+    }
+    if let Some(Cmd::Optimum) = &a.cmd {
+        let t = alphabot_daemon::car::best_run(&params);
+        if !t.is_finite() {
+            fail("no rest-to-rest run of this car stops at the target within 10 s");
+        }
+        println!(
+            "best rest-to-rest run over {:.3} m: {t:.1} s",
+            params.start - params.target
+        );
+        return;
     }
     let backend: Box<dyn alphabot_daemon::Backend> = match a.backend.as_str() {
         "sim" => Box::new(SimBackend::new(SimCar::new(params, a.seed), !a.fast)),

@@ -1,0 +1,244 @@
+//! `cargo xtask alphabot` — the sim-to-real flow: calibrate the car, learn in a simulation of
+//! that car, run the learned policy on the car and keep learning there.
+//!
+//! 1. **Calibrate**: without `--address` (the simulated car) it runs `alphabot-daemon calibrate`
+//!    on the simulated car itself (`--params F` sets that car); with `--address` (a real car)
+//!    it takes `--calibration F`, the file `alphabot-daemon --backend gpio calibrate` wrote on
+//!    the Pi. Written or copied to `<out>/calibration.toml`.
+//! 2. **Learn in simulation**: a second, simulated daemon runs the calibrated car (`--params
+//!    calibration.toml`, faster than real time) and `pilco-host` learns on it through the bridge
+//!    plugin, with the car's own configuration (`examples/alphabot.toml`), 20 learning episodes →
+//!    `<out>/sim`.
+//! 3. **Transfer and learn on the car**: the car run starts from the simulation's best policy
+//!    (`--init-policy`) → `<out>/car`.
+//!
+//! `--uncalibrated` learns step 2 on the double integrator set up by hand like the car
+//! (`examples/alphabot-sim.toml`) instead; `--scratch` skips steps 1–2 and learns on the car
+//! from random controls. `--seed N` seeds the learning (and the simulated car's noise);
+//! `--realtime` runs the simulated car at 10 Hz wall-clock time; `--token-file` is the car
+//! daemon's pre-shared token.
+
+use crate::{cargo, root, run, target_dir};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+struct Daemon(std::process::Child);
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[derive(Default)]
+struct Opts {
+    address: Option<String>,
+    token: Option<PathBuf>,
+    calibration: Option<PathBuf>,
+    params: Option<PathBuf>,
+    uncalibrated: bool,
+    scratch: bool,
+    realtime: bool,
+    seed: u64,
+}
+
+fn absolute(flag: &str, p: Option<&String>) -> Result<PathBuf, String> {
+    let p = PathBuf::from(p.ok_or(format!("{flag} needs a path"))?);
+    std::fs::canonicalize(&p).map_err(|e| format!("{flag} {}: {e}", p.display()))
+}
+
+fn parse(args: &[String]) -> Result<Opts, String> {
+    let mut o = Opts {
+        seed: 1,
+        ..Opts::default()
+    };
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--address" => o.address = Some(it.next().ok_or("--address needs HOST:PORT")?.clone()),
+            "--token-file" => o.token = Some(absolute(a, it.next())?),
+            "--calibration" => o.calibration = Some(absolute(a, it.next())?),
+            "--params" => o.params = Some(absolute(a, it.next())?),
+            "--seed" => {
+                let v = it.next().ok_or("--seed needs a number")?;
+                o.seed = v.parse().map_err(|_| format!("--seed {v}: not a number"))?;
+            }
+            "--uncalibrated" => o.uncalibrated = true,
+            "--scratch" => o.scratch = true,
+            "--realtime" => o.realtime = true,
+            other => return Err(format!("alphabot: unknown argument `{other}`")),
+        }
+    }
+    if o.address.is_some() && o.params.is_some() {
+        return Err("--params sets the simulated car; with --address the car is real".into());
+    }
+    if o.address.is_some() && o.calibration.is_none() && !o.uncalibrated && !o.scratch {
+        return Err("a real car needs its calibration: on the Pi run `alphabot-daemon --backend gpio calibrate --out calibration.toml` (with the --params of your track), copy the file here and pass --calibration calibration.toml (or --uncalibrated)".into());
+    }
+    Ok(o)
+}
+
+/// Start a simulated car daemon on `addr` with `extra` arguments; wait until it listens.
+fn start_daemon(bin: &Path, addr: &str, extra: &[&std::ffi::OsStr]) -> Result<Daemon, String> {
+    let mut cmd = Command::new(bin.join("alphabot-daemon"));
+    cmd.args(["--listen", addr]).args(extra);
+    eprintln!("xtask: starting a simulated car: {cmd:?}");
+    let d = Daemon(
+        cmd.spawn()
+            .map_err(|e| format!("could not start {cmd:?}: {e}"))?,
+    );
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(addr).is_err() {
+        if t0.elapsed() > Duration::from_secs(10) {
+            return Err(format!(
+                "the simulated car daemon does not listen on {addr} (is the port taken?)"
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Ok(d)
+}
+
+/// `examples/alphabot.toml` pointed at `addr` (and the token, kept in its file).
+fn car_config(root: &Path, addr: &str, token: Option<&Path>) -> Result<String, String> {
+    let example = root.join("examples/alphabot.toml");
+    let mut text = std::fs::read_to_string(&example)
+        .map_err(|e| format!("reading {}: {e}", example.display()))?
+        .replace("127.0.0.1:7777", addr);
+    if let Some(t) = token {
+        text = text.replacen(
+            "[plant]",
+            &format!(
+                "[plant]\ntoken = {{ file = {:?} }}",
+                t.display().to_string()
+            ),
+            1,
+        );
+    }
+    Ok(text)
+}
+
+fn write(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+fn free_port() -> Result<u16, String> {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| format!("no free port on loopback: {e}"))
+}
+
+pub fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
+    let o = parse(args)?;
+    let root = root();
+    run(cargo().current_dir(&root).args([
+        "build",
+        "--release",
+        "-p",
+        "pilco-host",
+        "-p",
+        "alphabot-daemon",
+    ]))?;
+    let bin = target_dir(&root).join("release");
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let out = root.join("runs").join(format!("alphabot-{secs}"));
+    std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+    let addr = o.address.clone().unwrap_or_else(|| "127.0.0.1:7777".into());
+    let car_cfg = out.join("alphabot.toml");
+    write(&car_cfg, &car_config(&root, &addr, o.token.as_deref())?)?;
+    let seed = o.seed.to_string();
+    // the simulated car, when there is no real one: its parameters, its noise, its pace
+    let sim_car = |noise: u64| {
+        let mut a: Vec<std::ffi::OsString> = vec!["--seed".into(), noise.to_string().into()];
+        if let Some(p) = &o.params {
+            a.extend(["--params".into(), p.clone().into_os_string()]);
+        }
+        if !o.realtime {
+            a.push("--fast".into());
+        }
+        a
+    };
+    let car_args = sim_car(o.seed);
+    let car_args: Vec<&std::ffi::OsStr> = car_args.iter().map(|a| a.as_os_str()).collect();
+    let _car = match o.address {
+        Some(_) => None,
+        None => Some(start_daemon(&bin, &addr, &car_args)?),
+    };
+    let host = bin.join("pilco-host");
+    let bridge = plugins.join("alphabot_bridge.wasm");
+    let mut car = Command::new(&host);
+    car.arg("run")
+        .arg("--plant")
+        .arg(&bridge)
+        .arg("--config")
+        .arg(&car_cfg)
+        .args(["--seed", &seed])
+        .arg("--out")
+        .arg(out.join("car"));
+    if !o.scratch {
+        let sim = out.join("sim");
+        if o.uncalibrated {
+            run(Command::new(&host)
+                .arg("run")
+                .arg("--plant")
+                .arg(plugins.join("double_integrator.wasm"))
+                .arg("--config")
+                .arg(root.join("examples/alphabot-sim.toml"))
+                .args(["--seed", &seed])
+                .arg("--out")
+                .arg(&sim))?;
+        } else {
+            let cal = out.join("calibration.toml");
+            match &o.calibration {
+                Some(f) => {
+                    std::fs::copy(f, &cal).map_err(|e| {
+                        format!("copying {} to {}: {e}", f.display(), cal.display())
+                    })?;
+                }
+                None => {
+                    // calibrate the simulated car (its noise seeded apart from the car run's)
+                    let mut cmd = Command::new(bin.join("alphabot-daemon"));
+                    cmd.args(sim_car(o.seed + 500))
+                        .arg("calibrate")
+                        .arg("--out")
+                        .arg(&cal);
+                    run(&mut cmd)?;
+                }
+            }
+            let model_addr = format!("127.0.0.1:{}", free_port()?);
+            let model_seed = (o.seed + 1000).to_string();
+            let _model = start_daemon(
+                &bin,
+                &model_addr,
+                &[
+                    "--fast".as_ref(),
+                    "--seed".as_ref(),
+                    model_seed.as_ref(),
+                    "--params".as_ref(),
+                    cal.as_os_str(),
+                ],
+            )?;
+            let sim_cfg = out.join("alphabot-sim.toml");
+            write(&sim_cfg, &car_config(&root, &model_addr, None)?)?;
+            run(Command::new(&host)
+                .arg("run")
+                .arg("--plant")
+                .arg(&bridge)
+                .arg("--config")
+                .arg(&sim_cfg)
+                .args(["--episodes", "20", "--seed", &seed])
+                .arg("--out")
+                .arg(&sim))?;
+        }
+        car.arg("--init-policy").arg(&sim);
+    }
+    run(&mut car)?;
+    eprintln!("xtask: run folders in {}", out.display());
+    Ok(())
+}
