@@ -225,3 +225,86 @@ fn a_daemon_killed_mid_episode_leaves_an_aborted_episode_and_resume_finishes_the
     );
     assert!(run.join("aborted/ep-000-try-1.json").exists());
 }
+
+/// `alphabot-daemon refit` fits the car model to a learning run's episodes on the car and says
+/// how far a calibration's simulation was from them: a calibration of this car is close
+/// already, one of a weaker car (battery at 70 %) is far off until refitted.
+#[test]
+fn refit_says_how_far_the_calibrated_simulation_is_from_the_car_episodes() {
+    let dir = scratch_dir("refit");
+    let port = free_port();
+    let _d = start_daemon(port, true);
+    let cfg = car_config(&dir, port, "");
+    let car = dir.join("car");
+    let (code, out, err) = run_host(&[
+        "run",
+        "--plant",
+        plugin("alphabot_bridge").to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--out",
+        car.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let daemon = |args: &[&str]| {
+        let o = Command::new(daemon_bin()).args(args).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        text
+    };
+    // per episode: (rms x before, rms x after)
+    let errors = |table: &str| -> Vec<(f64, f64)> {
+        table
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let f: Vec<f64> = l.split_whitespace().map(|w| w.parse().unwrap()).collect();
+                (f[1], f[3])
+            })
+            .collect()
+    };
+    let weak = dir.join("weak.toml");
+    std::fs::write(&weak, "battery = 0.7\n").unwrap();
+    let mut worst = Vec::new();
+    for (name, params) in [("same", None), ("weak", Some(&weak))] {
+        let cal = dir.join(format!("{name}-cal.toml"));
+        let mut args = vec!["--fast"];
+        if let Some(p) = params {
+            args.extend(["--params", p.to_str().unwrap()]);
+        }
+        args.extend(["calibrate", "--out", cal.to_str().unwrap()]);
+        daemon(&args);
+        let refitted = dir.join(format!("{name}-refit.toml"));
+        let table = daemon(&[
+            "refit",
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--run",
+            car.to_str().unwrap(),
+            "--out",
+            refitted.to_str().unwrap(),
+        ]);
+        let e = errors(&table);
+        assert_eq!(e.len(), 2, "episodes 0 and 1: {table}");
+        for &(before, after) in &e {
+            assert!(after < 0.05 && after <= before + 0.005, "{name}: {table}");
+        }
+        worst.push(e.iter().map(|x| x.0).fold(0.0, f64::max));
+        // the refitted car runs as a daemon's --params
+        daemon(&["--params", refitted.to_str().unwrap(), "optimum"]);
+    }
+    assert!(
+        worst[0] < 0.05,
+        "this car's calibration is close: {worst:?}"
+    );
+    assert!(
+        worst[1] > 2.0 * worst[0],
+        "a weaker car's is far off: {worst:?}"
+    );
+}

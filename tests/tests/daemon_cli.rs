@@ -199,3 +199,70 @@ fn the_bridge_reconnects_to_a_daemon_restarted_between_episodes() {
     p.step(&[1.0]).unwrap();
     p.stop().unwrap();
 }
+
+/// Run the daemon to completion with `args`; (code, stdout, stderr).
+fn finish(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(daemon_bin()).args(args).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// `calibrate` measures a car (here through the gpio backend on the simulated pins, in real
+/// time: every period, ping and return drive pins) and writes a file that `--params` takes;
+/// `optimum` gives the calibrated car's best run, close to the car's own.
+#[test]
+fn calibrate_through_the_pins_writes_a_file_the_daemon_runs_as_its_car() {
+    let dir = scratch_dir("calibrate-cli");
+    let car = dir.join("car.toml");
+    std::fs::write(&car, "mass = 0.7\ndead-zone = 0.2\nbattery = 0.9\n").unwrap();
+    let out = dir.join("calibration.toml");
+    let (c, _, err) = finish(&[
+        "--backend",
+        "gpio-sim",
+        "--params",
+        car.to_str().unwrap(),
+        "calibrate",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{err}");
+    assert!(err.contains("run 8: duty 1.00 then brake"), "{err}");
+    let cal: toml::Table = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let dz = cal["car"]["dead-zone"].as_float().unwrap();
+    assert!((dz - 0.2).abs() < 0.03, "dead zone {dz}");
+    let top = cal["measured"]["top-speed"].as_float().unwrap();
+    let true_top = 8.3 * 0.9 / 10.05;
+    assert!(
+        (top - true_top).abs() < 0.08 * true_top,
+        "top speed {top} vs {true_top}"
+    );
+    assert!(cal["estimates"]["brake"]["sd"].as_float().unwrap() > 0.0);
+    let best = |p: &std::path::Path| {
+        let (c, o, e) = finish(&["--params", p.to_str().unwrap(), "optimum"]);
+        assert_eq!(c, 0, "{e}");
+        o.split(": ")
+            .nth(1)
+            .unwrap()
+            .trim_end_matches(" s\n")
+            .parse::<f64>()
+            .unwrap()
+    };
+    let (bc, bt) = (best(&out), best(&car));
+    assert!(
+        (bc - bt).abs() <= 0.15,
+        "best run: calibrated {bc} s, car {bt} s"
+    );
+    // the calibration runs as a simulated daemon's car
+    let port = free_port();
+    let _d = start(port, &["--params", out.to_str().unwrap()]);
+    let s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    let mut w = s.try_clone().unwrap();
+    let mut r = BufReader::new(s);
+    writeln!(w, "HELLO 1").unwrap();
+    let mut l = String::new();
+    r.read_line(&mut l).unwrap();
+    assert!(l.starts_with("HELLO 1"), "{l}");
+}

@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Calibrated sim-to-real transfer on simulated cars (issue 14): for each car parameter file and
-seed, run `cargo xtask alphabot --params CAR --seed S` (calibrate the car, learn in a simulation
-of it, transfer, learn on the car) and tabulate the car run: does the transferred policy (car
+seed, run `cargo xtask alphabot --params CAR --seed S [ARGS]` (calibrate the car, learn in a
+simulation of it, transfer the best simulation policy, learn on the car) and tabulate the car run: does the transferred policy (car
 episode 0) reach the target region, the car's best possible travel time
 (`alphabot-daemon --params CAR optimum`), the first car episode whose travel time (first step in
 the target region x 0.1 s) is within 10 % of it, and the experience on the car until then
 (4 s per episode).
 
-usage: tools/bench/transfer.py [--seeds 1,2] CAR.toml...   (from the repository root)
+usage: tools/bench/transfer.py [--seeds 1,2] [--xtask-args '--sim-runs 1'] CAR.toml...   (from the repository root)
 """
 import json, os, re, subprocess, sys
 
@@ -17,13 +17,17 @@ def main():
     if args[:1] == ['--seeds']:
         seeds = [int(s) for s in args[1].split(',')]
         args = args[2:]
+    extra = []
+    if args[:1] == ['--xtask-args']:
+        extra = args[1].split()
+        args = args[2:]
     rows = []
     for car in args:
         opt = subprocess.run(['target/release/alphabot-daemon', '--params', car, 'optimum'],
                              capture_output=True, text=True, check=True).stdout
         best = float(re.search(r': ([0-9.]+) s', opt).group(1))
         for s in seeds:
-            log = subprocess.run(['cargo', 'xtask', 'alphabot', '--params', car, '--seed', str(s)],
+            log = subprocess.run(['cargo', 'xtask', 'alphabot', '--params', car, '--seed', str(s)] + extra,
                                  capture_output=True, text=True)
             m = re.search(r'run folders in (\S+)', log.stderr + log.stdout)
             if log.returncode != 0 or not m:
@@ -32,7 +36,8 @@ def main():
                 continue
             out = m.group(1)
             car_s = json.load(open(os.path.join(out, 'car', 'summary.json')))
-            sim_s = json.load(open(os.path.join(out, 'sim', 'summary.json')))
+            chosen = re.search(r'transferring the best simulation policy: (\S+)', log.stderr)
+            sim_s = json.load(open(os.path.join(chosen.group(1) if chosen else os.path.join(out, 'sim'), 'summary.json')))
             eps = car_s['episodes']
             steps = [e['steps_to_target'] for e in eps]
             cell = ' '.join('%.1f/%s' % (e['cost'], '-' if t is None else t) for e, t in zip(eps, steps))

@@ -7,10 +7,14 @@
 //!    the Pi. Written or copied to `<out>/calibration.toml`.
 //! 2. **Learn in simulation**: a second, simulated daemon runs the calibrated car (`--params
 //!    calibration.toml`, faster than real time) and `pilco-host` learns on it through the bridge
-//!    plugin, with the car's own configuration (`examples/alphabot.toml`), 20 learning episodes →
-//!    `<out>/sim`.
-//! 3. **Transfer and learn on the car**: the car run starts from the simulation's best policy
-//!    (`--init-policy`) → `<out>/car`.
+//!    plugin, with the car's own configuration (`examples/alphabot.toml`), 20 learning episodes,
+//!    `--sim-runs K` times (default 3, seeds S, S+100, …) → `<out>/sim-<k>`.
+//! 3. **Transfer and learn on the car**: the car run starts from the best policy of the
+//!    simulation run with the lowest episode cost (`--init-policy`) → `<out>/car`.
+//!
+//! 4. With `--refit`: `alphabot-daemon refit` fits the car model to the car run's episodes and
+//!    prints, per episode, how far the calibrated and the refitted simulation are from them →
+//!    `<out>/refit.toml` (for a real car, run it yourself with the daemon's `--params`).
 //!
 //! `--uncalibrated` learns step 2 on the double integrator set up by hand like the car
 //! (`examples/alphabot-sim.toml`) instead; `--scratch` skips steps 1–2 and learns on the car
@@ -42,6 +46,8 @@ struct Opts {
     scratch: bool,
     realtime: bool,
     seed: u64,
+    sim_runs: u64,
+    refit: bool,
 }
 
 fn absolute(flag: &str, p: Option<&String>) -> Result<PathBuf, String> {
@@ -52,6 +58,7 @@ fn absolute(flag: &str, p: Option<&String>) -> Result<PathBuf, String> {
 fn parse(args: &[String]) -> Result<Opts, String> {
     let mut o = Opts {
         seed: 1,
+        sim_runs: 3,
         ..Opts::default()
     };
     let mut it = args.iter();
@@ -65,7 +72,16 @@ fn parse(args: &[String]) -> Result<Opts, String> {
                 let v = it.next().ok_or("--seed needs a number")?;
                 o.seed = v.parse().map_err(|_| format!("--seed {v}: not a number"))?;
             }
+            "--sim-runs" => {
+                let v = it.next().ok_or("--sim-runs needs a number")?;
+                o.sim_runs = v
+                    .parse()
+                    .ok()
+                    .filter(|n| (1..=20).contains(n))
+                    .ok_or(format!("--sim-runs {v}: need 1 to 20"))?;
+            }
             "--uncalibrated" => o.uncalibrated = true,
+            "--refit" => o.refit = true,
             "--scratch" => o.scratch = true,
             "--realtime" => o.realtime = true,
             other => return Err(format!("alphabot: unknown argument `{other}`")),
@@ -122,6 +138,21 @@ fn car_config(root: &Path, addr: &str, token: Option<&Path>) -> Result<String, S
 
 fn write(path: &Path, text: &str) -> Result<(), String> {
     std::fs::write(path, text).map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+/// The lowest episode cost of a run folder (its summary.json).
+fn lowest_cost(dir: &Path) -> Result<f64, String> {
+    let f = dir.join("summary.json");
+    let text = std::fs::read_to_string(&f).map_err(|e| format!("{}: {e}", f.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", f.display()))?;
+    v["episodes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e["cost"].as_f64())
+        .min_by(f64::total_cmp)
+        .ok_or_else(|| format!("{}: no episode costs", f.display()))
 }
 
 fn free_port() -> Result<u16, String> {
@@ -182,7 +213,7 @@ pub fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
         .arg("--out")
         .arg(out.join("car"));
     if !o.scratch {
-        let sim = out.join("sim");
+        let mut sim = out.join("sim");
         if o.uncalibrated {
             run(Command::new(&host)
                 .arg("run")
@@ -226,19 +257,51 @@ pub fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
             )?;
             let sim_cfg = out.join("alphabot-sim.toml");
             write(&sim_cfg, &car_config(&root, &model_addr, None)?)?;
-            run(Command::new(&host)
-                .arg("run")
-                .arg("--plant")
-                .arg(&bridge)
-                .arg("--config")
-                .arg(&sim_cfg)
-                .args(["--episodes", "20", "--seed", &seed])
-                .arg("--out")
-                .arg(&sim))?;
+            // several learning runs in the simulation (it is cheap): the car gets the best
+            let mut best: Option<(f64, PathBuf)> = None;
+            for k in 0..o.sim_runs {
+                let dir = out.join(format!("sim-{}", k + 1));
+                let s = (o.seed + 100 * k).to_string();
+                run(Command::new(&host)
+                    .arg("run")
+                    .arg("--plant")
+                    .arg(&bridge)
+                    .arg("--config")
+                    .arg(&sim_cfg)
+                    .args(["--episodes", "20", "--seed", &s])
+                    .arg("--out")
+                    .arg(&dir))?;
+                let cost = lowest_cost(&dir)?;
+                if best.as_ref().is_none_or(|b| cost < b.0) {
+                    best = Some((cost, dir));
+                }
+            }
+            let (cost, dir) = best.ok_or("--sim-runs must be at least 1")?;
+            eprintln!(
+                "xtask: transferring the best simulation policy: {} (cost {cost:.2})",
+                dir.display()
+            );
+            sim = dir;
         }
         car.arg("--init-policy").arg(&sim);
     }
     run(&mut car)?;
+    let cal = out.join("calibration.toml");
+    if o.refit && cal.exists() {
+        // how far the calibrated simulation was from the car, and the car refitted to it
+        let mut cmd = Command::new(bin.join("alphabot-daemon"));
+        if let Some(p) = &o.params {
+            cmd.arg("--params").arg(p);
+        }
+        cmd.arg("refit")
+            .arg("--calibration")
+            .arg(&cal)
+            .arg("--run")
+            .arg(out.join("car"))
+            .arg("--out")
+            .arg(out.join("refit.toml"));
+        run(&mut cmd)?;
+    }
     eprintln!("xtask: run folders in {}", out.display());
     Ok(())
 }

@@ -29,6 +29,8 @@ pub enum Ending {
 #[derive(Clone, Debug)]
 pub struct Run {
     pub duty: f64,
+    /// Period (s).
+    pub dt: f64,
     pub ending: Ending,
     /// Per period: (duty applied, x, v) — the estimator's position (m) and speed (m/s).
     pub periods: Vec<(f64, f64, f64)>,
@@ -81,6 +83,7 @@ pub fn record(b: &mut dyn Backend, say: &mut dyn FnMut(&str)) -> Result<Recordin
         let mut est = Estimator::default();
         let mut run = Run {
             duty,
+            dt: DT,
             ending,
             periods: Vec::new(),
             drive_len: 0,

@@ -8,7 +8,7 @@
 //! not observable from motion alone (only the forces per mass are) and stays at its nominal
 //! value, as does the viscous friction (only its sums with back-emf and brake are observable).
 
-use crate::calibrate::{DT, Ending, Recording, Run};
+use crate::calibrate::{Ending, Recording, Run};
 use crate::car::{CarParams, SimCar};
 use nalgebra::{DMatrix, DVector};
 
@@ -22,6 +22,9 @@ pub const FITTED: [&str; 7] = [
     "brake",
     "motor-tau",
 ];
+
+/// Units of the fitted parameters.
+pub const UNITS: [&str; 7] = ["N", "N s/m", "duty", "N", "N s²/m²", "N s/m", "s"];
 
 /// The car with θ set.
 fn with(p: &CarParams, th: &[f64]) -> CarParams {
@@ -98,17 +101,17 @@ pub fn simulate(q: &CarParams, run: &Run) -> Vec<(f64, f64)> {
             car.brake();
         }
         let x0 = car.x;
-        car.advance(d, DT);
-        out.push((car.x, (car.x - x0) / DT));
+        car.advance(d, run.dt);
+        out.push((car.x, (car.x - x0) / run.dt));
     }
     out
 }
 
 /// Weighted residuals of every period of every run.
-fn residuals(p: &CarParams, th: &[f64], rec: &Recording) -> Vec<f64> {
+fn residuals(p: &CarParams, th: &[f64], runs: &[Run]) -> Vec<f64> {
     let q = with(p, th);
     let mut r = Vec::new();
-    for run in &rec.runs {
+    for run in runs {
         for (s, m) in simulate(&q, run).iter().zip(&run.periods) {
             r.push((s.0 - m.1) / 0.01);
             r.push((s.1 - m.2) / 0.05);
@@ -117,8 +120,8 @@ fn residuals(p: &CarParams, th: &[f64], rec: &Recording) -> Vec<f64> {
     r
 }
 
-fn sse(p: &CarParams, th: &[f64], rec: &Recording) -> f64 {
-    let s: f64 = residuals(p, th, rec).iter().map(|e| e * e).sum();
+fn sse(p: &CarParams, th: &[f64], runs: &[Run]) -> f64 {
+    let s: f64 = residuals(p, th, runs).iter().map(|e| e * e).sum();
     if s.is_finite() { s } else { f64::INFINITY }
 }
 
@@ -167,6 +170,26 @@ pub fn nelder_mead(f: &dyn Fn(&[f64]) -> f64, x0: &[f64], step: f64, iters: usiz
     s.swap_remove(0).0
 }
 
+/// Rms position (m) and speed (m/s) error of the car `q` on one run: how far the simulation
+/// is from what was recorded.
+pub fn run_error(q: &CarParams, run: &Run) -> (f64, f64) {
+    let s = simulate(q, run);
+    let n = s.len().max(1) as f64;
+    let ex = s
+        .iter()
+        .zip(&run.periods)
+        .map(|(a, m)| (a.0 - m.1).powi(2))
+        .sum::<f64>()
+        / n;
+    let ev = s
+        .iter()
+        .zip(&run.periods)
+        .map(|(a, m)| (a.1 - m.2).powi(2))
+        .sum::<f64>()
+        / n;
+    (ex.sqrt(), ev.sqrt())
+}
+
 /// The fit: the car, θ with its standard deviations (NaN: not identified), and the rms
 /// residuals of x (m) and v (m/s).
 #[derive(Clone, Debug)]
@@ -179,7 +202,13 @@ pub struct Fit {
     pub periods: usize,
 }
 
+/// Fit the calibration's runs, from the nominal parameters `p`.
 pub fn fit(p: &CarParams, rec: &Recording) -> Fit {
+    fit_runs(p, &rec.runs)
+}
+
+/// Fit any recorded runs (e.g. a learning run's episodes), from `p`.
+pub fn fit_runs(p: &CarParams, rec: &[Run]) -> Fit {
     let f = |z: &[f64]| sse(p, &theta_from(z), rec);
     let mut z = z_from(&theta_of(p));
     for step in [1.0, 0.5, 0.2, 0.1] {

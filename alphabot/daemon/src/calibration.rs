@@ -4,7 +4,7 @@
 //! speed per duty, ultrasonic noise and dropouts, time constant, braking deceleration).
 
 use crate::calibrate::{DUTIES, Recording};
-use crate::calibrate_fit::{FITTED, Fit};
+use crate::calibrate_fit::{FITTED, Fit, UNITS};
 use crate::car::CarParams;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -69,7 +69,6 @@ impl Calibration {
             ultrasonic_dropout: dropout.clamp(0.0, 0.99),
             ..fit.car.clone()
         };
-        let units = ["N", "N s/m", "duty", "N", "N s²/m²", "N s/m", "s"];
         let estimates = FITTED
             .iter()
             .enumerate()
@@ -77,7 +76,7 @@ impl Calibration {
                 let e = Estimate {
                     value: fit.theta[j],
                     sd: fit.sd[j],
-                    unit: units[j].into(),
+                    unit: UNITS[j].into(),
                 };
                 (name.to_string(), e)
             })

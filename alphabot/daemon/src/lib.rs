@@ -11,6 +11,7 @@ pub mod control;
 pub mod gpio;
 pub mod handler;
 pub mod pins;
+pub mod refit;
 #[cfg(feature = "gpio")]
 pub mod rppal_pins;
 pub mod server;

@@ -71,6 +71,63 @@ enum Cmd {
     /// model (--params): full duty, then the best constant braking duty, the duty changing by
     /// at most 2 duty-per-u per 0.1 s step, stopping within 3 cm of the target.
     Optimum,
+    /// Fit the car model to a learning run's episodes on the car (a pilco-host run folder
+    /// through the bridge), starting from a calibration, and report per episode how far the
+    /// calibrated and the refitted simulation are from what the car did. --params must be the
+    /// parameters the car's daemon ran with (its duty mode and hold-speed duty rebuild the
+    /// duties). The output works as --params.
+    Refit {
+        /// The calibration file (`calibrate --out`).
+        #[arg(long)]
+        calibration: PathBuf,
+        /// The run folder (its `episodes/`).
+        #[arg(long)]
+        run: PathBuf,
+        /// Where to write the refitted car (TOML).
+        #[arg(long, default_value = "refit.toml")]
+        out: PathBuf,
+    },
+}
+
+/// Refit the calibrated car to a run's episodes; print the errors, write the file.
+fn refit(
+    daemon: &CarParams,
+    calibration: &std::path::Path,
+    run: &std::path::Path,
+    out: &std::path::Path,
+) -> Result<(), String> {
+    use alphabot_daemon::{calibration::params_from_toml, refit};
+    let text = std::fs::read_to_string(calibration)
+        .map_err(|e| format!("{}: {e}", calibration.display()))?;
+    let cal = params_from_toml(&text, &calibration.display().to_string())?;
+    let eps = refit::episodes(run, daemon, Config::default().u_max)?;
+    let r = refit::refit(&cal, &eps);
+    println!("episode  calibrated: rms x (m)  v (m/s)   refitted: rms x (m)  v (m/s)");
+    for e in &r.episodes {
+        println!(
+            "{:7}  {:>19.3}  {:>7.3}   {:>18.3}  {:>7.3}",
+            e.episode, e.before[0], e.before[1], e.after[0], e.after[1]
+        );
+    }
+    let body = toml::to_string(&r).map_err(|e| e.to_string())?;
+    std::fs::write(
+        out,
+        format!(
+            "# alphabot-daemon refit of {} to {}: [car] works as --params\n{body}",
+            calibration.display(),
+            run.display()
+        ),
+    )
+    .map_err(|e| format!("{}: {e}", out.display()))?;
+    eprintln!(
+        "refit over {} periods of {} episodes: rms {:.3} m / {:.3} m/s; written to {}",
+        r.fit.periods,
+        r.episodes.len(),
+        r.fit.rms_x,
+        r.fit.rms_v,
+        out.display()
+    );
+    Ok(())
 }
 
 /// Run the calibration on `backend` and write its file.
@@ -172,6 +229,15 @@ fn main() {
             "--idle-timeout-ms must be in 100..=600000, got {}",
             a.idle_timeout_ms
         ));
+    }
+    if let Some(Cmd::Refit {
+        calibration,
+        run,
+        out,
+    }) = &a.cmd
+    {
+        refit(&params, calibration, run, out).unwrap_or_else(|e| fail(e));
+        return;
     }
     if let Some(Cmd::Optimum) = &a.cmd {
         let t = alphabot_daemon::car::best_run(&params);
