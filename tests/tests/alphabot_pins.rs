@@ -110,6 +110,16 @@ fn the_emergency_stop_brakes_short_of_the_wall_from_the_range_alone() {
         w.car.x,
         w.car.v
     );
+    // braking was due before the car was inside e-stop: it ends near that distance or further
+    assert!(
+        wall - w.car.x > 0.5 * w.car.p.e_stop,
+        "stopped only {:.3} m short of the wall",
+        wall - w.car.x
+    );
+    eprintln!(
+        "stopped {:.3} m short of the wall (halted from step {first})",
+        wall - w.car.x
+    );
     drop(w);
     p.stop().unwrap();
     let o = p.reset(1, 1).unwrap();

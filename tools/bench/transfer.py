@@ -7,7 +7,7 @@ episode 0) reach the target region, the car's best possible travel time
 the target region x 0.1 s) is within 10 % of it, and the experience on the car until then
 (4 s per episode).
 
-usage: tools/bench/transfer.py [--seeds 1,2] [--xtask-args '--sim-runs 1'] CAR.toml...   (from the repository root)
+usage: tools/bench/transfer.py [--seeds 1,2] [--json OUT] [--xtask-args '--sim-runs 1'] CAR.toml...   (from the repository root)
 """
 import json, os, re, subprocess, sys
 
@@ -17,7 +17,10 @@ def main():
     if args[:1] == ['--seeds']:
         seeds = [int(s) for s in args[1].split(',')]
         args = args[2:]
-    extra = []
+    extra, out_json = [], None
+    if args[:1] == ['--json']:
+        out_json = args[1]
+        args = args[2:]
     if args[:1] == ['--xtask-args']:
         extra = args[1].split()
         args = args[2:]
@@ -53,7 +56,8 @@ def main():
                   f"{'reaches the region at step %s' % r['first'] if r['first'] is not None else 'does not reach the region'}; "
                   f"within 10 % at car episode {within} ({r['experience']} s of experience); "
                   f"sim best {r['sim_best']}; car {cell}; {out}", flush=True)
-    json.dump(rows, open('transfer-results.json', 'w'), indent=1)
+    if out_json:
+        json.dump(rows, open(out_json, 'w'), indent=1)
 
 if __name__ == '__main__':
     main()

@@ -94,3 +94,40 @@ impl Daemon {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reading(range: Option<f64>) -> Reading {
+        Reading {
+            range,
+            ticks: [0, 0],
+            edge_age: [None; 2],
+            truth: (f64::NAN, f64::NAN),
+        }
+    }
+
+    #[test]
+    fn the_emergency_stop_looks_ahead_by_the_next_period_and_the_braking_distance() {
+        let p = CarParams::default(); // e-stop 0.15 m, back-limit 0.3 m, braking 0.1 s·v
+        let due =
+            |range: Option<f64>, x: f64, v: f64| near_wall(&reading(range), &p, false, (x, v), 0.1);
+        // at rest only the distance counts
+        assert!(!due(Some(0.16), 1.64, 0.0));
+        assert!(due(Some(0.14), 1.66, 0.0));
+        // at top speed 0.3 m from the wall: 0.11 m in the next period, 0.08 m braking
+        assert!(due(Some(0.30), 1.5, 0.82));
+        assert!(!due(Some(0.40), 1.4, 0.82));
+        // a dropout: the estimate's position
+        assert!(due(None, 1.5, 0.82));
+        assert!(!due(None, 1.0, 0.82));
+        // reversing fast near the back limit
+        assert!(due(Some(p.start + 0.2), -0.2, -0.8));
+        assert!(!due(Some(p.start + 0.2), -0.2, 0.0));
+        // with the truth known, the truth decides
+        let mut r = reading(Some(1.0));
+        r.truth = (1.5, 0.82);
+        assert!(near_wall(&r, &p, true, (0.0, 0.0), 0.1));
+    }
+}

@@ -75,7 +75,7 @@ pub fn episodes(run: &Path, daemon: &CarParams, u_max: f64) -> Result<Vec<(usize
             .map(|h| h as usize);
         let n = controls.len().min(states.len().saturating_sub(1));
         let n = halted.map_or(n, |h| n.min(h.saturating_sub(1)));
-        if n < 3 || !(dt > 0.0) {
+        if n < 3 || dt.is_nan() || dt <= 0.0 {
             continue;
         }
         let mut periods = Vec::with_capacity(n);
