@@ -4,7 +4,8 @@
 //! 1. **Calibrate**: without `--address` (the simulated car) it runs `alphabot-daemon calibrate`
 //!    on the simulated car itself (`--params F` sets that car); with `--address` (a real car)
 //!    it takes `--calibration F`, the file `alphabot-daemon --backend gpio calibrate` wrote on
-//!    the Pi. Written or copied to `<out>/calibration.toml`.
+//!    the Pi. Written or copied to `<out>/calibration.toml`. (With `--address`, `--params F`
+//!    names the parameters the car's daemon runs with, which `--refit` needs.)
 //! 2. **Learn in simulation**: a second, simulated daemon runs the calibrated car (`--params
 //!    calibration.toml`, faster than real time) and `pilco-host` learns on it through the bridge
 //!    plugin, with the car's own configuration (`examples/alphabot.toml`), 20 learning episodes,
@@ -12,9 +13,9 @@
 //! 3. **Transfer and learn on the car**: the car run starts from the best policy of the
 //!    simulation run with the lowest episode cost (`--init-policy`) → `<out>/car`.
 //!
-//! 4. With `--refit`: `alphabot-daemon refit` fits the car model to the car run's episodes and
-//!    prints, per episode, how far the calibrated and the refitted simulation are from them →
-//!    `<out>/refit.toml` (for a real car, run it yourself with the daemon's `--params`).
+//! 4. With `--refit`: after each car episode `alphabot-daemon refit` fits the car model to the
+//!    car's episodes so far and prints how far the calibrated and the refitted simulation are
+//!    from the newest; at the end the whole table → `<out>/refit.toml`.
 //!
 //! `--uncalibrated` learns step 2 on the double integrator set up by hand like the car
 //! (`examples/alphabot-sim.toml`) instead; `--scratch` skips steps 1–2 and learns on the car
@@ -86,9 +87,6 @@ fn parse(args: &[String]) -> Result<Opts, String> {
             "--realtime" => o.realtime = true,
             other => return Err(format!("alphabot: unknown argument `{other}`")),
         }
-    }
-    if o.address.is_some() && o.params.is_some() {
-        return Err("--params sets the simulated car; with --address the car is real".into());
     }
     if o.address.is_some() && o.calibration.is_none() && !o.uncalibrated && !o.scratch {
         return Err("a real car needs its calibration: on the Pi run `alphabot-daemon --backend gpio calibrate --out calibration.toml` (with the --params of your track), copy the file here and pass --calibration calibration.toml (or --uncalibrated)".into());
@@ -285,22 +283,58 @@ pub fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
         }
         car.arg("--init-policy").arg(&sim);
     }
-    run(&mut car)?;
     let cal = out.join("calibration.toml");
     if o.refit && cal.exists() {
-        // how far the calibrated simulation was from the car, and the car refitted to it
-        let mut cmd = Command::new(bin.join("alphabot-daemon"));
-        if let Some(p) = &o.params {
-            cmd.arg("--params").arg(p);
+        // after each car episode: the car model refitted to the episodes so far, and how far
+        // the calibrated and the refitted simulation are from the newest one
+        let refit = |quiet: bool| -> Result<String, String> {
+            let mut cmd = Command::new(bin.join("alphabot-daemon"));
+            if let Some(p) = &o.params {
+                cmd.arg("--params").arg(p);
+            }
+            cmd.arg("refit")
+                .arg("--calibration")
+                .arg(&cal)
+                .arg("--run")
+                .arg(out.join("car"))
+                .arg("--out")
+                .arg(out.join("refit.toml"));
+            let r = cmd.output().map_err(|e| format!("{cmd:?}: {e}"))?;
+            if !quiet {
+                eprint!("{}", String::from_utf8_lossy(&r.stderr));
+            }
+            if !r.status.success() {
+                return Err(String::from_utf8_lossy(&r.stderr).into_owned());
+            }
+            Ok(String::from_utf8_lossy(&r.stdout).into_owned())
+        };
+        eprintln!("xtask: running {car:?}");
+        let mut child = car.spawn().map_err(|e| format!("{car:?}: {e}"))?;
+        let episodes = out.join("car").join("episodes");
+        let mut seen = 0;
+        let status = loop {
+            let done = child.try_wait().map_err(|e| e.to_string())?;
+            let n = std::fs::read_dir(&episodes).map_or(0, |d| d.count());
+            if n > seen {
+                // an episode being written is retried at the next look
+                if let Ok(table) = refit(true) {
+                    seen = n;
+                    if let Some(last) = table.lines().last() {
+                        eprintln!("xtask: refit, rms x (m) v (m/s) calibrated | refitted: {last}");
+                    }
+                }
+            }
+            if let Some(s) = done {
+                break s;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        };
+        if !status.success() {
+            return Err(format!("{car:?} failed ({status})"));
         }
-        cmd.arg("refit")
-            .arg("--calibration")
-            .arg(&cal)
-            .arg("--run")
-            .arg(out.join("car"))
-            .arg("--out")
-            .arg(out.join("refit.toml"));
-        run(&mut cmd)?;
+        print!("{}", refit(false)?);
+    } else {
+        run(&mut car)?;
     }
     eprintln!("xtask: run folders in {}", out.display());
     Ok(())
