@@ -2,11 +2,17 @@
 //! at n = 40, 160, 320, 640 training points, full and sparse GP, and GP training at the same
 //! sizes. Native policy and cost (the plugin overhead is measured in pilco-tests'
 //! plugin_calls bench). `cargo bench -p pilco-core --bench objective`.
+//!
+//! The synthetic group's policy folds over the sine squash at the start (an unsquashed output
+//! of 4.44 > π/2 gives u ≈ −3.99; J ≈ 39.59 of 40, nearly flat); the `objective_real_episode`
+//! group takes a real learning episode instead: the transitions and the starting policy of the
+//! default study's last policy search (seed 1, `data/study-seed1.json`, made by
+//! `tools/bench/objective_fixture.py`), at its first 200, 400 and all 600 transitions.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use pilco_core::gp::{GpConfig, fit};
 use pilco_core::predict::synthetic::{dynamics, policy, transitions};
-use pilco_core::predict::{Layout, NativeSaturating, value};
+use pilco_core::predict::{Layout, NativeRbf, NativeSaturating, value};
 use pilco_gauss::{DMatrix, DVector};
 use std::hint::black_box;
 
@@ -84,5 +90,75 @@ fn training(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, objective, training);
+/// The study's last policy search: its training data (first `n` transitions) and the policy it
+/// started from.
+fn real_episode(n: usize) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+    let text = include_str!("data/study-seed1.json");
+    let v: serde_json::Value = serde_json::from_str(text).expect("the fixture is JSON");
+    let rows = |key: &str, cols: usize| {
+        let a = v[key].as_array().expect("rows");
+        let n = n.min(a.len());
+        DMatrix::from_fn(n, cols, |i, j| a[i][j].as_f64().expect("a number"))
+    };
+    let p = v["policy_params"]
+        .as_array()
+        .expect("parameters")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect();
+    (rows("inputs", 3), rows("targets", 2), p)
+}
+
+fn objective_real(c: &mut Criterion) {
+    let mut g = c.benchmark_group("objective_real_episode");
+    g.sample_size(10);
+    let (mut pol, _) = policy(100, 1);
+    let mut cost = NativeSaturating {
+        z: DVector::from_vec(vec![5.0, 0.0]),
+        w: DMatrix::identity(2, 2),
+    };
+    let (m0, s0) = (
+        DVector::from_vec(vec![0.0, 0.0]),
+        DMatrix::identity(2, 2) * 1e-4,
+    );
+    for n in [200usize, 400, 600] {
+        let (x, y, p) = real_episode(n);
+        for (label, sparse) in [("full", 0usize), ("sparse200", 200)] {
+            if sparse > 0 && n <= 200 {
+                continue;
+            }
+            let cfg = GpConfig {
+                sparse_above: sparse,
+                inducing: 200,
+                ..GpConfig::default()
+            };
+            let dyn_ = pilco_core::predict::Dynamics {
+                gp: fit(&x, &y, None, &cfg).expect("the fixture fits").0,
+            };
+            let eval = |pol: &mut NativeRbf, cost: &mut NativeSaturating| {
+                value(
+                    &p,
+                    &m0,
+                    &s0,
+                    &Layout::plain(2, 1),
+                    &dyn_,
+                    pol,
+                    cost,
+                    40,
+                    1.0,
+                    true,
+                )
+                .expect("J")
+            };
+            let r = eval(&mut pol, &mut cost);
+            eprintln!("real episode, n = {n}, {label}: J = {:.3}", r.j);
+            g.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
+                b.iter(|| black_box(eval(&mut pol, &mut cost).j))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, objective, objective_real, training);
 criterion_main!(benches);

@@ -15,7 +15,8 @@
 //!
 //! 4. With `--refit`: after each car episode `alphabot-daemon refit` fits the car model to the
 //!    car's episodes so far and prints how far the calibrated and the refitted simulation are
-//!    from the newest; at the end the whole table → `<out>/refit.toml`.
+//!    from the newest (a refit that outlasts an episode covers the ones that came meanwhile);
+//!    at the end the whole table → `<out>/refit.toml`.
 //!
 //! `--uncalibrated` learns step 2 on the double integrator set up by hand like the car
 //! (`examples/alphabot-sim.toml`) instead; `--scratch` skips steps 1–2 and learns on the car
