@@ -13,6 +13,7 @@
 //!   `alphabot.rs`. Run folders: `runs/alphabot-<time>/{calibration.toml,sim-<k>,car}`.
 
 mod alphabot;
+mod alphabot_refit;
 
 use alphabot::alphabot;
 use std::path::{Path, PathBuf};

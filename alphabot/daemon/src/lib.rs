@@ -7,6 +7,7 @@ pub mod calibrate;
 pub mod calibrate_fit;
 pub mod calibration;
 pub mod car;
+pub mod car_params;
 pub mod control;
 pub mod gpio;
 pub mod handler;
@@ -16,6 +17,7 @@ pub mod refit;
 pub mod rppal_pins;
 pub mod server;
 pub mod sim_pins;
+pub mod tasks;
 
 pub use backend::{Backend, SimBackend};
 pub use car::{CarParams, SimCar};
