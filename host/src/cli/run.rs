@@ -17,15 +17,8 @@ Configuration: `pilco-host config --plant PLANT.wasm` prints every field with it
 every setting the plugins declare, commented; the README's \"Configuration\" section explains
 them. The run folder's config.toml records the configuration used, every default filled in.")]
 pub struct RunArgs {
-    /// The plant plugin (e.g. double_integrator.wasm).
-    #[arg(long)]
-    pub plant: PathBuf,
-    /// The policy plugin (default: rbf_policy.wasm next to the plant or in the plugin folder).
-    #[arg(long)]
-    pub policy: Option<PathBuf>,
-    /// The cost plugin (default: saturating_cost.wasm, found likewise).
-    #[arg(long)]
-    pub cost: Option<PathBuf>,
+    #[command(flatten)]
+    pub plugins: PluginArgs,
     /// Run configuration (TOML); every field optional.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -47,6 +40,39 @@ pub struct RunArgs {
 }
 
 /// Flags shared by `run` and `resume`.
+/// The study's plugins (`run` and `sweep`): the plant, and the policy and cost with their
+/// defaults.
+#[derive(Args, Debug)]
+pub struct PluginArgs {
+    /// The plant plugin (e.g. double_integrator.wasm).
+    #[arg(long)]
+    pub plant: PathBuf,
+    /// The policy plugin (default: rbf_policy.wasm next to the plant or in the plugin folder).
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// The cost plugin (default: saturating_cost.wasm, found likewise).
+    #[arg(long)]
+    pub cost: Option<PathBuf>,
+}
+
+impl PluginArgs {
+    /// The three plugins' paths, the defaults found (see [`find_plugin`]); the plant must exist.
+    pub fn resolve(&self) -> Result<PluginPaths> {
+        if !self.plant.exists() {
+            bail!("cannot read plugin {}: no such file", self.plant.display());
+        }
+        let or_find = |given: &Option<PathBuf>, name: &str| match given {
+            Some(p) => Ok(p.clone()),
+            None => find_plugin(name, &self.plant),
+        };
+        Ok(PluginPaths {
+            plant: self.plant.clone(),
+            policy: or_find(&self.policy, "rbf_policy.wasm")?,
+            cost: or_find(&self.cost, "saturating_cost.wasm")?,
+        })
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct OutputArgs {
     /// Only the summary line at the end (no per-episode lines).
@@ -193,20 +219,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
     if let Some(p) = a.init_policy {
         cfg.init_policy = Some(p);
     }
-    if !a.plant.exists() {
-        bail!("cannot read plugin {}: no such file", a.plant.display());
-    }
-    let paths = PluginPaths {
-        plant: a.plant.clone(),
-        policy: match a.policy {
-            Some(p) => p,
-            None => find_plugin("rbf_policy.wasm", &a.plant)?,
-        },
-        cost: match a.cost {
-            Some(p) => p,
-            None => find_plugin("saturating_cost.wasm", &a.plant)?,
-        },
-    };
+    let paths = a.plugins.resolve()?;
     let rt = crate::cli::runtime(a.output.no_cache)?;
     let dir = a.out.unwrap_or_else(|| default_dir(cfg.seed));
     let mut study = Study::create(&rt, cfg, &paths, &dir)?;

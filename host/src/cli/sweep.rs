@@ -1,6 +1,5 @@
 //! `pilco-host sweep`: one study over seeds and configuration variants (see `crate::sweep`).
 
-use super::run::find_plugin;
 use crate::sweep::exec::{self, Plugins, Status};
 use crate::sweep::table::{self, Bar};
 use crate::sweep::{self as sw, Layout};
@@ -15,15 +14,8 @@ the same sweep again skips finished runs and resumes interrupted ones; with --pr
 the runs can go to a batch scheduler instead (GNU parallel, a Slurm job array), after which the
 same sweep command collects them. See the README's \"Sweeps\" section.")]
 pub struct SweepArgs {
-    /// The plant plugin.
-    #[arg(long)]
-    pub plant: PathBuf,
-    /// The policy plugin (default: rbf_policy.wasm, looked for as `run` does).
-    #[arg(long)]
-    pub policy: Option<PathBuf>,
-    /// The cost plugin (default: saturating_cost.wasm, looked for likewise).
-    #[arg(long)]
-    pub cost: Option<PathBuf>,
+    #[command(flatten)]
+    pub plugins: super::run::PluginArgs,
     /// The configuration every run starts from (TOML, as for `run`).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -90,16 +82,11 @@ pub fn run(a: SweepArgs) -> Result<i32> {
         }
         None => toml::Table::new(),
     };
+    let found = a.plugins.resolve()?;
     let plugins = Plugins {
-        plant: absolute(&a.plant)?,
-        policy: absolute(&match &a.policy {
-            Some(p) => p.clone(),
-            None => find_plugin("rbf_policy.wasm", &a.plant)?,
-        })?,
-        cost: absolute(&match &a.cost {
-            Some(p) => p.clone(),
-            None => find_plugin("saturating_cost.wasm", &a.plant)?,
-        })?,
+        plant: absolute(&found.plant)?,
+        policy: absolute(&found.policy)?,
+        cost: absolute(&found.cost)?,
     };
     let runs = sw::plan(&seeds, &sets)?;
     // every configuration is checked before anything runs
