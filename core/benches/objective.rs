@@ -16,18 +16,24 @@ use pilco_core::predict::{Layout, NativeRbf, NativeSaturating, value};
 use pilco_gauss::{DMatrix, DVector};
 use std::hint::black_box;
 
+/// The study's cost (saturating, target [5, 0], W = I) and start N([0, 0], 1e-4 I).
+fn study_task() -> (NativeSaturating, DVector<f64>, DMatrix<f64>) {
+    let cost = NativeSaturating {
+        z: DVector::from_vec(vec![5.0, 0.0]),
+        w: DMatrix::identity(2, 2),
+    };
+    (
+        cost,
+        DVector::from_vec(vec![0.0, 0.0]),
+        DMatrix::identity(2, 2) * 1e-4,
+    )
+}
+
 fn objective(c: &mut Criterion) {
     let mut g = c.benchmark_group("objective_J_dJ_H40_nb100");
     g.sample_size(10);
     let (mut pol, p) = policy(100, 1);
-    let mut cost = NativeSaturating {
-        z: DVector::from_vec(vec![5.0, 0.0]),
-        w: DMatrix::identity(2, 2),
-    };
-    let (m0, s0) = (
-        DVector::from_vec(vec![0.0, 0.0]),
-        DMatrix::identity(2, 2) * 1e-4,
-    );
+    let (mut cost, m0, s0) = study_task();
     for n in [40usize, 160, 320, 640] {
         for (label, sparse) in [("full", 0usize), ("sparse200", 200)] {
             if sparse > 0 && n <= 200 {
@@ -113,14 +119,7 @@ fn objective_real(c: &mut Criterion) {
     let mut g = c.benchmark_group("objective_real_episode");
     g.sample_size(10);
     let (mut pol, _) = policy(100, 1);
-    let mut cost = NativeSaturating {
-        z: DVector::from_vec(vec![5.0, 0.0]),
-        w: DMatrix::identity(2, 2),
-    };
-    let (m0, s0) = (
-        DVector::from_vec(vec![0.0, 0.0]),
-        DMatrix::identity(2, 2) * 1e-4,
-    );
+    let (mut cost, m0, s0) = study_task();
     for n in [200usize, 400, 600] {
         let (x, y, p) = real_episode(n);
         for (label, sparse) in [("full", 0usize), ("sparse200", 200)] {

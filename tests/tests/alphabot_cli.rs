@@ -58,6 +58,24 @@ fn car_config(dir: &Path, port: u16, extra: &str) -> PathBuf {
     p
 }
 
+/// `pilco-host run` of one learning episode on the car (the bridge with `cfg`) into `out`.
+fn learn_on_car(cfg: &Path, out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let plant = plugin("alphabot_bridge");
+    let mut args = vec![
+        "run",
+        "--plant",
+        plant.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    run_host(&args)
+}
+
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(
         &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
@@ -86,19 +104,7 @@ fn a_policy_learned_in_simulation_runs_on_the_car_and_learning_continues_there()
     let _d = start_daemon(port, true);
     let cfg = car_config(&dir, port, "");
     let car = dir.join("car");
-    let (code, out, err) = run_host(&[
-        "run",
-        "--plant",
-        plugin("alphabot_bridge").to_str().unwrap(),
-        "--config",
-        cfg.to_str().unwrap(),
-        "--init-policy",
-        sim.to_str().unwrap(),
-        "--episodes",
-        "1",
-        "--out",
-        car.to_str().unwrap(),
-    ]);
+    let (code, out, err) = learn_on_car(&cfg, &car, &["--init-policy", sim.to_str().unwrap()]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(
         out.contains("starting from the policy of episode 1"),
@@ -236,17 +242,7 @@ fn refit_says_how_far_the_calibrated_simulation_is_from_the_car_episodes() {
     let _d = start_daemon(port, true);
     let cfg = car_config(&dir, port, "");
     let car = dir.join("car");
-    let (code, out, err) = run_host(&[
-        "run",
-        "--plant",
-        plugin("alphabot_bridge").to_str().unwrap(),
-        "--config",
-        cfg.to_str().unwrap(),
-        "--episodes",
-        "1",
-        "--out",
-        car.to_str().unwrap(),
-    ]);
+    let (code, out, err) = learn_on_car(&cfg, &car, &[]);
     assert_eq!(code, 0, "{out}{err}");
     let daemon = |args: &[&str]| {
         let o = Command::new(daemon_bin()).args(args).output().unwrap();

@@ -7,7 +7,7 @@
 use alphabot_daemon::pins::ENA;
 use alphabot_daemon::{CarParams, Config, SimPins, spawn_pins_sim};
 use pilco_host::bindings::types::{Setting, SettingValue};
-use pilco_tests::car::{Client, bridge};
+use pilco_tests::car::{Client, bridge, one_step_then_status, short_track};
 use std::net::SocketAddr;
 use std::time::Duration;
 
@@ -128,24 +128,9 @@ fn the_emergency_stop_brakes_short_of_the_wall_from_the_range_alone() {
 
 #[test]
 fn the_emergency_stop_acts_between_steps_through_the_pins() {
-    let params = CarParams {
-        start: 0.5,
-        target: 0.3,
-        e_stop: 0.2,
-        ..CarParams::default()
-    };
-    let cfg = Config {
-        dt: 0.2,
-        ..Config::default()
-    };
+    let (params, cfg) = short_track();
     let (addr, pins) = daemon(params, cfg);
-    let mut c = Client::connect(addr);
-    assert!(c.ask("HELLO 1").starts_with("HELLO 1"));
-    assert!(c.ask("RESET 1").starts_with("STATE"));
-    let st = c.ask("STEP 0 2");
-    assert!(!st.contains("estop=1"), "not yet near the wall: {st}");
-    std::thread::sleep(Duration::from_millis(350));
-    let st = c.ask("STATUS");
+    let st = one_step_then_status(addr);
     assert!(
         st.contains("estop=true") && st.contains("watchdog-trips=0"),
         "{st}"

@@ -6,7 +6,7 @@
 
 use alphabot_daemon::{CarParams, Config, spawn_sim};
 use pilco_host::bindings::types::{Setting, SettingValue};
-use pilco_tests::car::{Client, bridge};
+use pilco_tests::car::{Client, bridge, one_step_then_status, short_track};
 use std::io::BufRead;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -82,25 +82,9 @@ fn only_steps_feed_the_watchdog() {
 #[test]
 fn the_emergency_stop_acts_between_steps() {
     // real time: the car keeps moving after a STEP as a real one does
-    let params = CarParams {
-        start: 0.5,
-        target: 0.3,
-        e_stop: 0.2,
-        ..CarParams::default()
-    };
-    let cfg = Config {
-        dt: 0.2,
-        ..Config::default()
-    };
+    let (params, cfg) = short_track();
     let addr = spawn_sim("127.0.0.1:0", params, cfg, true, 5).unwrap();
-    let mut c = Client::connect(addr);
-    assert!(c.ask("HELLO 1").starts_with("HELLO 1"));
-    assert!(c.ask("RESET 1").starts_with("STATE"));
-    let st = c.ask("STEP 0 2");
-    assert!(!st.contains("estop=1"), "not yet near the wall: {st}");
-    // no further STEP: within the next periods the control loop sees the wall coming
-    std::thread::sleep(Duration::from_millis(350));
-    let st = c.ask("STATUS");
+    let st = one_step_then_status(addr);
     assert!(st.contains("estop=true"), "{st}");
     assert!(
         st.contains("watchdog-trips=0"),

@@ -4,7 +4,7 @@
 //! speed per duty, ultrasonic noise and dropouts, time constant, braking deceleration).
 
 use crate::calibrate::{DUTIES, Recording};
-use crate::calibrate_fit::{FITTED, Fit, UNITS};
+use crate::calibrate_fit::Fit;
 use crate::car::CarParams;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -13,8 +13,9 @@ use std::collections::BTreeMap;
 #[serde(rename_all = "kebab-case")]
 pub struct Estimate {
     pub value: f64,
-    /// Standard deviation; NaN when the data do not determine it.
-    pub sd: f64,
+    /// Standard deviation; absent when the data do not determine it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sd: Option<f64>,
     pub unit: String,
 }
 
@@ -69,18 +70,7 @@ impl Calibration {
             ultrasonic_dropout: dropout.clamp(0.0, 0.99),
             ..fit.car.clone()
         };
-        let estimates = FITTED
-            .iter()
-            .enumerate()
-            .map(|(j, name)| {
-                let e = Estimate {
-                    value: fit.theta[j],
-                    sd: fit.sd[j],
-                    unit: UNITS[j].into(),
-                };
-                (name.to_string(), e)
-            })
-            .collect();
+        let estimates = crate::calibrate_fit::estimates(fit);
         let speed_per_duty = rec
             .runs
             .iter()

@@ -23,15 +23,11 @@ pub struct PinBackend<P: Pins> {
     braking: bool,
 }
 
-fn out<P: Pins>(pins: &mut P, pin: u8, high: bool) -> Result<(), PinError> {
-    pins.write(pin, high)
-}
-
 impl<P: Pins> PinBackend<P> {
     /// Take over the pins: motors off (direction inputs low, enables at 0), trigger low.
     pub fn new(mut pins: P, p: CarParams) -> Result<Self, String> {
         for pin in DIR.into_iter().chain([TRIG]) {
-            out(&mut pins, pin, false).map_err(|e| e.to_string())?;
+            pins.write(pin, false).map_err(|e| e.to_string())?;
         }
         for pin in EN {
             pins.pwm(pin, PWM_HZ, 0.0).map_err(|e| e.to_string())?;
@@ -67,7 +63,7 @@ impl<P: Pins> PinBackend<P> {
             for (i, pin) in DIR.into_iter().enumerate() {
                 // even index (IN1, IN3) = forward, odd (IN2, IN4) = back
                 let high = duty != 0.0 && ((i % 2 == 0) == (duty > 0.0));
-                out(&mut self.pins, pin, high)?;
+                self.pins.write(pin, high)?;
             }
             for pin in EN {
                 self.pins.pwm(pin, PWM_HZ, duty.abs())?;
@@ -83,7 +79,7 @@ impl<P: Pins> PinBackend<P> {
     /// Motors off whatever failed: every direction input low, enables at 0 (best effort).
     fn coast(&mut self) {
         for pin in DIR {
-            let _ = out(&mut self.pins, pin, false);
+            let _ = self.pins.write(pin, false);
         }
         for pin in EN {
             let _ = self.pins.pwm(pin, PWM_HZ, 0.0);
@@ -94,9 +90,9 @@ impl<P: Pins> PinBackend<P> {
     /// times; None when no complete echo comes within [`ECHO_WAIT`].
     fn range(&mut self) -> Option<f64> {
         let t0 = self.pins.now();
-        out(&mut self.pins, TRIG, true).ok()?;
+        self.pins.write(TRIG, true).ok()?;
         self.pins.sleep(Duration::from_micros(15));
-        out(&mut self.pins, TRIG, false).ok()?;
+        self.pins.write(TRIG, false).ok()?;
         loop {
             if let (Some(rise), Some(fall)) = self.pins.pulse(ECHO, t0) {
                 return Some((fall - rise).as_secs_f64() * SOUND / 2.0);
@@ -182,7 +178,7 @@ impl<P: Pins> Backend for PinBackend<P> {
         self.braking = true;
         let r = (|| {
             for pin in DIR {
-                out(&mut self.pins, pin, true)?;
+                self.pins.write(pin, true)?;
             }
             for pin in EN {
                 self.pins.pwm(pin, PWM_HZ, 1.0)?;

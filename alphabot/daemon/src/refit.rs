@@ -6,7 +6,7 @@
 //! emergency stop are left out.
 
 use crate::calibrate::{Ending, Run};
-use crate::calibrate_fit::{FITTED, UNITS, fit_runs, run_error};
+use crate::calibrate_fit::{fit_runs, run_error};
 use crate::calibration::{Estimate, FitQuality};
 use crate::car::{CarParams, DutyMode};
 use serde::Serialize;
@@ -132,18 +132,7 @@ pub fn refit(cal: &CarParams, eps: &[(usize, Run)]) -> Refit {
             rms_x: fit.rms_x,
             rms_v: fit.rms_v,
         },
-        estimates: FITTED
-            .iter()
-            .enumerate()
-            .map(|(j, n)| {
-                let e = Estimate {
-                    value: fit.theta[j],
-                    sd: fit.sd[j],
-                    unit: UNITS[j].into(),
-                };
-                (n.to_string(), e)
-            })
-            .collect(),
+        estimates: crate::calibrate_fit::estimates(&fit),
         episodes,
     }
 }
