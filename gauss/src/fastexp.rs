@@ -1,12 +1,30 @@
 //! A branch-free `exp` that the compiler can vectorise, for the n² kernel evaluations of
 //! moment matching. Accurate to about 2 ulp on the range used here; arguments below -708 give
-//! 0 and above 709 saturate (neither occurs for sane hyper-parameters).
+//! 0 and above 709 saturate (neither occurs for sane hyper-parameters). The fused kernel's
+//! vector version ([`crate::lanes::F64x8::exp`]) performs the same operations lane by lane.
 
-const LOG2E: f64 = std::f64::consts::LOG2_E;
-const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
-const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+pub(crate) const LOG2E: f64 = std::f64::consts::LOG2_E;
+pub(crate) const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+pub(crate) const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
 /// 1.5 * 2^52: adding it rounds to the nearest integer and leaves that integer in the low bits.
-const ROUND: f64 = 6_755_399_441_055_744.0;
+pub(crate) const ROUND: f64 = 6_755_399_441_055_744.0;
+/// 1/k!, k = 0..13.
+pub(crate) const TAYLOR: [f64; 14] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5_040.0,
+    1.0 / 40_320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 6_227_020_800.0,
+];
 
 /// exp(x) without branches (Taylor series of degree 13 after reduction to |r| <= ln2/2).
 #[inline(always)]
@@ -17,22 +35,7 @@ pub fn exp(x: f64) -> f64 {
     let r = (x - n * LN2_HI) - n * LN2_LO;
     // sum_{k=0..13} r^k / k! by Estrin's scheme: a dependency chain of ~8 operations instead of
     // Horner's 26, so the vectorised loops are not latency-bound.
-    const C: [f64; 14] = [
-        1.0,
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5_040.0,
-        1.0 / 40_320.0,
-        1.0 / 362_880.0,
-        1.0 / 3_628_800.0,
-        1.0 / 39_916_800.0,
-        1.0 / 479_001_600.0,
-        1.0 / 6_227_020_800.0,
-    ];
+    const C: [f64; 14] = TAYLOR;
     let r2 = r * r;
     let r4 = r2 * r2;
     let r8 = r4 * r4;

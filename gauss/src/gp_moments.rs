@@ -143,14 +143,29 @@ pub(crate) fn first_moments(
     })
 }
 
-pub(crate) fn pair_moments(
-    gp: &GpSet,
+/// A pair's geometry and the inputs of its kernel, before the kernel runs.
+struct PairSetup<'a> {
+    a: usize,
+    b: usize,
+    ia: Vec<f64>,
+    ib: Vec<f64>,
+    rinv: DMatrix<f64>,
+    omega: DMatrix<f64>,
+    alpha: Vec<f64>,
+    gamma: Vec<f64>,
+    u: DMatrix<f64>,
+    xi: DMatrix<f64>,
+    ik: Option<&'a DMatrix<f64>>,
+}
+
+fn pair_setup<'a>(
+    gp: &'a GpSet,
     nu: &DMatrix<f64>,
     s: &DMatrix<f64>,
     a: usize,
     b: usize,
     opt: &MomentOptions,
-) -> Result<Pair, GaussError> {
+) -> Result<PairSetup<'a>, GaussError> {
     let d = gp.d();
     let n = gp.n();
     let ia: Vec<f64> = (0..d).map(|k| (-2.0 * gp.hyp[(k, a)]).exp()).collect();
@@ -199,37 +214,76 @@ pub(crate) fn pair_moments(
     } else {
         None
     };
-    let out = crate::kernel::pair_kernel(&crate::kernel::KernelInput {
-        alpha: &alpha,
-        gamma: &gamma,
-        u: &u,
-        xi: &xi,
-        nu,
-        wa: gp.beta.column(a).as_slice(),
-        wb: gp.beta.column(b).as_slice(),
-        ik,
-        symmetric: a == b,
-        reductions: opt.jacobians || opt.param_jacobians,
-        qb: opt.param_jacobians,
-    });
-    let stats = PairStats {
-        sum: out.sum,
-        r: out.r,
-        cc: out.cc,
-        gnu: out.gnu,
-        gtnu: out.gtnu,
-        qb: out.qb,
-        ikq: out.ikq,
-    };
-    Ok(Pair {
+    Ok(PairSetup {
         a,
         b,
         ia,
         ib,
         rinv,
         omega,
-        stats,
+        alpha,
+        gamma,
+        u,
+        xi,
+        ik,
     })
+}
+
+/// Every output pair (a, b), b <= a: their geometry, then all their kernels in one call.
+pub(crate) fn pair_moments_all(
+    gp: &GpSet,
+    nu: &DMatrix<f64>,
+    s: &DMatrix<f64>,
+    opt: &MomentOptions,
+) -> Result<Vec<Pair>, GaussError> {
+    let e = gp.e();
+    let mut setups = Vec::with_capacity(e * (e + 1) / 2);
+    for a in 0..e {
+        for b in 0..=a {
+            setups.push(pair_setup(gp, nu, s, a, b, opt)?);
+        }
+    }
+    let n = gp.n();
+    let beta = |a: usize| &gp.beta.as_slice()[a * n..(a + 1) * n];
+    let inputs: Vec<crate::kernel::KernelInput<'_>> = setups
+        .iter()
+        .map(|p| crate::kernel::KernelInput {
+            alpha: &p.alpha,
+            gamma: &p.gamma,
+            u: &p.u,
+            xi: &p.xi,
+            nu,
+            wa: beta(p.a),
+            wb: beta(p.b),
+            ik: p.ik,
+            symmetric: p.a == p.b,
+            reductions: opt.jacobians || opt.param_jacobians,
+            qb: opt.param_jacobians,
+        })
+        .collect();
+    let outs = crate::kernel::pair_kernels(&inputs);
+    drop(inputs);
+    Ok(setups
+        .into_iter()
+        .zip(outs)
+        .map(|(p, out)| Pair {
+            a: p.a,
+            b: p.b,
+            ia: p.ia,
+            ib: p.ib,
+            rinv: p.rinv,
+            omega: p.omega,
+            stats: PairStats {
+                sum: out.sum,
+                r: out.r,
+                cc: out.cc,
+                gnu: out.gnu,
+                gtnu: out.gtnu,
+                qb: out.qb,
+                ikq: out.ikq,
+            },
+        })
+        .collect())
 }
 
 /// Moments of the GP set at x ~ N(m, s), with Jacobians as `opt` asks. See the module docs.
@@ -251,12 +305,7 @@ pub fn gp_moments(
     let firsts = (0..e)
         .map(|a| first_moments(gp, &nu, s, a))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut pairs = Vec::with_capacity(e * (e + 1) / 2);
-    for a in 0..e {
-        for b in 0..=a {
-            pairs.push(pair_moments(gp, &nu, s, a, b, opt)?);
-        }
-    }
+    let pairs = pair_moments_all(gp, &nu, s, opt)?;
     let mean = DVector::from_iterator(e, firsts.iter().map(|f| f.m));
     let mut cmat = DMatrix::zeros(d, e);
     for (a, f) in firsts.iter().enumerate() {

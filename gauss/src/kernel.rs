@@ -8,7 +8,12 @@
 //! pair is symmetric and only j >= i is visited; with the `parallel` feature row blocks run on
 //! rayon's threads with per-thread column accumulators.
 
-use crate::fastexp;
+// The fused pass on x86-64 (AVX-512, AVX2 or plain arrays, picked at run time); the separate
+// loops elsewhere (the plugins' wasm SIMD). Both give the same bits.
+#[cfg(not(target_arch = "x86_64"))]
+use crate::kernel_loops::block;
+#[cfg(target_arch = "x86_64")]
+use crate::kernel_pass::block;
 use nalgebra::{DMatrix, DVector};
 
 /// Lanes of the chunked inner loop.
@@ -17,6 +22,7 @@ pub const LANES: usize = 8;
 pub const TILE: usize = 256;
 
 /// Inputs of one pair; matrices are n x D column-major.
+#[derive(Clone, Copy)]
 pub struct KernelInput<'a> {
     pub alpha: &'a [f64],
     pub gamma: &'a [f64],
@@ -46,18 +52,18 @@ pub struct KernelOutput {
 }
 
 /// Accumulators of a block of rows.
-struct Acc {
-    r: Vec<f64>,
-    cc: Vec<f64>,
-    gnu: Vec<f64>,  // n x d column-major
-    gtnu: Vec<f64>, // n x d column-major
-    qb: Vec<f64>,
-    qtb: Vec<f64>,
-    ikq: f64,
+pub(crate) struct Acc {
+    pub(crate) r: Vec<f64>,
+    pub(crate) cc: Vec<f64>,
+    pub(crate) gnu: Vec<f64>,  // n x d column-major
+    pub(crate) gtnu: Vec<f64>, // n x d column-major
+    pub(crate) qb: Vec<f64>,
+    pub(crate) qtb: Vec<f64>,
+    pub(crate) ikq: f64,
 }
 
 impl Acc {
-    fn new(n: usize, d: usize) -> Self {
+    pub(crate) fn new(n: usize, d: usize) -> Self {
         Acc {
             r: vec![0.0; n],
             cc: vec![0.0; n],
@@ -86,175 +92,26 @@ impl Acc {
     }
 }
 
-#[inline(always)]
-fn sum(x: &[f64]) -> f64 {
-    let mut acc = [0.0f64; LANES];
-    let chunks = x.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for l in 0..LANES {
-            acc[l] += c[l];
-        }
-    }
-    acc.iter().sum::<f64>() + rest.iter().sum::<f64>()
-}
-
-#[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; LANES];
-    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..LANES {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    acc.iter().sum::<f64>() + ra.iter().zip(rb).map(|(x, y)| x * y).sum::<f64>()
-}
-
-/// y += a x
-#[inline(always)]
-fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
-    }
-}
-
-/// Rows `rows` of the pair into `acc`: per row, the exponents of the visited columns are built
-/// in a buffer, exponentiated, weighted, and reduced, each step a simple loop over contiguous
-/// data. Compiled for AVX-512, AVX2+FMA and the baseline, the best picked at run time.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512dq+avx2+fma", "x86_64+avx2+fma"))]
-fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &mut Acc) {
-    let n = inp.alpha.len();
-    let d = inp.u.ncols();
-    let xi: Vec<&[f64]> = (0..d)
-        .map(|k| &inp.xi.as_slice()[k * n..(k + 1) * n])
-        .collect();
-    let nu: Vec<&[f64]> = (0..d)
-        .map(|k| &inp.nu.as_slice()[k * n..(k + 1) * n])
-        .collect();
-    let mut qbuf = [0.0f64; TILE];
-    let mut gbuf = [0.0f64; TILE];
-    for i in rows {
-        // A symmetric pair visits j >= i; the diagonal then reaches the row and the column
-        // accumulators alike and is taken out of one of them below.
-        let s0 = if inp.symmetric { i } else { 0 };
-        let ai = inp.alpha[i];
-        let wai = inp.wa[i];
-        let mut row_sum = 0.0;
-        let mut row_qb = 0.0;
-        let mut row_gnu = [0.0f64; 16];
-        let mut diag = (0.0, 0.0);
-        let mut row_ikq = 0.0;
-        let mut diag_ikq = 0.0;
-        // Columns in tiles that stay in L1 while the loops below pass over them.
-        let mut t0 = s0;
-        while t0 < n {
-            let t1 = (t0 + TILE).min(n);
-            let m = t1 - t0;
-            let q = &mut qbuf[..m];
-            let g = &mut gbuf[..m];
-            for (qj, gj) in q.iter_mut().zip(&inp.gamma[t0..t1]) {
-                *qj = ai + gj;
-            }
-            for k in 0..d {
-                axpy(q, inp.u[(i, k)], &xi[k][t0..t1]);
-            }
-            for qj in q.iter_mut() {
-                *qj = fastexp::exp(*qj);
-            }
-            match inp.ik {
-                Some(mat) => {
-                    let c = &mat.as_slice()[i * n + t0..i * n + t1];
-                    row_ikq += dot(c, q);
-                    if t0 == i && inp.symmetric {
-                        diag_ikq = c[0] * q[0];
-                    }
-                    for ((gj, qj), (wj, cj)) in
-                        g.iter_mut().zip(q.iter()).zip(inp.wb[t0..t1].iter().zip(c))
-                    {
-                        *gj = (wai * wj - cj) * qj;
-                    }
-                }
-                None => {
-                    for ((gj, qj), wj) in g.iter_mut().zip(q.iter()).zip(&inp.wb[t0..t1]) {
-                        *gj = wai * wj * qj;
-                    }
-                }
-            }
-            let (q, g) = (&*q, &*g);
-            if t0 == i && inp.symmetric {
-                diag = (g[0], q[0]);
-            }
-            row_sum += sum(g);
-            if inp.symmetric {
-                for (a, gj) in acc.r[t0..t1].iter_mut().zip(g) {
-                    *a += gj;
-                }
-            } else if inp.reductions {
-                for (a, gj) in acc.cc[t0..t1].iter_mut().zip(g) {
-                    *a += gj;
-                }
-            }
-            if inp.reductions {
-                for k in 0..d {
-                    let nik = inp.nu[(i, k)];
-                    let gn = dot(g, &nu[k][t0..t1]);
-                    if k < 16 {
-                        row_gnu[k] += gn;
-                    } else {
-                        acc.gnu[k * n + i] += gn;
-                    }
-                    if inp.symmetric {
-                        axpy(&mut acc.gnu[k * n + t0..k * n + t1], nik, g);
-                    } else {
-                        axpy(&mut acc.gtnu[k * n + t0..k * n + t1], nik, g);
-                    }
-                }
-            }
-            if inp.qb {
-                row_qb += dot(q, &inp.wb[t0..t1]);
-                if inp.symmetric {
-                    axpy(&mut acc.qb[t0..t1], wai, q);
-                } else {
-                    axpy(&mut acc.qtb[t0..t1], wai, q);
-                }
-            }
-            t0 = t1;
-        }
-        acc.r[i] += row_sum;
-        acc.ikq += if inp.symmetric {
-            2.0 * row_ikq - diag_ikq
-        } else {
-            row_ikq
-        };
-        if inp.symmetric {
-            acc.r[i] -= diag.0; // the diagonal was counted as row and as column
-        }
-        if inp.reductions {
-            for k in 0..d.min(16) {
-                acc.gnu[k * n + i] += row_gnu[k];
-            }
-            if inp.symmetric {
-                for k in 0..d {
-                    acc.gnu[k * n + i] -= diag.0 * inp.nu[(i, k)];
-                }
-            }
-        }
-        if inp.qb {
-            acc.qb[i] += row_qb;
-            if inp.symmetric {
-                acc.qb[i] -= diag.1 * wai;
-            }
-        }
-    }
-}
-
 /// Run the kernel of one pair.
 pub fn pair_kernel(inp: &KernelInput<'_>) -> KernelOutput {
+    pair_kernels(std::slice::from_ref(inp))
+        .pop()
+        .expect("one output per input")
+}
+
+/// Run the kernels of several pairs (the output pairs of one prediction step) in one parallel
+/// region: one hand-off to the threads instead of one per pair. Each pair's output has the bits
+/// [`pair_kernel`] gives it alone.
+pub fn pair_kernels(inps: &[KernelInput<'_>]) -> Vec<KernelOutput> {
+    inps.iter()
+        .zip(run_blocks(inps))
+        .map(|(inp, acc)| output(inp, acc))
+        .collect()
+}
+
+fn output(inp: &KernelInput<'_>, acc: Acc) -> KernelOutput {
     let n = inp.alpha.len();
     let d = inp.u.ncols();
-    let acc = run_blocks(inp, n, d);
     let acc_ikq = acc.ikq;
     let r = DVector::from_vec(acc.r);
     let sum = r.sum();
@@ -284,17 +141,15 @@ pub fn pair_kernel(inp: &KernelInput<'_>) -> KernelOutput {
     }
 }
 
+/// Blocks of rows of one pair with about equal work (a symmetric pair visits n − i entries in
+/// row i): a fixed number of blocks, whatever the number of threads, so that sums are formed
+/// in the same order on every machine; one block below 128 rows.
 #[cfg(feature = "parallel")]
-fn run_blocks(inp: &KernelInput<'_>, n: usize, d: usize) -> Acc {
-    use rayon::prelude::*;
+fn row_blocks(inp: &KernelInput<'_>) -> Vec<std::ops::Range<usize>> {
+    let n = inp.alpha.len();
     if n < 128 {
-        let mut acc = Acc::new(n, d);
-        block(inp, 0..n, &mut acc);
-        return acc;
+        return vec![0..n];
     }
-    // Blocks of rows with about equal work (a symmetric pair visits n − i entries in row i).
-    // A fixed number of blocks, whatever the number of threads, so that sums are formed in
-    // the same order on every machine.
     let parts = 8;
     let mut bounds = vec![0usize];
     let total: f64 = if inp.symmetric {
@@ -313,31 +168,53 @@ fn run_blocks(inp: &KernelInput<'_>, n: usize, d: usize) -> Acc {
             bounds.push(i + 1);
         }
     }
-    if *bounds.last().unwrap() != n {
+    if bounds.last() != Some(&n) {
         bounds.push(n);
     }
-    let ranges: Vec<std::ops::Range<usize>> = bounds.windows(2).map(|w| w[0]..w[1]).collect();
-    // One accumulator per block, summed in block order: the result does not depend on how
-    // the blocks were scheduled (runs are reproducible bit for bit).
-    let parts: Vec<Acc> = ranges
+    bounds.windows(2).map(|w| w[0]..w[1]).collect()
+}
+
+#[cfg(feature = "parallel")]
+fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
+    use rayon::prelude::*;
+    let jobs: Vec<(usize, std::ops::Range<usize>)> = inps
+        .iter()
+        .enumerate()
+        .flat_map(|(p, inp)| row_blocks(inp).into_iter().map(move |r| (p, r)))
+        .collect();
+    // One accumulator per block, summed per pair in block order: the result does not depend
+    // on how the blocks were scheduled (runs are reproducible bit for bit).
+    let parts: Vec<(usize, Acc)> = jobs
         .into_par_iter()
-        .map(|r| {
-            let mut acc = Acc::new(n, d);
+        .map(|(p, r)| {
+            let inp = &inps[p];
+            let mut acc = Acc::new(inp.alpha.len(), inp.u.ncols());
             block(inp, r, &mut acc);
-            acc
+            (p, acc)
         })
         .collect();
-    let mut it = parts.into_iter();
-    let mut total = it.next().expect("at least one block");
-    for p in it {
-        total.add(&p);
+    let mut totals: Vec<Option<Acc>> = inps.iter().map(|_| None).collect();
+    for (p, acc) in parts {
+        match &mut totals[p] {
+            Some(t) => t.add(&acc),
+            slot => *slot = Some(acc),
+        }
     }
-    total
+    totals
+        .into_iter()
+        .zip(inps)
+        .map(|(t, inp)| t.unwrap_or_else(|| Acc::new(inp.alpha.len(), inp.u.ncols())))
+        .collect()
 }
 
 #[cfg(not(feature = "parallel"))]
-fn run_blocks(inp: &KernelInput<'_>, n: usize, d: usize) -> Acc {
-    let mut acc = Acc::new(n, d);
-    block(inp, 0..n, &mut acc);
-    acc
+fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
+    inps.iter()
+        .map(|inp| {
+            let n = inp.alpha.len();
+            let mut acc = Acc::new(n, inp.u.ncols());
+            block(inp, 0..n, &mut acc);
+            acc
+        })
+        .collect()
 }

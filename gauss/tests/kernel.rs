@@ -62,6 +62,10 @@ fn optimised_kernel_matches_a_plain_loop() {
         (301, 3, false, false),
         (250, 2, true, false),
         (9, 4, true, true),
+        (45, 1, false, false),
+        (70, 10, true, true),
+        (33, 9, false, false),
+        (260, 5, true, true),
     ] {
         let nu = DMatrix::from_fn(n, d, |_, _| rng.normal());
         let ia: Vec<f64> = (0..d).map(|_| rng.range(0.3, 1.0)).collect();

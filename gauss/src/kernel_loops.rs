@@ -1,0 +1,172 @@
+//! The n² kernel's pass as separate simple loops over a row's tile (exponents, exp, weights,
+//! each reduction), for targets with 16 vector registers of two lanes (wasm SIMD): there the
+//! fused pass of [`crate::kernel_pass`] spills its 8-lane accumulators and is slower (the RBF
+//! policy's `moments` through the sandbox 158 µs with these loops, 217 µs fused). Both form
+//! the same sums in the same order (the same bits; tested on x86 against the fused pass).
+
+use crate::fastexp;
+use crate::kernel::{Acc, KernelInput, LANES, TILE};
+
+#[inline(always)]
+fn sum(x: &[f64]) -> f64 {
+    let mut acc = [0.0f64; LANES];
+    let chunks = x.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for l in 0..LANES {
+            acc[l] += c[l];
+        }
+    }
+    acc.iter().sum::<f64>() + rest.iter().sum::<f64>()
+}
+
+#[inline(always)]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..LANES {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    acc.iter().sum::<f64>() + ra.iter().zip(rb).map(|(x, y)| x * y).sum::<f64>()
+}
+
+/// y += a x
+#[inline(always)]
+pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// Rows `rows` of the pair into `acc`: per row, the exponents of the visited columns are built
+/// in a buffer, exponentiated, weighted, and reduced, each step a simple loop over contiguous
+/// data that the compiler vectorises.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &mut Acc) {
+    let n = inp.alpha.len();
+    let d = inp.u.ncols();
+    let xi: Vec<&[f64]> = (0..d)
+        .map(|k| &inp.xi.as_slice()[k * n..(k + 1) * n])
+        .collect();
+    let nu: Vec<&[f64]> = (0..d)
+        .map(|k| &inp.nu.as_slice()[k * n..(k + 1) * n])
+        .collect();
+    let mut qbuf = [0.0f64; TILE];
+    let mut gbuf = [0.0f64; TILE];
+    for i in rows {
+        // A symmetric pair visits j >= i; the diagonal then reaches the row and the column
+        // accumulators alike and is taken out of one of them below.
+        let s0 = if inp.symmetric { i } else { 0 };
+        let ai = inp.alpha[i];
+        let wai = inp.wa[i];
+        let mut row_sum = 0.0;
+        let mut row_qb = 0.0;
+        let mut row_gnu = [0.0f64; 16];
+        let mut diag = (0.0, 0.0);
+        let mut row_ikq = 0.0;
+        let mut diag_ikq = 0.0;
+        // Columns in tiles that stay in L1 while the loops below pass over them.
+        let mut t0 = s0;
+        while t0 < n {
+            let t1 = (t0 + TILE).min(n);
+            let m = t1 - t0;
+            let q = &mut qbuf[..m];
+            let g = &mut gbuf[..m];
+            for (qj, gj) in q.iter_mut().zip(&inp.gamma[t0..t1]) {
+                *qj = ai + gj;
+            }
+            for k in 0..d {
+                axpy(q, inp.u[(i, k)], &xi[k][t0..t1]);
+            }
+            for qj in q.iter_mut() {
+                *qj = fastexp::exp(*qj);
+            }
+            match inp.ik {
+                Some(mat) => {
+                    let c = &mat.as_slice()[i * n + t0..i * n + t1];
+                    row_ikq += dot(c, q);
+                    if t0 == i && inp.symmetric {
+                        diag_ikq = c[0] * q[0];
+                    }
+                    for ((gj, qj), (wj, cj)) in
+                        g.iter_mut().zip(q.iter()).zip(inp.wb[t0..t1].iter().zip(c))
+                    {
+                        *gj = (wai * wj - cj) * qj;
+                    }
+                }
+                None => {
+                    for ((gj, qj), wj) in g.iter_mut().zip(q.iter()).zip(&inp.wb[t0..t1]) {
+                        *gj = wai * wj * qj;
+                    }
+                }
+            }
+            let (q, g) = (&*q, &*g);
+            if t0 == i && inp.symmetric {
+                diag = (g[0], q[0]);
+            }
+            row_sum += sum(g);
+            if inp.symmetric {
+                for (a, gj) in acc.r[t0..t1].iter_mut().zip(g) {
+                    *a += gj;
+                }
+            } else if inp.reductions {
+                for (a, gj) in acc.cc[t0..t1].iter_mut().zip(g) {
+                    *a += gj;
+                }
+            }
+            if inp.reductions {
+                for k in 0..d {
+                    let nik = inp.nu[(i, k)];
+                    let gn = dot(g, &nu[k][t0..t1]);
+                    if k < 16 {
+                        row_gnu[k] += gn;
+                    } else {
+                        acc.gnu[k * n + i] += gn;
+                    }
+                    if inp.symmetric {
+                        axpy(&mut acc.gnu[k * n + t0..k * n + t1], nik, g);
+                    } else {
+                        axpy(&mut acc.gtnu[k * n + t0..k * n + t1], nik, g);
+                    }
+                }
+            }
+            if inp.qb {
+                row_qb += dot(q, &inp.wb[t0..t1]);
+                if inp.symmetric {
+                    axpy(&mut acc.qb[t0..t1], wai, q);
+                } else {
+                    axpy(&mut acc.qtb[t0..t1], wai, q);
+                }
+            }
+            t0 = t1;
+        }
+        acc.r[i] += row_sum;
+        acc.ikq += if inp.symmetric {
+            2.0 * row_ikq - diag_ikq
+        } else {
+            row_ikq
+        };
+        if inp.symmetric {
+            acc.r[i] -= diag.0; // the diagonal was counted as row and as column
+        }
+        if inp.reductions {
+            for k in 0..d.min(16) {
+                acc.gnu[k * n + i] += row_gnu[k];
+            }
+            if inp.symmetric {
+                for k in 0..d {
+                    acc.gnu[k * n + i] -= diag.0 * inp.nu[(i, k)];
+                }
+            }
+        }
+        if inp.qb {
+            acc.qb[i] += row_qb;
+            if inp.symmetric {
+                acc.qb[i] -= diag.1 * wai;
+            }
+        }
+    }
+}

@@ -1,0 +1,471 @@
+//! The pass over the rows of one pair of the n² kernel ([`crate::kernel`]): per chunk of
+//! [`LANES`] columns the exponent `α_i + γ_j + u_i·ξ_j`, its exp, the weights and every reduction
+//! at once, so each exp is computed once and used for the value and all its derivatives while
+//! the chunk is in registers. Lane-wise accumulators are summed per tile of [`TILE`] columns, in
+//! the order the kernel has always used, so the fused pass gives the same bits as separate
+//! passes would.
+//!
+//! The pass is instantiated for the input dimension D = 0..8, so the per-row accumulators of
+//! `G ν` stay in registers; dimensions beyond 8 are reduced in a second pass over the tile's
+//! stored G.
+
+use crate::kernel::{Acc, KernelInput, LANES, TILE};
+use crate::kernel_loops::{axpy, dot};
+use crate::lanes::{Avx2, Avx512, Lanes, Plain, Two};
+
+type Rows = std::ops::Range<usize>;
+
+/// The pass for the input dimension d: D = d fused for d <= 8, D = 8 beyond.
+macro_rules! by_dim {
+    ($f:ident, $d:expr) => {
+        match $d {
+            0 => $f::<0>,
+            1 => $f::<1>,
+            2 => $f::<2>,
+            3 => $f::<3>,
+            4 => $f::<4>,
+            5 => $f::<5>,
+            6 => $f::<6>,
+            7 => $f::<7>,
+            _ => $f::<8>,
+        }
+    };
+}
+
+/// Rows `rows` of the pair into `acc`, with AVX-512, AVX2 or plain arrays as the CPU offers;
+/// every version forms the same sums in the same order (the same bits).
+pub(crate) fn block(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    let d = inp.u.ncols();
+    if std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F.
+        return unsafe { by_dim!(rows_avx512, d)(inp, rows, acc) };
+    }
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { by_dim!(rows_avx2, d)(inp, rows, acc) };
+    }
+    by_dim!(rows_plain, d)(inp, rows, acc)
+}
+
+#[target_feature(enable = "avx512f")]
+fn rows_avx512<const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    rows_of::<Avx512, D>(inp, rows, acc)
+}
+
+#[target_feature(enable = "avx2")]
+fn rows_avx2<const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    rows_of::<Avx2, D>(inp, rows, acc)
+}
+
+fn rows_plain<const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    rows_of::<Plain, D>(inp, rows, acc)
+}
+
+/// Lanes j..j+W of x, or j..j+len padded with zeros (the last chunk of a tile, W = 8).
+#[inline(always)]
+fn load<V: Lanes, const FULL: bool>(x: &[f64], j: usize, len: usize) -> V {
+    if FULL {
+        V::load(&x[j..j + V::W])
+    } else {
+        V::load_part(&x[j..], len)
+    }
+}
+
+/// x[j..j+W] += v (or only its first len lanes), lane by lane.
+#[inline(always)]
+fn add_to<V: Lanes, const FULL: bool>(x: &mut [f64], j: usize, len: usize, v: V) {
+    if FULL {
+        let c = &mut x[j..j + V::W];
+        V::load(c).add(v).store(c);
+    } else {
+        let c = &mut x[j..];
+        V::load_part(c, len).add(v).store_part(c, len);
+    }
+}
+
+#[inline(always)]
+fn lanes<V: Lanes>(v: V) -> [f64; LANES] {
+    let mut a = [0.0; LANES];
+    v.store(&mut a);
+    a
+}
+
+/// Terms of one chunk of columns of one row: Q, G, iK∘Q, G ν (the first D dimensions), Q β_b.
+struct Terms<V, const D: usize> {
+    q: V,
+    g: V,
+    ik: V,
+    gnu: [V; D],
+    qb: V,
+}
+
+impl<V: Lanes, const D: usize> Terms<Two<V>, D> {
+    /// The two chunks' terms, first then second.
+    #[inline(always)]
+    fn split(self) -> [Terms<V, D>; 2] {
+        [
+            Terms {
+                q: self.q.0,
+                g: self.g.0,
+                ik: self.ik.0,
+                gnu: std::array::from_fn(|k| self.gnu[k].0),
+                qb: self.qb.0,
+            },
+            Terms {
+                q: self.q.1,
+                g: self.g.1,
+                ik: self.ik.1,
+                gnu: std::array::from_fn(|k| self.gnu[k].1),
+                qb: self.qb.1,
+            },
+        ]
+    }
+}
+
+/// Lane accumulators of a tile's terms.
+struct Sums<V, const D: usize> {
+    g: V,
+    ik: V,
+    qb: V,
+    gnu: [V; D],
+}
+
+impl<V: Lanes, const D: usize> Sums<V, D> {
+    #[inline(always)]
+    fn new() -> Self {
+        let z = V::splat(0.0);
+        Sums {
+            g: z,
+            ik: z,
+            qb: z,
+            gnu: [z; D],
+        }
+    }
+    #[inline(always)]
+    fn absorb(&mut self, t: &Terms<V, D>, inp: &KernelInput<'_>) {
+        self.g = self.g.add(t.g);
+        if inp.ik.is_some() {
+            self.ik = self.ik.add(t.ik);
+        }
+        if inp.qb {
+            self.qb = self.qb.add(t.qb);
+        }
+        if inp.reductions {
+            for k in 0..D {
+                self.gnu[k] = self.gnu[k].add(t.gnu[k]);
+            }
+        }
+    }
+}
+
+/// One tile of one row: the row's scalars, the tile's input columns and the column
+/// accumulators it adds to (all slices start at the tile's first column).
+struct Tile<'a, const D: usize> {
+    ai: f64,
+    wai: f64,
+    ui: [f64; D],
+    nui: [f64; D],
+    /// u_ik for the dimensions beyond D, with their ξ columns.
+    extra: Vec<(f64, &'a [f64])>,
+    gamma: &'a [f64],
+    xi: [&'a [f64]; D],
+    nu: [&'a [f64]; D],
+    wb: &'a [f64],
+    ik: Option<&'a [f64]>,
+    /// Row sums (symmetric) or column sums of G.
+    rcol: Option<&'a mut [f64]>,
+    /// G ν (symmetric) or Gᵀ ν columns, the first D dimensions.
+    gcols: Option<[&'a mut [f64]; D]>,
+    /// Q β_b (symmetric) or Qᵀ β_a.
+    qcol: Option<&'a mut [f64]>,
+}
+
+impl<const D: usize> Tile<'_, D> {
+    /// Columns j..j+len of the tile (len = LANES when FULL): their terms, and their additions
+    /// to the column accumulators. Lanes past len are padding and are not added anywhere.
+    #[inline(always)]
+    fn cols<V: Lanes, const FULL: bool>(&mut self, j: usize, len: usize) -> Terms<V, D> {
+        let mut e = load::<V, FULL>(self.gamma, j, len).add(V::splat(self.ai));
+        for k in 0..D {
+            let x = load::<V, FULL>(self.xi[k], j, len);
+            e = e.add(V::splat(self.ui[k]).mul(x));
+        }
+        for (uik, xk) in &self.extra {
+            e = e.add(V::splat(*uik).mul(load::<V, FULL>(xk, j, len)));
+        }
+        let q = e.exp();
+        let w = load::<V, FULL>(self.wb, j, len);
+        let wai = V::splat(self.wai);
+        let (g, ik) = match self.ik {
+            Some(c) => {
+                let c = load::<V, FULL>(c, j, len);
+                (wai.mul(w).sub(c).mul(q), c.mul(q))
+            }
+            None => (wai.mul(w).mul(q), V::splat(0.0)),
+        };
+        if let Some(rc) = self.rcol.as_deref_mut() {
+            add_to::<V, FULL>(rc, j, len, g);
+        }
+        let mut gnu = [V::splat(0.0); D];
+        if let Some(gc) = self.gcols.as_mut() {
+            for k in 0..D {
+                gnu[k] = g.mul(load::<V, FULL>(self.nu[k], j, len));
+                add_to::<V, FULL>(gc[k], j, len, V::splat(self.nui[k]).mul(g));
+            }
+        }
+        let mut qb = V::splat(0.0);
+        if let Some(qc) = self.qcol.as_deref_mut() {
+            qb = q.mul(w);
+            add_to::<V, FULL>(qc, j, len, wai.mul(q));
+        }
+        Terms { q, g, ik, gnu, qb }
+    }
+}
+
+/// Horizontal sum of lane accumulators plus the remainder's terms (lanes first).
+#[inline(always)]
+fn hsum(acc: &[f64; LANES], rest: &[f64]) -> f64 {
+    acc.iter().sum::<f64>() + rest.iter().sum::<f64>()
+}
+
+/// Column k of an n x D column-major matrix.
+#[inline(always)]
+fn col(m: &nalgebra::DMatrix<f64>, k: usize) -> &[f64] {
+    let n = m.nrows();
+    &m.as_slice()[k * n..(k + 1) * n]
+}
+
+/// The rows of the pair with the first D input dimensions fused into the pass.
+#[inline(always)]
+fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    let n = inp.alpha.len();
+    let d = inp.u.ncols();
+    let dd = D.min(d);
+    let mut gbuf = [0.0f64; TILE];
+    for i in rows {
+        // A symmetric pair visits j >= i; the diagonal then reaches the row and the column
+        // accumulators alike and is taken out of one of them at the end of the row.
+        let s0 = if inp.symmetric { i } else { 0 };
+        let ai = inp.alpha[i];
+        let wai = inp.wa[i];
+        let mut row_sum = 0.0;
+        let mut row_qb = 0.0;
+        let mut row_gnu = [0.0f64; 16];
+        let mut diag = (0.0, 0.0);
+        let mut row_ikq = 0.0;
+        let mut diag_ikq = 0.0;
+        let mut t0 = s0;
+        while t0 < n {
+            let t1 = (t0 + TILE).min(n);
+            let m = t1 - t0;
+            let full = m - m % LANES;
+            let nr = m - full;
+            let diag_tile = t0 == i && inp.symmetric;
+            let (gsrc, rsrc, qsrc) = if inp.symmetric {
+                (&mut acc.gnu, &mut acc.r, &mut acc.qb)
+            } else {
+                (&mut acc.gtnu, &mut acc.cc, &mut acc.qtb)
+            };
+            let mut gcols = gsrc.chunks_exact_mut(n.max(1));
+            let mut tile = Tile::<D> {
+                ai,
+                wai,
+                ui: std::array::from_fn(|k| if k < d { inp.u[(i, k)] } else { 0.0 }),
+                nui: std::array::from_fn(|k| if k < d { inp.nu[(i, k)] } else { 0.0 }),
+                extra: (dd..d)
+                    .map(|k| (inp.u[(i, k)], &col(inp.xi, k)[t0..t1]))
+                    .collect(),
+                gamma: &inp.gamma[t0..t1],
+                xi: std::array::from_fn(|k| &col(inp.xi, k)[t0..t1]),
+                nu: std::array::from_fn(|k| &col(inp.nu, k)[t0..t1]),
+                wb: &inp.wb[t0..t1],
+                ik: inp.ik.map(|mat| &mat.as_slice()[i * n + t0..i * n + t1]),
+                rcol: (inp.symmetric || inp.reductions).then_some(&mut rsrc[t0..t1]),
+                gcols: inp.reductions.then(|| {
+                    std::array::from_fn(|_| &mut gcols.next().expect("D columns of G ν")[t0..t1])
+                }),
+                qcol: inp.qb.then_some(&mut qsrc[t0..t1]),
+            };
+            let mut sums = Sums::<V, D>::new();
+            // Chunks in pairs (two independent chains in flight), each chunk's terms added to
+            // the lane accumulators in column order.
+            let mut c = 0;
+            while V::PAIRS && c + 2 * LANES <= full {
+                let [a, b] = tile.cols::<Two<V>, true>(c, 2 * LANES).split();
+                if c == 0 && diag_tile {
+                    diag = (lanes(a.g)[0], lanes(a.q)[0]);
+                    diag_ikq = lanes(a.ik)[0];
+                }
+                sums.absorb(&a, inp);
+                sums.absorb(&b, inp);
+                if d > D {
+                    a.g.store(&mut gbuf[c..c + LANES]);
+                    b.g.store(&mut gbuf[c + LANES..c + 2 * LANES]);
+                }
+                c += 2 * LANES;
+            }
+            while c < full {
+                let a = tile.cols::<V, true>(c, LANES);
+                if c == 0 && diag_tile {
+                    diag = (lanes(a.g)[0], lanes(a.q)[0]);
+                    diag_ikq = lanes(a.ik)[0];
+                }
+                sums.absorb(&a, inp);
+                if d > D {
+                    a.g.store(&mut gbuf[c..c + LANES]);
+                }
+                c += LANES;
+            }
+            // The remainder as one padded chunk; its terms are summed after the lanes.
+            let (mut rest_g, mut rest_ik, mut rest_qb) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+            let mut rest_gnu = [[0.0f64; LANES]; D];
+            if nr > 0 {
+                let t = tile.cols::<V, false>(full, nr);
+                (rest_g, rest_ik, rest_qb) = (lanes(t.g), lanes(t.ik), lanes(t.qb));
+                for k in 0..D {
+                    rest_gnu[k] = lanes(t.gnu[k]);
+                }
+                if full == 0 && diag_tile {
+                    diag = (rest_g[0], lanes(t.q)[0]);
+                    diag_ikq = rest_ik[0];
+                }
+                gbuf[full..m].copy_from_slice(&rest_g[..nr]);
+            }
+            let (s_g, s_ik, s_qb) = (lanes(sums.g), lanes(sums.ik), lanes(sums.qb));
+            let mut s_gnu = [[0.0; LANES]; D];
+            for k in 0..D {
+                s_gnu[k] = lanes(sums.gnu[k]);
+            }
+            drop(tile);
+            row_sum += hsum(&s_g, &rest_g[..nr]);
+            if inp.ik.is_some() {
+                row_ikq += hsum(&s_ik, &rest_ik[..nr]);
+            }
+            if inp.reductions {
+                for k in 0..dd {
+                    row_gnu[k] += hsum(&s_gnu[k], &rest_gnu[k][..nr]);
+                }
+                // Input dimensions beyond the fused ones, from the stored G.
+                for k in dd..d {
+                    let g = &gbuf[..m];
+                    let gn = dot(g, &col(inp.nu, k)[t0..t1]);
+                    if k < 16 {
+                        row_gnu[k] += gn;
+                    } else {
+                        acc.gnu[k * n + i] += gn;
+                    }
+                    let dst = if inp.symmetric {
+                        &mut acc.gnu[k * n + t0..k * n + t1]
+                    } else {
+                        &mut acc.gtnu[k * n + t0..k * n + t1]
+                    };
+                    axpy(dst, inp.nu[(i, k)], g);
+                }
+            }
+            if inp.qb {
+                row_qb += hsum(&s_qb, &rest_qb[..nr]);
+            }
+            t0 = t1;
+        }
+        acc.r[i] += row_sum;
+        acc.ikq += if inp.symmetric {
+            2.0 * row_ikq - diag_ikq
+        } else {
+            row_ikq
+        };
+        if inp.symmetric {
+            acc.r[i] -= diag.0; // the diagonal was counted as row and as column
+        }
+        if inp.reductions {
+            for k in 0..d.min(16) {
+                acc.gnu[k * n + i] += row_gnu[k];
+            }
+            if inp.symmetric {
+                for k in 0..d {
+                    acc.gnu[k * n + i] -= diag.0 * inp.nu[(i, k)];
+                }
+            }
+        }
+        if inp.qb {
+            acc.qb[i] += row_qb;
+            if inp.symmetric {
+                acc.qb[i] -= diag.1 * wai;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+    use nalgebra::DMatrix;
+
+    /// The SIMD version this CPU runs gives the bits of the plain-array version.
+    #[test]
+    fn every_version_gives_the_same_bits() {
+        let mut rng = Rng::new(3);
+        for (n, d, symmetric) in [
+            (203, 3, true),
+            (77, 2, false),
+            (41, 10, true),
+            (300, 6, false),
+        ] {
+            let m = |r: usize, c: usize, rng: &mut Rng| {
+                DMatrix::from_fn(r, c, |_, _| 0.3 * rng.normal())
+            };
+            let (u, xi, nu) = (m(n, d, &mut rng), m(n, d, &mut rng), m(n, d, &mut rng));
+            let v = |rng: &mut Rng| (0..n).map(|_| rng.normal()).collect::<Vec<f64>>();
+            let (alpha, gamma, wa, wb) = (v(&mut rng), v(&mut rng), v(&mut rng), v(&mut rng));
+            let ik = m(n, n, &mut rng);
+            let inp = KernelInput {
+                alpha: &alpha,
+                gamma: &gamma,
+                u: &u,
+                xi: &xi,
+                nu: &nu,
+                wa: &wa,
+                wb: &wb,
+                ik: symmetric.then_some(&ik),
+                symmetric,
+                reductions: true,
+                qb: true,
+            };
+            let mut b = Acc::new(n, d);
+            by_dim!(rows_plain, d)(&inp, 0..n, &mut b);
+            let mut versions = vec![
+                ("detected", block as fn(&KernelInput<'_>, Rows, &mut Acc)),
+                ("separate loops", crate::kernel_loops::block),
+            ];
+            {
+                if std::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has AVX-512F.
+                    versions.push(("avx512", |i, r, a| unsafe {
+                        by_dim!(rows_avx512, i.u.ncols())(i, r, a)
+                    }));
+                }
+                if std::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2.
+                    versions.push(("avx2", |i, r, a| unsafe {
+                        by_dim!(rows_avx2, i.u.ncols())(i, r, a)
+                    }));
+                }
+            }
+            let bits = |acc: &Acc| -> Vec<u64> {
+                [&acc.r, &acc.cc, &acc.gnu, &acc.gtnu, &acc.qb, &acc.qtb]
+                    .iter()
+                    .flat_map(|x| x.iter().map(|y| y.to_bits()))
+                    .chain([acc.ikq.to_bits()])
+                    .collect()
+            };
+            for (name, f) in versions {
+                let mut a = Acc::new(n, d);
+                f(&inp, 0..n, &mut a);
+                assert!(
+                    bits(&a) == bits(&b),
+                    "{name}: n={n} d={d} symmetric={symmetric}"
+                );
+            }
+        }
+    }
+}
