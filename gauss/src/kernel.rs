@@ -174,6 +174,10 @@ fn row_blocks(inp: &KernelInput<'_>) -> Vec<std::ops::Range<usize>> {
     bounds.windows(2).map(|w| w[0]..w[1]).collect()
 }
 
+/// Below this many n² entries (summed over the pairs) the blocks run on the calling thread.
+#[cfg(feature = "parallel")]
+const PARALLEL_ENTRIES: usize = 150_000;
+
 #[cfg(feature = "parallel")]
 fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
     use rayon::prelude::*;
@@ -183,16 +187,20 @@ fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
         .flat_map(|(p, inp)| row_blocks(inp).into_iter().map(move |r| (p, r)))
         .collect();
     // One accumulator per block, summed per pair in block order: the result does not depend
-    // on how the blocks were scheduled (runs are reproducible bit for bit).
-    let parts: Vec<(usize, Acc)> = jobs
-        .into_par_iter()
-        .map(|(p, r)| {
-            let inp = &inps[p];
-            let mut acc = Acc::new(inp.alpha.len(), inp.u.ncols());
-            block(inp, r, &mut acc);
-            (p, acc)
-        })
-        .collect();
+    // on how the blocks were scheduled, or whether they ran on the threads at all (runs are
+    // reproducible bit for bit). Little work runs here: a hand-off costs more than it saves.
+    let run = |(p, r): (usize, std::ops::Range<usize>)| {
+        let inp = &inps[p];
+        let mut acc = Acc::new(inp.alpha.len(), inp.u.ncols());
+        block(inp, r, &mut acc);
+        (p, acc)
+    };
+    let entries: usize = inps.iter().map(|i| i.alpha.len().pow(2)).sum();
+    let parts: Vec<(usize, Acc)> = if entries < PARALLEL_ENTRIES {
+        jobs.into_iter().map(run).collect()
+    } else {
+        jobs.into_par_iter().map(run).collect()
+    };
     let mut totals: Vec<Option<Acc>> = inps.iter().map(|_| None).collect();
     for (p, acc) in parts {
         match &mut totals[p] {

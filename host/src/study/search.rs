@@ -196,7 +196,9 @@ impl Study {
         let tty = !self.quiet && std::io::stderr().is_terminal();
         let (policy, cost, layout) = (&mut self.policy, &mut self.cost, &self.task.layout);
         let mut j_start = f64::NAN;
-        let out = minimize(
+        // The search runs on one of rayon's threads, so that the kernel's parallel blocks
+        // start there (a join) instead of being handed over from this thread and waited for.
+        let out = rayon::scope(|_| minimize(
             |p, g| match value(p, m0, s0, layout, dynamics, policy, cost, h, gamma, true) {
                 Ok(pred) => {
                     if j_start.is_nan() {
@@ -225,7 +227,7 @@ impl Study {
                     let _ = std::io::stderr().flush();
                 }
             },
-        );
+        ));
         if tty {
             eprint!("\r{}\r", " ".repeat(100));
         }
