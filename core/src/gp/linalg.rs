@@ -68,6 +68,24 @@ impl Chol {
         out
     }
 
+    /// A⁻¹ with only its lower triangle (i >= j) filled in, the rest 0: for consumers that read
+    /// one triangle of a symmetric matrix (the likelihood's gradient). The same entries as
+    /// [`Chol::inverse`] there.
+    pub fn inverse_lower(&self) -> DMatrix<f64> {
+        let inv = self.llt.inverse();
+        let n = self.n;
+        let mut out = DMatrix::zeros(n, n);
+        for j in 0..n {
+            let src = inv.col(j);
+            let dst = &mut out.as_mut_slice()[j * n..(j + 1) * n];
+            for i in j..n {
+                // the symmetrised entry of `inverse`, bit for bit
+                dst[i] = 0.5 * (src[i] + inv[(j, i)]);
+            }
+        }
+        out
+    }
+
     /// The lower-triangular factor L.
     pub fn l(&self) -> DMatrix<f64> {
         let l = self.llt.L();

@@ -40,20 +40,7 @@ pub fn nlml(
     let (n, d) = x.shape();
     let il2: Vec<f64> = (0..d).map(|k| (-2.0 * lh[k]).exp()).collect();
     let (sf2, sn2) = ((2.0 * lh[d]).exp(), (2.0 * lh[d + 1]).exp());
-    let mut kf = DMatrix::zeros(n, n);
-    for j in 0..n {
-        kf[(j, j)] = sf2;
-        for i in (j + 1)..n {
-            let mut q = 0.0;
-            for k in 0..d {
-                let t = x[(i, k)] - x[(j, k)];
-                q += t * t * il2[k];
-            }
-            let v = sf2 * (-0.5 * q).exp();
-            kf[(i, j)] = v;
-            kf[(j, i)] = v;
-        }
-    }
+    let kf = kernel_lower_mirrored(x, &il2, sf2);
     let mut kn = kf.clone();
     for i in 0..n {
         kn[(i, i)] += sn2;
@@ -65,7 +52,7 @@ pub fn nlml(
         + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
     if let Some(g) = grad {
         g.iter_mut().for_each(|v| *v = 0.0);
-        let ik = c.inverse();
+        let ik = c.inverse_lower(); // the loop below reads i >= j only
         let mut tr_w = 0.0;
         for j in 0..n {
             let wjj = ik[(j, j)] - alpha[j] * alpha[j];
@@ -89,6 +76,38 @@ pub fn nlml(
         curb_terms(lh, d, cb, None, &mut f);
     }
     Ok(f)
+}
+
+/// K_f = sf² exp(−½ Σ_k (x_ik − x_jk)² / l_k²) (n x n): the lower triangle column by column
+/// (contiguous), then mirrored in blocks that stay in cache.
+fn kernel_lower_mirrored(x: &DMatrix<f64>, il2: &[f64], sf2: f64) -> DMatrix<f64> {
+    let (n, d) = x.shape();
+    let mut kf = DMatrix::zeros(n, n);
+    let xs = x.as_slice();
+    let out = kf.as_mut_slice();
+    for j in 0..n {
+        let col = &mut out[j * n..(j + 1) * n];
+        col[j] = sf2;
+        for i in (j + 1)..n {
+            let mut q = 0.0;
+            for k in 0..d {
+                let t = xs[k * n + i] - xs[k * n + j];
+                q += t * t * il2[k];
+            }
+            col[i] = sf2 * (-0.5 * q).exp();
+        }
+    }
+    const B: usize = 32;
+    for jb in (0..n).step_by(B) {
+        for ib in (jb..n).step_by(B) {
+            for j in jb..(jb + B).min(n) {
+                for i in ib.max(j + 1)..(ib + B).min(n) {
+                    out[i * n + j] = out[j * n + i];
+                }
+            }
+        }
+    }
+    kf
 }
 
 fn curb_terms(lh: &[f64], d: usize, cb: &Curb, mut g: Option<&mut [f64]>, f: &mut f64) {

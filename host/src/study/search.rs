@@ -198,36 +198,38 @@ impl Study {
         let mut j_start = f64::NAN;
         // The search runs on one of rayon's threads, so that the kernel's parallel blocks
         // start there (a join) instead of being handed over from this thread and waited for.
-        let out = rayon::scope(|_| minimize(
-            |p, g| match value(p, m0, s0, layout, dynamics, policy, cost, h, gamma, true) {
-                Ok(pred) => {
-                    if j_start.is_nan() {
-                        j_start = pred.j;
+        let out = rayon::scope(|_| {
+            minimize(
+                |p, g| match value(p, m0, s0, layout, dynamics, policy, cost, h, gamma, true) {
+                    Ok(pred) => {
+                        if j_start.is_nan() {
+                            j_start = pred.j;
+                        }
+                        g.copy_from_slice(pred.djdp.as_ref().expect("gradient"));
+                        pred.j
                     }
-                    g.copy_from_slice(pred.djdp.as_ref().expect("gradient"));
-                    pred.j
-                }
-                Err(e) => {
-                    last_err = Some(e);
-                    f64::NAN
-                }
-            },
-            start,
-            &prm,
-            |it, f| {
-                if tty {
-                    let w = 30;
-                    let done = (it * w / prm.max_iters.max(1)).min(w);
-                    eprint!(
-                        "\r  episode {index:>3}: {label} [{}{}] iteration {it:>3}/{} J = {f:.4}   ",
-                        "#".repeat(done),
-                        " ".repeat(w - done),
-                        prm.max_iters
-                    );
-                    let _ = std::io::stderr().flush();
-                }
-            },
-        ));
+                    Err(e) => {
+                        last_err = Some(e);
+                        f64::NAN
+                    }
+                },
+                start,
+                &prm,
+                |it, f| {
+                    if tty {
+                        let w = 30;
+                        let done = (it * w / prm.max_iters.max(1)).min(w);
+                        eprint!(
+                            "\r  episode {index:>3}: {label} [{}{}] iteration {it:>3}/{} J = {f:.4}   ",
+                            "#".repeat(done),
+                            " ".repeat(w - done),
+                            prm.max_iters
+                        );
+                        let _ = std::io::stderr().flush();
+                    }
+                },
+            )
+        });
         if tty {
             eprint!("\r{}\r", " ".repeat(100));
         }
