@@ -1,10 +1,12 @@
 //! Concatenation of a controller block with the sine squash (pilco's `conCat(con, @gSat, …)`):
 //! the unsquashed control v = con(x) is joined with x into a (D+E)-dimensional Gaussian
 //! [x; v] (cross covariance s·C), then squashed by [`crate::squash::gsat`] to u ∈ [−u_max, u_max].
-//! The chain rule runs through both steps, including the controller's parameters.
+//! The chain rule runs through both steps, including the controller's parameters (the products
+//! with the wide parameter Jacobians skip their structural zeros: [`crate::small`]).
 
 use crate::layout::{sym_cols, vec_index};
 use crate::moments::{Jacobians, Moments};
+use crate::small;
 use crate::squash::gsat;
 use nalgebra::{DMatrix, DVector};
 
@@ -63,7 +65,7 @@ pub fn concat_squash(
         let qq = con.c.transpose().kronecker(&DMatrix::<f64>::identity(d, d));
         let qdm = &ss * &cj.dc_dm;
         let qds = &ss * &cj.dc_ds + &qq;
-        let qdp = &ss * &cj.dc_dp;
+        let qdp = small::mul(&ss, &cj.dc_dp);
         let mut sdp = DMatrix::zeros(f * f, p);
         let mut mdp = DMatrix::zeros(f, p);
         for a in 0..e {
@@ -93,9 +95,9 @@ pub fn concat_squash(
         j.ds_ds = &sa.ds_dm * &mds + &sa.ds_ds * &sds;
         let rdm = &sa.dc_dm * &mdm + &sa.dc_ds * &sdm;
         let rds = &sa.dc_dm * &mds + &sa.dc_ds * &sds;
-        j.dm_dp = &sa.dm_dm * &mdp + &sa.dm_ds * &sdp;
-        j.ds_dp = &sa.ds_dm * &mdp + &sa.ds_ds * &sdp;
-        let rdp = &sa.dc_dm * &mdp + &sa.dc_ds * &sdp;
+        j.dm_dp = small::mul(&sa.dm_dm, &mdp) + small::mul(&sa.dm_ds, &sdp);
+        j.ds_dp = small::mul(&sa.ds_dm, &mdp) + small::mul(&sa.ds_ds, &sdp);
+        let rdp = small::mul(&sa.dc_dm, &mdp) + small::mul(&sa.dc_ds, &sdp);
         // C = [I Q] R: dC = (I_E ⊗ [I Q]) dR + (R(j,:)ᵀ ⊗ I_D) dQ
         let rr = sat
             .c
@@ -105,7 +107,7 @@ pub fn concat_squash(
         let qq2 = DMatrix::<f64>::identity(e, e).kronecker(&iq);
         j.dc_dm = &qq2 * rdm + &rr * &cj.dc_dm;
         j.dc_ds = &qq2 * rds + &rr * &cj.dc_ds;
-        j.dc_dp = &qq2 * rdp + &rr * &cj.dc_dp;
+        j.dc_dp = small::mul(&qq2, &rdp) + small::mul(&rr, &cj.dc_dp);
         sym_cols(&mut j.dm_ds, d);
         sym_cols(&mut j.ds_ds, d);
         sym_cols(&mut j.dc_ds, d);

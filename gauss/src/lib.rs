@@ -42,6 +42,7 @@ pub mod loss_sat;
 pub mod moments;
 pub mod rbf;
 pub mod rng;
+pub mod small;
 pub mod squash;
 pub mod trig;
 
