@@ -27,12 +27,15 @@ pub mod fastexp;
 pub mod fd;
 pub mod gp;
 pub mod gp_moments;
+mod gp_pairs;
 pub mod gp_params;
 pub mod kernel;
 mod kernel_loops;
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod kernel_pass;
+#[cfg(target_arch = "x86_64")]
+mod kernel_tile;
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod lanes;
