@@ -81,9 +81,9 @@ pub fn pendulum_layout() -> super::Layout {
     super::Layout::with_angles(2, 1, vec![1])
 }
 
-/// A GP of the pendulum from `n` random transitions (inputs θ', sin θ, cos θ, u; targets the
-/// changes of θ' and θ).
-pub fn pendulum_dynamics(n: usize, seed: u64, noise: f64, cfg: &GpConfig) -> Dynamics {
+/// `n` random transitions of the pendulum (states θ' ∈ [−6, 6], θ ∈ [−4, 4], u ∈ [−2.5, 2.5]):
+/// inputs θ', sin θ, cos θ, u (n x 4); targets the changes of θ' and θ (n x 2) plus N(0, noise²).
+pub fn pendulum_transitions(n: usize, seed: u64, noise: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let layout = pendulum_layout();
     let mut rng = Rng::new(seed);
     let mut x = DMatrix::zeros(n, 4);
@@ -100,6 +100,12 @@ pub fn pendulum_dynamics(n: usize, seed: u64, noise: f64, cfg: &GpConfig) -> Dyn
             y[(i, k)] = target[k] + noise * rng.normal();
         }
     }
+    (x, y)
+}
+
+/// A GP of the pendulum from `n` random transitions ([`pendulum_transitions`]).
+pub fn pendulum_dynamics(n: usize, seed: u64, noise: f64, cfg: &GpConfig) -> Dynamics {
+    let (x, y) = pendulum_transitions(n, seed, noise);
     let (gp, _) = fit(&x, &y, None, cfg).expect("synthetic pendulum fit");
     Dynamics { gp }
 }

@@ -1,0 +1,162 @@
+//! How good the sparse GP (FITC with inducing inputs picked by farthest-point sampling) is
+//! against the full GP, on the default study's own data: predictive error on held-out
+//! transitions (NLPD and RMSE per output) and the effect on the objective J at the study's
+//! starting policy. A bench binary that prints a table (nothing is timed):
+//! `cargo bench -p pilco-core --bench fitc_accuracy`.
+//!
+//! Data: `data/study-seed1.json` (the default study's 600 transitions, 15 episodes of 40 steps,
+//! in order). Models are trained on the first 480 (12 episodes) and tested on the last 120 —
+//! later episodes than any training point, as in learning. The double integrator is linear, so
+//! a second table does the same for 600 random transitions of the (nonlinear) pendulum, inputs
+//! (θ', sin θ, cos θ, u), noise sd 0.01, split 480 / 120 at random. Predictions are at the test
+//! inputs themselves (zero input covariance) with the model's uncertainty plus the noise sn².
+
+use pilco_core::gp::{GpConfig, fit};
+use pilco_core::predict::synthetic::{pendulum_transitions, policy};
+use pilco_core::predict::{Dynamics, Layout, NativeSaturating, value};
+use pilco_gauss::gp::GpSet;
+use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
+use pilco_gauss::{DMatrix, DVector};
+
+fn fixture() -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+    let text = include_str!("data/study-seed1.json");
+    let v: serde_json::Value = serde_json::from_str(text).expect("the fixture is JSON");
+    let rows = |key: &str, cols: usize| {
+        let a = v[key].as_array().expect("rows");
+        DMatrix::from_fn(a.len(), cols, |i, j| a[i][j].as_f64().expect("a number"))
+    };
+    let p = v["policy_params"]
+        .as_array()
+        .expect("parameters")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect();
+    (rows("inputs", 3), rows("targets", 2), p)
+}
+
+/// Per output: NLPD (mean over the test points, nats; over those with a positive predictive
+/// variance), RMSE, and the number of test points whose predictive variance is not positive.
+fn errors(gp: &GpSet, x: &DMatrix<f64>, y: &DMatrix<f64>) -> Vec<(f64, f64, usize)> {
+    let (n, d) = x.shape();
+    let e = y.ncols();
+    let opt = MomentOptions {
+        model_variance: true,
+        jacobians: false,
+        param_jacobians: false,
+        jitter: 0.0,
+        beta_free: false,
+    };
+    let s = DMatrix::zeros(d, d);
+    let mut acc = vec![(0.0, 0.0, 0usize); e];
+    for i in 0..n {
+        let m = DVector::from_fn(d, |k, _| x[(i, k)]);
+        let (mo, _) = gp_moments(gp, &m, &s, &opt).expect("a prediction");
+        for (a, acc) in acc.iter_mut().enumerate() {
+            let var = mo.s[(a, a)] + (2.0 * gp.hyp[(d + 1, a)]).exp();
+            let r = y[(i, a)] - mo.m[a];
+            if var > 0.0 {
+                acc.0 += 0.5 * (2.0 * std::f64::consts::PI * var).ln() + r * r / (2.0 * var);
+            } else {
+                acc.2 += 1;
+            }
+            acc.1 += r * r;
+        }
+    }
+    acc.iter()
+        .map(|(nlpd, sse, bad)| (nlpd / (n - bad) as f64, (sse / n as f64).sqrt(), *bad))
+        .collect()
+}
+
+/// The compared models: the full GP, and FITC with m inducing inputs (hyper-parameters trained
+/// on a random 400 of the training points, as the study does above 400).
+fn models() -> Vec<(String, GpConfig)> {
+    let mut cases = vec![(
+        "full GP".to_string(),
+        GpConfig {
+            sparse_above: 0,
+            ..GpConfig::default()
+        },
+    )];
+    for m in [50usize, 100, 200, 300] {
+        cases.push((
+            format!("FITC, {m} inducing"),
+            GpConfig {
+                sparse_above: 400,
+                inducing: m,
+                ..GpConfig::default()
+            },
+        ));
+    }
+    cases
+}
+
+fn main() {
+    let (x, y, p) = fixture();
+    let (ntr, n) = (480, x.nrows());
+    let (xtr, ytr) = (x.rows(0, ntr).into_owned(), y.rows(0, ntr).into_owned());
+    let (xte, yte) = (
+        x.rows(ntr, n - ntr).into_owned(),
+        y.rows(ntr, n - ntr).into_owned(),
+    );
+    let (mut pol, _) = policy(100, 1);
+    let mut cost = NativeSaturating {
+        z: DVector::from_vec(vec![5.0, 0.0]),
+        w: DMatrix::identity(2, 2),
+    };
+    let (m0, s0) = (DVector::zeros(2), DMatrix::identity(2, 2) * 1e-4);
+    println!(
+        "train on {ntr} transitions, test on {} (the last {} episodes)",
+        n - ntr,
+        (n - ntr) / 40
+    );
+    println!(
+        "| model | NLPD Δx | NLPD Δv | RMSE Δx | RMSE Δv | variance ≤ 0 | J at the study's policy |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for (label, cfg) in models() {
+        let (gp, _) = fit(&xtr, &ytr, None, &cfg).expect("the fixture fits");
+        let err = errors(&gp, &xte, &yte);
+        let dynamics = Dynamics { gp };
+        let j = value(
+            &p,
+            &m0,
+            &s0,
+            &Layout::plain(2, 1),
+            &dynamics,
+            &mut pol,
+            &mut cost,
+            40,
+            1.0,
+            false,
+        )
+        .expect("J")
+        .j;
+        println!(
+            "| {label} | {:.3} | {:.3} | {:.2e} | {:.2e} | {} | {j:.3} |",
+            err[0].0,
+            err[1].0,
+            err[0].1,
+            err[1].1,
+            err[0].2 + err[1].2
+        );
+    }
+    let (x, y) = pendulum_transitions(600, 21, 0.01);
+    println!();
+    println!("pendulum: train on 480 random transitions, test on 120 others");
+    println!("| model | NLPD Δθ' | NLPD Δθ | RMSE Δθ' | RMSE Δθ | variance ≤ 0 |");
+    println!("|---|---|---|---|---|---|");
+    let (xtr, ytr) = (x.rows(0, 480).into_owned(), y.rows(0, 480).into_owned());
+    let (xte, yte) = (x.rows(480, 120).into_owned(), y.rows(480, 120).into_owned());
+    for (label, cfg) in models() {
+        let (gp, _) = fit(&xtr, &ytr, None, &cfg).expect("the pendulum fits");
+        let err = errors(&gp, &xte, &yte);
+        println!(
+            "| {label} | {:.3} | {:.3} | {:.2e} | {:.2e} | {} |",
+            err[0].0,
+            err[1].0,
+            err[0].1,
+            err[1].1,
+            err[0].2 + err[1].2
+        );
+    }
+}
