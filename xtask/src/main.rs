@@ -1,8 +1,8 @@
 //! Developer tasks, run as `cargo xtask <task>` (aliases in `.cargo/config.toml`):
 //!
-//! * `plugins` — build every plugin component (release, wasm32-wasip2, installing the target
-//!   if it is missing) and copy them to `<target-dir>/plugins/`, the one folder the host and the
-//!   tests look in.
+//! * `plugins` — build every plugin component (profile `plugin`: release with LTO, for
+//!   wasm32-wasip2, installing the target if it is missing) and copy them to
+//!   `<target-dir>/plugins/`, the one folder the host and the tests look in.
 //! * `test [ARGS]` — `plugins`, then `cargo test --release [ARGS]` on the native crates; without
 //!   ARGS also `cargo check` of the car daemon's `gpio` backend (for this machine and for the Pi,
 //!   aarch64-unknown-linux-gnu, installing that target if it is missing) and the plugins' unit tests.
@@ -158,7 +158,7 @@ fn build_plugins() -> Result<PathBuf, String> {
     let crates = plugin_crates(&root)?;
     let mut cmd = cargo();
     cmd.current_dir(&root)
-        .args(["build", "--release", "--target", TARGET]);
+        .args(["build", "--profile", "plugin", "--target", TARGET]);
     for (name, _) in &crates {
         cmd.args(["-p", name]);
     }
@@ -168,7 +168,7 @@ fn build_plugins() -> Result<PathBuf, String> {
     std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
     for (name, _) in &crates {
         let file = format!("{name}.wasm");
-        let src = target.join(TARGET).join("release").join(&file);
+        let src = target.join(TARGET).join("plugin").join(&file);
         std::fs::copy(&src, out.join(&file))
             .map_err(|e| format!("copying {}: {e}", src.display()))?;
     }
