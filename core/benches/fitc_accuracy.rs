@@ -13,26 +13,13 @@
 
 use pilco_core::gp::{GpConfig, fit};
 use pilco_core::predict::synthetic::{pendulum_transitions, policy};
-use pilco_core::predict::{Dynamics, Layout, NativeSaturating, value};
+use pilco_core::predict::{Dynamics, Layout, value};
 use pilco_gauss::gp::GpSet;
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
 use pilco_gauss::{DMatrix, DVector};
 
-fn fixture() -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
-    let text = include_str!("data/study-seed1.json");
-    let v: serde_json::Value = serde_json::from_str(text).expect("the fixture is JSON");
-    let rows = |key: &str, cols: usize| {
-        let a = v[key].as_array().expect("rows");
-        DMatrix::from_fn(a.len(), cols, |i, j| a[i][j].as_f64().expect("a number"))
-    };
-    let p = v["policy_params"]
-        .as_array()
-        .expect("parameters")
-        .iter()
-        .map(|x| x.as_f64().expect("a number"))
-        .collect();
-    (rows("inputs", 3), rows("targets", 2), p)
-}
+mod common;
+use common::{real_episode, study_task};
 
 /// Per output: NLPD (mean over the test points, nats; over those with a positive predictive
 /// variance), RMSE, and the number of test points whose predictive variance is not positive.
@@ -91,7 +78,7 @@ fn models() -> Vec<(String, GpConfig)> {
 }
 
 fn main() {
-    let (x, y, p) = fixture();
+    let (x, y, p) = real_episode(usize::MAX);
     let (ntr, n) = (480, x.nrows());
     let (xtr, ytr) = (x.rows(0, ntr).into_owned(), y.rows(0, ntr).into_owned());
     let (xte, yte) = (
@@ -99,11 +86,7 @@ fn main() {
         y.rows(ntr, n - ntr).into_owned(),
     );
     let (mut pol, _) = policy(100, 1);
-    let mut cost = NativeSaturating {
-        z: DVector::from_vec(vec![5.0, 0.0]),
-        w: DMatrix::identity(2, 2),
-    };
-    let (m0, s0) = (DVector::zeros(2), DMatrix::identity(2, 2) * 1e-4);
+    let (mut cost, m0, s0) = study_task();
     println!(
         "train on {ntr} transitions, test on {} (the last {} episodes)",
         n - ntr,

@@ -13,21 +13,10 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use pilco_core::gp::{GpConfig, fit};
 use pilco_core::predict::synthetic::{dynamics, policy, transitions};
 use pilco_core::predict::{Layout, NativeRbf, NativeSaturating, value};
-use pilco_gauss::{DMatrix, DVector};
 use std::hint::black_box;
 
-/// The study's cost (saturating, target [5, 0], W = I) and start N([0, 0], 1e-4 I).
-fn study_task() -> (NativeSaturating, DVector<f64>, DMatrix<f64>) {
-    let cost = NativeSaturating {
-        z: DVector::from_vec(vec![5.0, 0.0]),
-        w: DMatrix::identity(2, 2),
-    };
-    (
-        cost,
-        DVector::from_vec(vec![0.0, 0.0]),
-        DMatrix::identity(2, 2) * 1e-4,
-    )
-}
+mod common;
+use common::{real_episode, study_task};
 
 fn objective(c: &mut Criterion) {
     let mut g = c.benchmark_group("objective_J_dJ_H40_nb100");
@@ -94,25 +83,6 @@ fn training(c: &mut Criterion) {
         }
     }
     g.finish();
-}
-
-/// The study's last policy search: its training data (first `n` transitions) and the policy it
-/// started from.
-fn real_episode(n: usize) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
-    let text = include_str!("data/study-seed1.json");
-    let v: serde_json::Value = serde_json::from_str(text).expect("the fixture is JSON");
-    let rows = |key: &str, cols: usize| {
-        let a = v[key].as_array().expect("rows");
-        let n = n.min(a.len());
-        DMatrix::from_fn(n, cols, |i, j| a[i][j].as_f64().expect("a number"))
-    };
-    let p = v["policy_params"]
-        .as_array()
-        .expect("parameters")
-        .iter()
-        .map(|x| x.as_f64().expect("a number"))
-        .collect();
-    (rows("inputs", 3), rows("targets", 2), p)
 }
 
 fn objective_real(c: &mut Criterion) {

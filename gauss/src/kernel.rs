@@ -51,6 +51,18 @@ pub struct KernelOutput {
     pub ikq: f64,
 }
 
+/// What one row of a pair adds up: Σ_j G_ij, Σ_j Q_ij β_bj, Σ_j G_ij ν_jk (the first 16
+/// dimensions; beyond, they go to the accumulators directly), the diagonal (G_ii, Q_ii) and
+/// Σ_j iK_ij Q_ij with its diagonal term.
+pub(crate) struct RowSums {
+    pub(crate) sum: f64,
+    pub(crate) qb: f64,
+    pub(crate) gnu: [f64; 16],
+    pub(crate) diag: (f64, f64),
+    pub(crate) ikq: f64,
+    pub(crate) diag_ikq: f64,
+}
+
 /// Accumulators of a block of rows.
 pub(crate) struct Acc {
     pub(crate) r: Vec<f64>,
@@ -72,6 +84,37 @@ impl Acc {
             qb: vec![0.0; n],
             qtb: vec![0.0; n],
             ikq: 0.0,
+        }
+    }
+    /// A row's reductions are added to the accumulators; a symmetric pair's diagonal, counted
+    /// as row and as column, is taken out of the row's share.
+    pub(crate) fn finish_row(&mut self, inp: &KernelInput<'_>, i: usize, row: &RowSums) {
+        let n = inp.alpha.len();
+        let d = inp.u.ncols();
+        self.r[i] += row.sum;
+        self.ikq += if inp.symmetric {
+            2.0 * row.ikq - row.diag_ikq
+        } else {
+            row.ikq
+        };
+        if inp.symmetric {
+            self.r[i] -= row.diag.0;
+        }
+        if inp.reductions {
+            for k in 0..d.min(16) {
+                self.gnu[k * n + i] += row.gnu[k];
+            }
+            if inp.symmetric {
+                for k in 0..d {
+                    self.gnu[k * n + i] -= row.diag.0 * inp.nu[(i, k)];
+                }
+            }
+        }
+        if inp.qb {
+            self.qb[i] += row.qb;
+            if inp.symmetric {
+                self.qb[i] -= row.diag.1 * inp.wa[i];
+            }
         }
     }
     #[cfg(feature = "parallel")]

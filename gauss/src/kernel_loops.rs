@@ -5,7 +5,7 @@
 //! the same sums in the same order (the same bits; tested on x86 against the fused pass).
 
 use crate::fastexp;
-use crate::kernel::{Acc, KernelInput, LANES, TILE};
+use crate::kernel::{Acc, KernelInput, LANES, RowSums, TILE};
 
 #[inline(always)]
 fn sum(x: &[f64]) -> f64 {
@@ -143,30 +143,17 @@ pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &m
             }
             t0 = t1;
         }
-        acc.r[i] += row_sum;
-        acc.ikq += if inp.symmetric {
-            2.0 * row_ikq - diag_ikq
-        } else {
-            row_ikq
-        };
-        if inp.symmetric {
-            acc.r[i] -= diag.0; // the diagonal was counted as row and as column
-        }
-        if inp.reductions {
-            for k in 0..d.min(16) {
-                acc.gnu[k * n + i] += row_gnu[k];
-            }
-            if inp.symmetric {
-                for k in 0..d {
-                    acc.gnu[k * n + i] -= diag.0 * inp.nu[(i, k)];
-                }
-            }
-        }
-        if inp.qb {
-            acc.qb[i] += row_qb;
-            if inp.symmetric {
-                acc.qb[i] -= diag.1 * wai;
-            }
-        }
+        acc.finish_row(
+            inp,
+            i,
+            &RowSums {
+                sum: row_sum,
+                qb: row_qb,
+                gnu: row_gnu,
+                diag,
+                ikq: row_ikq,
+                diag_ikq,
+            },
+        );
     }
 }

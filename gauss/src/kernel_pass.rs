@@ -9,7 +9,7 @@
 //! `G ν` stay in registers; dimensions beyond 8 are reduced in a second pass over the tile's
 //! stored G.
 
-use crate::kernel::{Acc, KernelInput, LANES, TILE};
+use crate::kernel::{Acc, KernelInput, LANES, RowSums, TILE};
 use crate::kernel_loops::{axpy, dot};
 use crate::kernel_tile::{Sums, Tile, lanes};
 use crate::lanes::{Avx2, Avx512, Lanes, Plain, Two};
@@ -207,31 +207,18 @@ fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mu
             }
             t0 = t1;
         }
-        acc.r[i] += row_sum;
-        acc.ikq += if inp.symmetric {
-            2.0 * row_ikq - diag_ikq
-        } else {
-            row_ikq
-        };
-        if inp.symmetric {
-            acc.r[i] -= diag.0; // the diagonal was counted as row and as column
-        }
-        if inp.reductions {
-            for k in 0..d.min(16) {
-                acc.gnu[k * n + i] += row_gnu[k];
-            }
-            if inp.symmetric {
-                for k in 0..d {
-                    acc.gnu[k * n + i] -= diag.0 * inp.nu[(i, k)];
-                }
-            }
-        }
-        if inp.qb {
-            acc.qb[i] += row_qb;
-            if inp.symmetric {
-                acc.qb[i] -= diag.1 * wai;
-            }
-        }
+        acc.finish_row(
+            inp,
+            i,
+            &RowSums {
+                sum: row_sum,
+                qb: row_qb,
+                gnu: row_gnu,
+                diag,
+                ikq: row_ikq,
+                diag_ikq,
+            },
+        );
     }
 }
 

@@ -3,7 +3,7 @@
 the training transitions of its last policy search (every episode before the last: inputs
 [x, v, u], targets [x', v'] - [x, v], as the GP is trained) and the policy the last search
 started from (the learned parameters of the episode before it), written as JSON for
-core/benches/objective.rs.
+core/benches/common/mod.rs (the objective and fitc_accuracy benches).
 
 usage: tools/bench/objective_fixture.py RUN_DIR OUT.json
 (the committed core/benches/data/study-seed1.json: `pilco-host run --plant
