@@ -397,15 +397,16 @@ fn the_linear_stabiliser_takes_over_near_the_target() {
     );
 }
 
-/// Runs `base` twice — as it is (the defaults) and with `[learning] key = 0` — and returns the
-/// two run folders.
-fn with_and_without(name: &str, base: &str, key: &str) -> (PathBuf, PathBuf) {
+/// Runs `base` twice — as it is (the defaults) and with `[learning] key = off` (`0` or `false`)
+/// — and returns the two run folders.
+fn with_and_without_value(name: &str, base: &str, key: &str, off: &str) -> (PathBuf, PathBuf) {
     let dir = scratch_dir(name);
     let mut outs = Vec::new();
-    for (label, text) in [
-        ("default", base.to_string()),
-        ("off", format!("{base}[learning]\n{key} = 0\n")),
-    ] {
+    let switched = match base.split_once("[learning]\n") {
+        Some((head, tail)) => format!("{head}[learning]\n{key} = {off}\n{tail}"),
+        None => format!("{base}[learning]\n{key} = {off}\n"),
+    };
+    for (label, text) in [("default", base.to_string()), ("off", switched)] {
         let cfg = write_config(&dir, &format!("{label}.toml"), &text);
         let out = dir.join(label);
         let (code, _, err) = run_small(&out, &cfg);
@@ -414,6 +415,11 @@ fn with_and_without(name: &str, base: &str, key: &str) -> (PathBuf, PathBuf) {
     }
     let off = outs.pop().unwrap();
     (outs.pop().unwrap(), off)
+}
+
+/// [`with_and_without_value`] with `key = 0`.
+fn with_and_without(name: &str, base: &str, key: &str) -> (PathBuf, PathBuf) {
+    with_and_without_value(name, base, key, "0")
 }
 
 /// A flat warm-up is widened: with a narrow cost (width 0.3, so the warm-up's σ is 0.45 m) seed
@@ -435,14 +441,15 @@ fn a_flat_warm_up_search_is_widened_until_it_learns() {
     assert!(ep["steps_to_target"].is_null());
 }
 
-/// A stalled warm-up search is restarted from random policies: seed 35's first learned policy
-/// stops short at 4.3 m and creeps (the warm-up search of learning episode 2 from it stalls
-/// after a few iterations); a restart from a random policy wins by predicted J and the car
-/// reaches the region in episode 2. With `restarts = 0` it does not.
+/// A stalled warm-up search is restarted from random policies: with restarts only on a stall
+/// (`restart-always = false`), seed 35's first learned policy stops short at 4.3 m and creeps
+/// (the warm-up search of learning episode 2 from it stalls after a few iterations); a restart
+/// from a random policy wins by predicted J and the car reaches the region in episode 2. With
+/// `restarts = 0` it does not.
 #[test]
 fn a_stalled_warm_up_search_restarts_from_random_policies() {
-    let (restarted, off) =
-        with_and_without("restarts", "seed = 35\nlearning-episodes = 2\n", "restarts");
+    let base = "seed = 35\nlearning-episodes = 2\n[learning]\nrestart-always = false\n";
+    let (restarted, off) = with_and_without("restarts", base, "restarts");
     for out in [&restarted, &off] {
         let first = read(&out.join("episodes/ep-001.json"));
         assert!(first["steps_to_target"].is_null(), "episode 1 creeps");
@@ -455,4 +462,21 @@ fn a_stalled_warm_up_search_restarts_from_random_policies() {
     let l = &ep["learned"];
     assert!(l["warmup_restarts"].is_null(), "{l}");
     assert!(ep["steps_to_target"].is_null(), "{}", ep["cost"]);
+}
+
+/// A warm-up search that converged to a slow local optimum is beaten by a restart: seed 63's
+/// first warm-up search (no stall) ends at a policy that creeps in, arriving at step 28; the
+/// random restarts tried since `restart-always` (the default) find one with a lower J under the
+/// warm-up cost, and the car settles within 17 steps in the first learning episode.
+#[test]
+fn warm_up_restarts_also_beat_a_slow_optimum() {
+    let text = "seed = 63\nlearning-episodes = 1\n";
+    let (always, off) = with_and_without_value("restart-always", text, "restart-always", "false");
+    let ep = read(&always.join("episodes/ep-001.json"));
+    assert!(ep["learned"]["warmup_restarts"].as_u64().unwrap_or(0) >= 1, "{}", ep["learned"]);
+    let steps = ep["steps_to_target"].as_u64().expect("reaches the region");
+    assert!(steps <= 17, "{steps}");
+    let ep = read(&off.join("episodes/ep-001.json"));
+    assert!(ep["learned"]["warmup_restarts"].is_null(), "{}", ep["learned"]);
+    assert!(ep["steps_to_target"].as_u64().is_none_or(|s| s > 20), "{}", ep["steps_to_target"]);
 }

@@ -67,6 +67,10 @@ pub struct Learning {
     /// search or no progress), search again from up to this many random policies, keeping the
     /// lowest J under the warm-up cost. In [0, 20].
     pub restarts: usize,
+    /// Try the random policies of `restarts` also when the first warm-up search did not stall:
+    /// it may have converged to a slow local optimum (a policy that creeps to the target); the
+    /// lowest J under the warm-up cost wins either way. Off: only a stalled search restarts.
+    pub restart_always: bool,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
 }
@@ -184,6 +188,7 @@ impl Default for Learning {
             warmup_cost: toml::Table::new(),
             warmup_widen: 2,
             restarts: 2,
+            restart_always: true,
             use_aborted: false,
         }
     }

@@ -48,7 +48,7 @@ pub struct Learned {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub warmup_factor: Option<f64>,
     /// Which warm-up search was kept: 0 the one from the previous policy, k the k-th search
-    /// from a random policy after a stalled one.
+    /// from a random policy (tried after a stalled one, or always with `restart-always`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub warmup_restarts: usize,
     /// Predicted state means (H+1 x D) and variances (diagonal, H+1 x D), expected costs.

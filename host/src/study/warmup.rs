@@ -1,6 +1,7 @@
 //! The warm-up stage of a policy search, while the target has not been reached: minimise J
 //! under a cost widened by `learning.warmup-scale`, widen further while J is flat, and restart
-//! from random policies when the search stalls (BENCHMARKS.md, issue 12).
+//! from random policies (always, or only when the search stalls: `learning.restart-always`),
+//! keeping the lowest J (BENCHMARKS.md, issue 12).
 
 use super::learn::Study;
 use anyhow::Result;
@@ -26,9 +27,11 @@ pub(super) struct WarmUp {
 
 impl Study {
     /// The warm-up stage: minimise J under the widened cost from `start`, widening further while
-    /// J is flat there; when that search stalls (stops within a fifth of its iterations, e.g. a
-    /// policy that stops short and creeps), search again from up to `learning.restarts` random
-    /// policies. Candidates are compared by J under the cost at `warmup-scale`; the lowest wins.
+    /// J is flat there; then search again from `learning.restarts` random policies — always
+    /// with `restart-always` (a search that converged may sit in a slow local optimum), else
+    /// only while the searches stall (stop within a fifth of their iterations, e.g. a policy
+    /// that stops short and creeps). Candidates are compared by J under the cost at
+    /// `warmup-scale`; the lowest wins.
     pub(super) fn warm_up(
         &mut self,
         index: u32,
@@ -91,7 +94,7 @@ impl Study {
             if best.as_ref().is_none_or(|(j, _)| j_cmp < *j) {
                 best = Some((j_cmp, w));
             }
-            if !stalled {
+            if !stalled && !self.cfg.learning.restart_always {
                 break;
             }
         }
