@@ -33,12 +33,62 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + ra.iter().zip(rb).map(|(x, y)| x * y).sum::<f64>()
 }
 
+// The element-wise loops run in chunks of LANES: one iteration then covers four wasm SIMD
+// registers rather than one (a two-lane iteration was mostly the loop's own instructions and
+// the sandbox's interrupt check at its back edge). Element-wise: the same bits as plain loops.
+
+/// `f(y_j)` for every j.
+#[inline(always)]
+fn each(y: &mut [f64], f: impl Fn(&mut f64)) {
+    let (yc, yr) = y.as_chunks_mut::<LANES>();
+    for yy in yc {
+        for yl in yy.iter_mut() {
+            f(yl);
+        }
+    }
+    yr.iter_mut().for_each(f);
+}
+
+/// `f(y_j, x_j)` for every j < y.len() (x at least as long).
+#[inline(always)]
+fn each2(y: &mut [f64], x: &[f64], f: impl Fn(&mut f64, f64)) {
+    let x = &x[..y.len()];
+    let ((yc, yr), (xc, xr)) = (y.as_chunks_mut::<LANES>(), x.as_chunks::<LANES>());
+    for (yy, xx) in yc.iter_mut().zip(xc) {
+        for l in 0..LANES {
+            f(&mut yy[l], xx[l]);
+        }
+    }
+    for (yl, xl) in yr.iter_mut().zip(xr) {
+        f(yl, *xl);
+    }
+}
+
+/// `f(y_j, a_j, b_j, c_j)` for every j < y.len() (a, b, c at least as long).
+#[inline(always)]
+fn each4(y: &mut [f64], a: &[f64], b: &[f64], c: &[f64], f: impl Fn(&mut f64, f64, f64, f64)) {
+    let n = y.len();
+    let (a, b, c) = (&a[..n], &b[..n], &c[..n]);
+    let (yc, yr) = y.as_chunks_mut::<LANES>();
+    let ((ac, ar), (bc, br), (cc, cr)) = (
+        a.as_chunks::<LANES>(),
+        b.as_chunks::<LANES>(),
+        c.as_chunks::<LANES>(),
+    );
+    for (((yy, aa), bb), cl) in yc.iter_mut().zip(ac).zip(bc).zip(cc) {
+        for l in 0..LANES {
+            f(&mut yy[l], aa[l], bb[l], cl[l]);
+        }
+    }
+    for (j, yl) in yr.iter_mut().enumerate() {
+        f(yl, ar[j], br[j], cr[j]);
+    }
+}
+
 /// y += a x
 #[inline(always)]
 pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
-    }
+    each2(y, x, |yi, xi| *yi += a * xi);
 }
 
 /// Rows `rows` of the pair into `acc`: per row, the exponents of the visited columns are built
@@ -75,15 +125,11 @@ pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &m
             let m = t1 - t0;
             let q = &mut qbuf[..m];
             let g = &mut gbuf[..m];
-            for (qj, gj) in q.iter_mut().zip(&inp.gamma[t0..t1]) {
-                *qj = ai + gj;
-            }
+            each2(q, &inp.gamma[t0..t1], |qj, gj| *qj = ai + gj);
             for k in 0..d {
                 axpy(q, inp.u[(i, k)], &xi[k][t0..t1]);
             }
-            for qj in q.iter_mut() {
-                *qj = fastexp::exp(*qj);
-            }
+            each(q, |qj| *qj = fastexp::exp(*qj));
             match inp.ik {
                 Some(mat) => {
                     let c = &mat.as_slice()[i * n + t0..i * n + t1];
@@ -91,16 +137,14 @@ pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &m
                     if t0 == i && inp.symmetric {
                         diag_ikq = c[0] * q[0];
                     }
-                    for ((gj, qj), (wj, cj)) in
-                        g.iter_mut().zip(q.iter()).zip(inp.wb[t0..t1].iter().zip(c))
-                    {
-                        *gj = (wai * wj - cj) * qj;
-                    }
+                    each4(g, q, &inp.wb[t0..t1], c, |gj, qj, wj, cj| {
+                        *gj = (wai * wj - cj) * qj
+                    });
                 }
                 None => {
-                    for ((gj, qj), wj) in g.iter_mut().zip(q.iter()).zip(&inp.wb[t0..t1]) {
-                        *gj = wai * wj * qj;
-                    }
+                    each4(g, q, &inp.wb[t0..t1], q, |gj, qj, wj, _| {
+                        *gj = wai * wj * qj
+                    });
                 }
             }
             let (q, g) = (&*q, &*g);
@@ -109,13 +153,9 @@ pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &m
             }
             row_sum += sum(g);
             if inp.symmetric {
-                for (a, gj) in acc.r[t0..t1].iter_mut().zip(g) {
-                    *a += gj;
-                }
+                each2(&mut acc.r[t0..t1], g, |a, gj| *a += gj);
             } else if inp.reductions {
-                for (a, gj) in acc.cc[t0..t1].iter_mut().zip(g) {
-                    *a += gj;
-                }
+                each2(&mut acc.cc[t0..t1], g, |a, gj| *a += gj);
             }
             if inp.reductions {
                 for k in 0..d {
