@@ -200,6 +200,15 @@ impl Runtime {
         cfg.epoch_interruption(true);
         cfg.wasm_component_model(true);
         cfg.cranelift_opt_level(wasmtime::OptLevel::Speed);
+        // developer profiling (the `perfmap` feature): see host/Cargo.toml
+        #[cfg(feature = "perfmap")]
+        if let Some(v) = std::env::var_os("PILCO_PERFMAP") {
+            cfg.profiler(if v == "jitdump" {
+                wasmtime::ProfilingStrategy::JitDump
+            } else {
+                wasmtime::ProfilingStrategy::PerfMap
+            });
+        }
         // deep enough to recognise a runaway recursion (frame-pointer walks are cheap)
         cfg.wasm_backtrace_max_frames(std::num::NonZeroUsize::new(BACKTRACE_FRAMES));
         if let Some(limit) = address_space_limit()
