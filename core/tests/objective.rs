@@ -4,7 +4,7 @@
 
 use pilco_core::gp::GpConfig;
 use pilco_core::predict::synthetic::policy;
-use pilco_core::predict::{Dynamics, Layout, NativeSaturating, propagate, value};
+use pilco_core::predict::{Dynamics, Layout, NativeSaturating, propagate, value, value_risk};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, fd};
 
@@ -22,20 +22,34 @@ fn dynamics(n: usize, seed: u64, noise: f64) -> Dynamics {
 
 #[test]
 fn gradient_matches_finite_differences() {
+    gradient_matches_finite_differences_with(0.0, 5.0, 1e-4);
+}
+
+/// With pilco's variance term (`J = Σ E[c] + b √Var[c]`), averse and seeking; the target near
+/// the start and a wider start distribution, so that the cost's predicted spread is not ~0.
+#[test]
+fn gradient_with_the_variance_term_matches_finite_differences() {
+    gradient_matches_finite_differences_with(0.5, 0.5, 0.05);
+    gradient_matches_finite_differences_with(-0.2, 0.5, 0.05);
+}
+
+/// dJ/dθ against finite differences for the variance term's weight `risk`, the cost's target
+/// position and the start's variance.
+fn gradient_matches_finite_differences_with(risk: f64, target: f64, var0: f64) {
     // Noise 0.02: with much smaller noise the GP's (K + sn² I)⁻¹ reaches 1e5 and J carries
     // rounding noise of ~1e-8 that finite differences amplify (the analytic gradient is exact,
     // see golden_value.rs); this keeps the check meaningful at 1e-6.
     let dynamics = dynamics(60, 3, 0.02);
     let (mut pol, p) = policy(15, 5);
     let mut cost = NativeSaturating {
-        z: DVector::from_vec(vec![5.0, 0.0]),
+        z: DVector::from_vec(vec![target, 0.0]),
         w: DMatrix::identity(2, 2),
     };
     let (m0, s0) = (
         DVector::from_vec(vec![0.0, 0.0]),
-        DMatrix::identity(2, 2) * 1e-4,
+        DMatrix::identity(2, 2) * var0,
     );
-    let pred = value(
+    let pred = value_risk(
         &p,
         &m0,
         &s0,
@@ -45,16 +59,47 @@ fn gradient_matches_finite_differences() {
         &mut cost,
         15,
         1.0,
+        risk,
         true,
     )
     .unwrap();
+    let plain = value(
+        &p,
+        &m0,
+        &s0,
+        &Layout::plain(2, 1),
+        &dynamics,
+        &mut pol,
+        &mut cost,
+        15,
+        1.0,
+        false,
+    )
+    .unwrap();
+    let spread: f64 = plain
+        .cost_var
+        .iter()
+        .skip(1)
+        .map(|v| v.max(0.0).sqrt())
+        .sum();
+    assert!(
+        risk == 0.0 || spread > 0.1,
+        "the cost's predicted spread is too small to test: {spread}"
+    );
+    // J adds exactly risk · Σ √Var[c_t]
+    assert!(
+        (pred.j - plain.j - risk * spread).abs() <= 1e-12 * plain.j.abs().max(1.0),
+        "J {} vs E-part {} + {risk} x {spread}",
+        pred.j,
+        plain.j
+    );
     let g = pred.djdp.unwrap();
     let ana = DMatrix::from_row_slice(1, p.len(), &g);
     let cell = std::cell::RefCell::new((pol, cost));
     let j = |q: &[f64]| {
         let (pol, cost) = &mut *cell.borrow_mut();
         vec![
-            value(
+            value_risk(
                 q,
                 &m0,
                 &s0,
@@ -64,6 +109,7 @@ fn gradient_matches_finite_differences() {
                 cost,
                 15,
                 1.0,
+                risk,
                 false,
             )
             .unwrap()
@@ -75,12 +121,12 @@ fn gradient_matches_finite_differences() {
     let rep = fd::check(&j, &p, &ana, 1e-3);
     assert!(
         rep.max_rel < 1e-6,
-        "dJ/dp vs finite differences: rel {:.2e}, abs {:.2e} at {:?}",
+        "risk {risk}: dJ/dp vs finite differences: rel {:.2e}, abs {:.2e} at {:?}",
         rep.max_rel,
         rep.max_abs,
         rep.worst
     );
-    assert!(pred.j > 0.0 && pred.j < 15.0);
+    assert!(plain.j > 0.0 && plain.j < 15.0);
 }
 
 #[test]

@@ -71,6 +71,10 @@ pub struct Learning {
     /// it may have converged to a slow local optimum (a policy that creeps to the target); the
     /// lowest J under the warm-up cost wins either way. Off: only a stalled search restarts.
     pub restart_always: bool,
+    /// pilco's variance term: every step of J adds `risk · √Var[c(x_t)]` — above 0 the
+    /// search avoids policies whose predictions are uncertain (where a model error can be
+    /// exploited), below 0 it seeks them. In [−1, 10]; 0: J is the expected cost.
+    pub risk: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
 }
@@ -189,6 +193,7 @@ impl Default for Learning {
             warmup_widen: 2,
             restarts: 2,
             restart_always: true,
+            risk: 0.0,
             use_aborted: false,
         }
     }
@@ -337,6 +342,7 @@ impl StudyConfig {
         real("learning.warmup-scale", l.warmup_scale, 1.0, 100.0, true)?;
         int("learning.warmup-widen", l.warmup_widen as u64, 0, 10)?;
         int("learning.restarts", l.restarts as u64, 0, 20)?;
+        real("learning.risk", l.risk, -1.0, 10.0, true)?;
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
         if l.max_step != 0.0 {

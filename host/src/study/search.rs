@@ -7,7 +7,7 @@ use super::learn::Study;
 use super::open::settings;
 use anyhow::{Context, Result, anyhow};
 use pilco_core::optim::{LbfgsParams, minimize};
-use pilco_core::predict::{Dynamics, value};
+use pilco_core::predict::{Dynamics, value_risk};
 use pilco_gauss::{DMatrix, DVector};
 use std::io::{IsTerminal, Write};
 use std::time::Instant;
@@ -94,7 +94,7 @@ impl Study {
             self.policy.call_stats().1 - pol0,
             self.cost.call_stats().1 - cost0,
         );
-        let pred = value(
+        let pred = value_risk(
             &out.x,
             &m0,
             &s0,
@@ -104,6 +104,7 @@ impl Study {
             &mut self.cost,
             h,
             gamma,
+            self.cfg.learning.risk,
             false,
         )?;
         let learned = Learned {
@@ -179,7 +180,11 @@ impl Study {
         budget: usize,
         label: &str,
     ) -> Result<(pilco_core::optim::Outcome, f64)> {
-        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
+        let (h, gamma, risk) = (
+            self.horizon,
+            self.cfg.learning.gamma,
+            self.cfg.learning.risk,
+        );
         let mut last_err: Option<anyhow::Error> = None;
         let prm = LbfgsParams {
             max_iters: self.cfg.learning.max_iters,
@@ -200,7 +205,9 @@ impl Study {
         // start there (a join) instead of being handed over from this thread and waited for.
         let out = rayon::scope(|_| {
             minimize(
-                |p, g| match value(p, m0, s0, layout, dynamics, policy, cost, h, gamma, true) {
+                |p, g| match value_risk(
+                    p, m0, s0, layout, dynamics, policy, cost, h, gamma, risk, true,
+                ) {
                     Ok(pred) => {
                         if j_start.is_nan() {
                             j_start = pred.j;

@@ -6,7 +6,7 @@
 use super::learn::Study;
 use anyhow::Result;
 use pilco_core::optim::Stop;
-use pilco_core::predict::{Dynamics, value};
+use pilco_core::predict::{Dynamics, value_risk};
 use pilco_gauss::{DMatrix, DVector};
 
 /// Each widening of a flat warm-up multiplies the cost's scales by this.
@@ -75,8 +75,9 @@ impl Study {
             } else {
                 self.configure_cost(Some(base))?;
                 let (policy, cost, layout) = (&mut self.policy, &mut self.cost, &self.task.layout);
-                value(
-                    &out.x, m0, s0, layout, dynamics, policy, cost, h, gamma, false,
+                let risk = self.cfg.learning.risk;
+                value_risk(
+                    &out.x, m0, s0, layout, dynamics, policy, cost, h, gamma, risk, false,
                 )?
                 .j
             };
