@@ -473,10 +473,22 @@ fn warm_up_restarts_also_beat_a_slow_optimum() {
     let text = "seed = 63\nlearning-episodes = 1\n";
     let (always, off) = with_and_without_value("restart-always", text, "restart-always", "false");
     let ep = read(&always.join("episodes/ep-001.json"));
-    assert!(ep["learned"]["warmup_restarts"].as_u64().unwrap_or(0) >= 1, "{}", ep["learned"]);
+    assert!(
+        ep["learned"]["warmup_restarts"].as_u64().unwrap_or(0) >= 1,
+        "{}",
+        ep["learned"]
+    );
     let steps = ep["steps_to_target"].as_u64().expect("reaches the region");
     assert!(steps <= 17, "{steps}");
     let ep = read(&off.join("episodes/ep-001.json"));
-    assert!(ep["learned"]["warmup_restarts"].is_null(), "{}", ep["learned"]);
-    assert!(ep["steps_to_target"].as_u64().is_none_or(|s| s > 20), "{}", ep["steps_to_target"]);
+    assert!(
+        ep["learned"]["warmup_restarts"].is_null(),
+        "{}",
+        ep["learned"]
+    );
+    assert!(
+        ep["steps_to_target"].as_u64().is_none_or(|s| s > 20),
+        "{}",
+        ep["steps_to_target"]
+    );
 }
