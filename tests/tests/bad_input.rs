@@ -50,6 +50,10 @@ fn run_configurations_out_of_range_are_refused_naming_the_key() {
             &["sandbox.policy.reset-timeout-ms: only a plant has a `reset`"],
         ),
         (
+            "[learning]\nrisk = 20\n",
+            &["learning.risk must be in [-1, 10], got 20"],
+        ),
+        (
             "[gp]\nsnr = nan\n",
             &["gp.snr must be in (1, 1e12], got NaN"],
         ),
