@@ -492,3 +492,27 @@ fn warm_up_restarts_also_beat_a_slow_optimum() {
         ep["steps_to_target"]
     );
 }
+
+/// The variance term (`learning.risk`) enters J only once the target has been reached: with
+/// `risk = 1` seed 1's first learning episode (nothing reached before it) is the default's, bit
+/// for bit; its second (the first episode arrived) is searched under the larger J.
+#[test]
+fn the_variance_term_applies_once_the_target_was_reached() {
+    let text = "seed = 1\nlearning-episodes = 2\n";
+    let (plain, averse) = with_and_without_value("risk", text, "risk", "1.0");
+    let first: Vec<Value> = [&plain, &averse]
+        .iter()
+        .map(|d| episodes_without_timing(d).swap_remove(1))
+        .collect();
+    assert!(first[0]["steps_to_target"].as_u64().is_some(), "episode 1 arrives");
+    assert_eq!(first[0], first[1], "learning episode 1 differs");
+    let second: Vec<Value> = [&plain, &averse]
+        .iter()
+        .map(|d| read(&d.join("episodes/ep-002.json")))
+        .collect();
+    let (j_plain, j_averse) = (
+        second[0]["learned"]["j_final"].as_f64().unwrap(),
+        second[1]["learned"]["j_final"].as_f64().unwrap(),
+    );
+    assert!(j_averse > j_plain, "J with the variance term {j_averse} vs {j_plain}");
+}

@@ -71,9 +71,11 @@ pub struct Learning {
     /// it may have converged to a slow local optimum (a policy that creeps to the target); the
     /// lowest J under the warm-up cost wins either way. Off: only a stalled search restarts.
     pub restart_always: bool,
-    /// pilco's variance term: every step of J adds `risk · √Var[c(x_t)]` — above 0 the
-    /// search avoids policies whose predictions are uncertain (where a model error can be
-    /// exploited), below 0 it seeks them. In [−1, 10]; 0: J is the expected cost.
+    /// pilco's variance term, once the target has been reached: every step of J adds
+    /// `risk · √Var[c(x_t)]` — above 0 the search avoids policies whose predictions are
+    /// uncertain (where a model error can be exploited), below 0 it seeks them. Before the
+    /// first arrival J stays the expected cost (aversion would hold the plant where the model
+    /// is sure: at the start). In [−1, 10]; 0: J is the expected cost.
     pub risk: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,

@@ -64,6 +64,9 @@ impl Study {
             .is_some();
         // (its configuration was checked against the cost plugin when the study was set up)
         let warmup = self.cfg.warmup_enabled() && !reached;
+        // the variance term guards a policy that reaches the target against exploiting the
+        // model's errors; before that it would only hold the plant where it is well known
+        let risk = if reached { self.cfg.learning.risk } else { 0.0 };
         let mut start = start;
         let mut j_start = f64::NAN;
         let mut resets = 0;
@@ -85,6 +88,7 @@ impl Study {
             &s0,
             self.cfg.learning.max_evals,
             "optimising",
+            risk,
         )?;
         if j_start.is_nan() {
             j_start = j0;
@@ -104,7 +108,7 @@ impl Study {
             &mut self.cost,
             h,
             gamma,
-            self.cfg.learning.risk,
+            risk,
             false,
         )?;
         let learned = Learned {
@@ -179,12 +183,9 @@ impl Study {
         s0: &DMatrix<f64>,
         budget: usize,
         label: &str,
+        risk: f64,
     ) -> Result<(pilco_core::optim::Outcome, f64)> {
-        let (h, gamma, risk) = (
-            self.horizon,
-            self.cfg.learning.gamma,
-            self.cfg.learning.risk,
-        );
+        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
         let mut last_err: Option<anyhow::Error> = None;
         let prm = LbfgsParams {
             max_iters: self.cfg.learning.max_iters,

@@ -6,7 +6,7 @@
 use super::learn::Study;
 use anyhow::Result;
 use pilco_core::optim::Stop;
-use pilco_core::predict::{Dynamics, value_risk};
+use pilco_core::predict::{Dynamics, value};
 use pilco_gauss::{DMatrix, DVector};
 
 /// Each widening of a flat warm-up multiplies the cost's scales by this.
@@ -59,7 +59,8 @@ impl Study {
             let mut factor = base;
             let (out, j0) = loop {
                 self.configure_cost(Some(factor))?;
-                let (out, j0) = self.optimise(index, &from, dynamics, m0, s0, budget, "warm-up")?;
+                let (out, j0) =
+                    self.optimise(index, &from, dynamics, m0, s0, budget, "warm-up", 0.0)?;
                 resets += out.resets;
                 // flat: the policy keeps the predictions where even this cost is saturated
                 // (e.g. a first policy pushing away from the target), so L-BFGS stops at once
@@ -75,9 +76,8 @@ impl Study {
             } else {
                 self.configure_cost(Some(base))?;
                 let (policy, cost, layout) = (&mut self.policy, &mut self.cost, &self.task.layout);
-                let risk = self.cfg.learning.risk;
-                value_risk(
-                    &out.x, m0, s0, layout, dynamics, policy, cost, h, gamma, risk, false,
+                value(
+                    &out.x, m0, s0, layout, dynamics, policy, cost, h, gamma, false,
                 )?
                 .j
             };
