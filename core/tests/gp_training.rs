@@ -32,6 +32,7 @@ fn nlml_and_curbs_match_pilco() {
     let curb = Curb {
         snr: g["curb_snr"].as_f64().unwrap(),
         ls: g["curb_ls"].as_f64().unwrap(),
+        ls_short: g["curb_ls"].as_f64().unwrap(),
         std: mat(&g["curb_std"]).iter().copied().collect(),
         noise_floor: 0.0,
     };
@@ -80,12 +81,15 @@ fn hyper_gradient_matches_finite_differences() {
     let curb = Curb {
         snr: 1000.0,
         ls: 100.0,
+        ls_short: 20.0,
         std: vec![1.0; d],
         noise_floor: 0.05,
     };
     for lh in [
         vec![0.1, 0.5, -0.2, 0.0, -3.0],
         vec![-0.5, 1.0, 0.3, 0.4, -1.5],
+        // below the spread by more than ls_short: the short-side curb dominates
+        vec![-3.5, 1.0, 0.3, 0.4, -1.5],
     ] {
         let mut g = vec![0.0; lh.len()];
         nlml(&lh, &x, &y, Some(&curb), Some(&mut g)).unwrap();
@@ -103,6 +107,43 @@ fn hyper_gradient_matches_finite_differences() {
             rep.max_abs
         );
     }
+}
+
+/// `ls_short` bounds a length-scale below the data's spread without touching the long side:
+/// y = sin(8 x) wants a length-scale near 0.3 for inputs of std ~1; curbed at a factor 2 below
+/// the spread it stays above std / 2.2. With y = sin(2 x) the second, irrelevant input's
+/// length-scale still grows far beyond the spread under the same curb.
+#[test]
+fn the_short_side_curb_bounds_length_scales_below_the_spread() {
+    use pilco_core::gp::train::{TrainConfig, train_output};
+    let mut rng = Rng::new(9);
+    let n = 300;
+    let x = DMatrix::from_fn(n, 2, |_, _| rng.normal());
+    let noise: Vec<f64> = (0..n).map(|_| 0.01 * rng.normal()).collect();
+    let std: Vec<f64> = (0..2)
+        .map(|k| {
+            let c = x.column(k);
+            let m = c.mean();
+            (c.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        })
+        .collect();
+    let fit = |freq: f64, ls_short: f64| {
+        let y = DVector::from_fn(n, |i, _| (freq * x[(i, 0)]).sin() + noise[i]);
+        let cfg = TrainConfig {
+            ls_short,
+            ..TrainConfig::default()
+        };
+        train_output(&x, &y, &std, None, &cfg, 0).unwrap().lh
+    };
+    let ratio = |lh: &[f64], k: usize| std[k] / lh[k].exp();
+    let (free, curbed) = (fit(8.0, 0.0), fit(8.0, 2.0));
+    assert!(ratio(&free, 0) > 2.8, "unconstrained: {free:?}");
+    assert!(ratio(&curbed, 0) < 2.2, "curbed at 2: {curbed:?}");
+    let smooth = fit(2.0, 2.0);
+    assert!(
+        ratio(&smooth, 1) < 0.2,
+        "the long side is not curbed: {smooth:?}"
+    );
 }
 
 /// Transitions of x' = A x + B u + noise (2 states, 1 control); GP targets are x' − x.

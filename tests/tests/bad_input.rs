@@ -54,6 +54,10 @@ fn run_configurations_out_of_range_are_refused_naming_the_key() {
             &["learning.risk must be in [-1, 10], got 20"],
         ),
         (
+            "[gp]\nls-short = 0.5\n",
+            &["gp.ls-short must be in (1, 1e12], got 0.5"],
+        ),
+        (
             "[gp]\nsnr = nan\n",
             &["gp.snr must be in (1, 1e12], got NaN"],
         ),

@@ -504,7 +504,10 @@ fn the_variance_term_applies_once_the_target_was_reached() {
         .iter()
         .map(|d| episodes_without_timing(d).swap_remove(1))
         .collect();
-    assert!(first[0]["steps_to_target"].as_u64().is_some(), "episode 1 arrives");
+    assert!(
+        first[0]["steps_to_target"].as_u64().is_some(),
+        "episode 1 arrives"
+    );
     assert_eq!(first[0], first[1], "learning episode 1 differs");
     let second: Vec<Value> = [&plain, &averse]
         .iter()
@@ -514,5 +517,8 @@ fn the_variance_term_applies_once_the_target_was_reached() {
         second[0]["learned"]["j_final"].as_f64().unwrap(),
         second[1]["learned"]["j_final"].as_f64().unwrap(),
     );
-    assert!(j_averse > j_plain, "J with the variance term {j_averse} vs {j_plain}");
+    assert!(
+        j_averse > j_plain,
+        "J with the variance term {j_averse} vs {j_plain}"
+    );
 }

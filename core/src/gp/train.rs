@@ -5,7 +5,7 @@
 //! `k(x,x') = sf² exp(−½ Σ_d (x_d−x'_d)²/l_d²) + sn² δ`. With α = K⁻¹y and W = K⁻¹ − ααᵀ:
 //! `nlml = ½ yᵀα + ½ log|K| + (n/2) log 2π`, `∂nlml/∂θ = ½ tr(W ∂K/∂θ)`.
 //! Curbs (power 30): `((log l_d − log std_d)/log ls)^30` keeps length-scales within a factor
-//! `ls` of the data's spread, `((log sf − log sn)/log snr)^30` bounds the signal-to-noise ratio,
+//! `ls` of the data's spread (`ls_short` in place of `ls` below the spread, pilco: the same), `((log sf − log sn)/log snr)^30` bounds the signal-to-noise ratio,
 //! and an optional quadratic barrier keeps sn above a noise floor.
 
 use super::linalg::chol;
@@ -20,6 +20,8 @@ pub struct Curb {
     pub snr: f64,
     /// Length-scales stay within this factor of the inputs' std (pilco: 100).
     pub ls: f64,
+    /// ... and below the std within this factor (pilco: `ls`).
+    pub ls_short: f64,
     /// Sample std (n−1) of each input dimension.
     pub std: Vec<f64>,
     /// Smallest noise std (0 = none).
@@ -111,9 +113,10 @@ fn kernel_lower_mirrored(x: &DMatrix<f64>, il2: &[f64], sf2: f64) -> DMatrix<f64
 }
 
 fn curb_terms(lh: &[f64], d: usize, cb: &Curb, mut g: Option<&mut [f64]>, f: &mut f64) {
-    let lls = cb.ls.ln();
+    let (lls_long, lls_short) = (cb.ls.ln(), cb.ls_short.ln());
     for k in 0..d {
         let u = lh[k] - cb.std[k].ln();
+        let lls = if u < 0.0 { lls_short } else { lls_long };
         *f += (u / lls).powi(POWER);
         if let Some(g) = g.as_deref_mut() {
             g[k] += POWER as f64 * u.powi(POWER - 1) / lls.powi(POWER);
@@ -168,6 +171,8 @@ pub struct TrainConfig {
     pub restarts: usize,
     pub snr: f64,
     pub ls: f64,
+    /// The length-scale curb below the data's spread (0: `ls`).
+    pub ls_short: f64,
     /// Smallest noise std, relative to the output's std.
     pub noise_floor_rel: f64,
     pub seed: u64,
@@ -181,6 +186,7 @@ impl Default for TrainConfig {
             restarts: 0,
             snr: 1000.0,
             ls: 100.0,
+            ls_short: 0.0,
             noise_floor_rel: 1e-4,
             seed: 1,
         }
@@ -208,6 +214,11 @@ pub fn train_output(
     let curb = Curb {
         snr: cfg.snr,
         ls: cfg.ls,
+        ls_short: if cfg.ls_short > 0.0 {
+            cfg.ls_short
+        } else {
+            cfg.ls
+        },
         std: x_std.to_vec(),
         noise_floor: cfg.noise_floor_rel * y_std,
     };

@@ -95,6 +95,9 @@ pub struct GpSection {
     pub snr: f64,
     /// Length-scale curb: within this factor of the data's spread (pilco: 100).
     pub ls: f64,
+    /// ... but at most this factor below it (0: `ls`): for data with many near-identical
+    /// transitions (a plant at rest), which pull a length-scale to their tiny spread.
+    pub ls_short: f64,
     /// Switch to the sparse (FITC) model above this many transitions (0: never).
     pub sparse_above: usize,
     /// Inducing inputs of the sparse model.
@@ -211,6 +214,7 @@ impl Default for GpSection {
             restarts: t.restarts,
             snr: t.snr,
             ls: t.ls,
+            ls_short: t.ls_short,
             sparse_above: g.sparse_above,
             inducing: g.inducing,
         }
@@ -356,6 +360,9 @@ impl StudyConfig {
         int("gp.restarts", g.restarts as u64, 0, 100)?;
         real("gp.snr", g.snr, 1.0, 1e12, false)?;
         real("gp.ls", g.ls, 1.0, 1e12, false)?;
+        if g.ls_short != 0.0 {
+            real("gp.ls-short", g.ls_short, 1.0, 1e12, false)?;
+        }
         int("gp.sparse-above", g.sparse_above as u64, 0, 1_000_000)?;
         int("gp.inducing", g.inducing as u64, 10, 5000)?;
         positive_list("target-region.tolerance", &self.target_region.tolerance)?;
@@ -423,6 +430,7 @@ impl StudyConfig {
                 restarts: g.restarts,
                 snr: g.snr,
                 ls: g.ls,
+                ls_short: g.ls_short,
                 seed: self.seed,
                 ..TrainConfig::default()
             },
