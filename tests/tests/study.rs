@@ -522,3 +522,54 @@ fn the_variance_term_applies_once_the_target_was_reached() {
         "J with the variance term {j_averse} vs {j_plain}"
     );
 }
+
+/// The model check: when the new model predicts the last episode's policy a J above
+/// `model-check` times that episode's actual cost, the episode runs the best policy so far
+/// again without a search. At the bar 1 (the least allowed) it triggers on the double
+/// integrator too, whose predictions are within a few % of the costs either way.
+#[test]
+fn the_model_check_reruns_the_best_policy_when_the_model_disagrees() {
+    let dir = scratch_dir("model-check");
+    let cfg = write_config(
+        &dir,
+        "mc.toml",
+        "seed = 1\nlearning-episodes = 5\n[learning]\nmodel-check = 1.0\n",
+    );
+    let out = dir.join("run");
+    let (code, _, err) = run_small(&out, &cfg);
+    assert_eq!(code, 0, "{err}");
+    let eps: Vec<Value> = (0..=5)
+        .map(|i| read(&out.join(format!("episodes/ep-{i:03}.json"))))
+        .collect();
+    let mut checked = 0;
+    for i in 2..=5 {
+        let l = &eps[i]["learned"];
+        let Some(ratio) = l["model_check"].as_f64() else {
+            assert_ne!(l["opt_stop"], "ModelCheck");
+            continue;
+        };
+        checked += 1;
+        assert!(ratio > 1.0, "{ratio}");
+        assert_eq!(l["opt_stop"], "ModelCheck");
+        assert_eq!(l["opt_evals"].as_u64(), Some(0));
+        // the best policy so far by actual cost
+        let best = (1..i)
+            .min_by(|&a, &b| {
+                let c = |k: usize| eps[k]["cost"].as_f64().unwrap();
+                c(a).total_cmp(&c(b))
+            })
+            .unwrap();
+        assert_eq!(
+            l["policy_params"], eps[best]["learned"]["policy_params"],
+            "episode {i}"
+        );
+        // and the ratio is the model's J of the last policy over its cost
+        let last_cost = eps[i - 1]["cost"].as_f64().unwrap();
+        let j = l["j_start"].as_f64().unwrap();
+        assert!(
+            (j / last_cost - ratio).abs() < 1e-12,
+            "{j} / {last_cost} vs {ratio}"
+        );
+    }
+    assert!(checked >= 1, "the check never triggered at the bar 1");
+}

@@ -77,6 +77,12 @@ pub struct Learning {
     /// first arrival J stays the expected cost (aversion would hold the plant where the model
     /// is sure: at the start). In [−1, 10]; 0: J is the expected cost.
     pub risk: f64,
+    /// The model check, once the target has been reached: when the new model predicts the
+    /// last episode's policy a J above this many times the cost that episode actually had, the
+    /// model cannot reproduce what was just observed, and the episode runs the best policy so
+    /// far (lowest actual cost) again instead of a policy optimised on that model. 0: off.
+    /// In {0} ∪ [1, 100].
+    pub model_check: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
 }
@@ -199,6 +205,7 @@ impl Default for Learning {
             restarts: 2,
             restart_always: true,
             risk: 0.0,
+            model_check: 1.5,
             use_aborted: false,
         }
     }
@@ -349,6 +356,9 @@ impl StudyConfig {
         int("learning.warmup-widen", l.warmup_widen as u64, 0, 10)?;
         int("learning.restarts", l.restarts as u64, 0, 20)?;
         real("learning.risk", l.risk, -1.0, 10.0, true)?;
+        if l.model_check != 0.0 {
+            real("learning.model-check", l.model_check, 1.0, 100.0, true)?;
+        }
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
         if l.max_step != 0.0 {

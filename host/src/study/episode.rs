@@ -40,6 +40,11 @@ pub struct Learned {
     pub opt_iters: usize,
     pub opt_evals: usize,
     pub opt_stop: String,
+    /// Set when the model check failed (`learning.model-check`): the new model's J of the last
+    /// episode's policy over that episode's actual cost. The episode then ran the best policy
+    /// so far (`policy_params`) without a search.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_check: Option<f64>,
     /// How often a failed quasi-Newton step reset the search to steepest descent.
     #[serde(default)]
     pub opt_resets: usize,

@@ -67,6 +67,11 @@ impl Study {
         // the variance term guards a policy that reaches the target against exploiting the
         // model's errors; before that it would only hold the plant where it is well known
         let risk = if reached { self.cfg.learning.risk } else { 0.0 };
+        let kept = if reached && self.cfg.learning.model_check > 0.0 {
+            self.model_check(&start, &dynamics, &m0, &s0, risk)?
+        } else {
+            None
+        };
         let mut start = start;
         let mut j_start = f64::NAN;
         let mut resets = 0;
@@ -80,16 +85,19 @@ impl Study {
             warmup_factor = Some(w.factor);
             warmup_restarts = w.restarts;
         }
-        let (out, j0) = self.optimise(
-            index,
-            &start,
-            &dynamics,
-            &m0,
-            &s0,
-            self.cfg.learning.max_evals,
-            "optimising",
-            risk,
-        )?;
+        let (out, j0) = match &kept {
+            Some((best, _, j_last)) => (unmoved(best), *j_last),
+            None => self.optimise(
+                index,
+                &start,
+                &dynamics,
+                &m0,
+                &s0,
+                self.cfg.learning.max_evals,
+                "optimising",
+                risk,
+            )?,
+        };
         if j_start.is_nan() {
             j_start = j0;
         }
@@ -121,7 +129,11 @@ impl Study {
             j_final: pred.j,
             opt_iters: out.iters,
             opt_evals: out.evals,
-            opt_stop: format!("{:?}", out.stop),
+            opt_stop: match kept {
+                Some(_) => "ModelCheck".into(),
+                None => format!("{:?}", out.stop),
+            },
+            model_check: kept.map(|(_, ratio, _)| ratio),
             opt_resets: resets + out.resets,
             warmup_factor,
             warmup_restarts,
@@ -147,6 +159,58 @@ impl Study {
             .check_finite()
             .map_err(|e| anyhow!("the policy search of episode {index} produced {e}"))?;
         Ok(learned)
+    }
+
+    /// The model check (`learning.model-check`): J under the new model of the policy that the
+    /// last episode ran, over the cost that episode actually had. Above the bar, the model
+    /// cannot reproduce what was just observed; returns the best policy so far (the lowest
+    /// actual cost of a learned episode), the ratio, and that J.
+    fn model_check(
+        &mut self,
+        last_params: &[f64],
+        dynamics: &Dynamics,
+        m0: &DVector<f64>,
+        s0: &DMatrix<f64>,
+        risk: f64,
+    ) -> Result<Option<(Vec<f64>, f64, f64)>> {
+        let Some(last) = self.episodes.last() else {
+            return Ok(None);
+        };
+        let ran_it = last
+            .learned
+            .as_ref()
+            .is_some_and(|l| l.policy_params == last_params);
+        if !ran_it || last.cost <= 0.0 {
+            return Ok(None);
+        }
+        let last_cost = last.cost;
+        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
+        let j_last = value_risk(
+            last_params,
+            m0,
+            s0,
+            &self.task.layout,
+            dynamics,
+            &mut self.policy,
+            &mut self.cost,
+            h,
+            gamma,
+            risk,
+            false,
+        )?
+        .j;
+        let ratio = j_last / last_cost;
+        if ratio <= self.cfg.learning.model_check {
+            return Ok(None);
+        }
+        let best = self
+            .episodes
+            .iter()
+            .filter_map(|e| e.learned.as_ref().map(|l| (e.cost, &l.policy_params)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, p)| p.clone())
+            .expect("the last episode is a learned one");
+        Ok(Some((best, ratio, j_last)))
     }
 
     /// (Re)configure the cost plugin: for the warm-up, with the task's scales widened by
@@ -247,5 +311,18 @@ impl Study {
                 .context(format!("optimising the policy for episode {index}")));
         }
         Ok((out, j_start))
+    }
+}
+
+/// The outcome of a search that did not run (the model check kept the best policy).
+fn unmoved(x: &[f64]) -> pilco_core::optim::Outcome {
+    pilco_core::optim::Outcome {
+        x: x.to_vec(),
+        f: f64::NAN,
+        iters: 0,
+        evals: 0,
+        stop: pilco_core::optim::Stop::MaxIterations,
+        resets: 0,
+        history: Vec::new(),
     }
 }
