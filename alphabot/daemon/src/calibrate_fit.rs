@@ -54,17 +54,20 @@ fn theta_of(p: &CarParams) -> Vec<f64> {
 }
 
 /// θ from unconstrained z: exp for the positive ones (with small floors), 0.9·sigmoid for the
-/// dead zone.
+/// dead zone; each capped at the largest value a car's parameters allow
+/// ([`CarParams::validate`]), so that a parameter the runs do not determine (e.g. the brake of
+/// episodes that never brake, whose error is flat in it) cannot run off to e^30 and make the
+/// fitted car unusable.
 fn theta_from(z: &[f64]) -> Vec<f64> {
-    let e = |v: f64, lo: f64| lo + v.clamp(-30.0, 30.0).exp();
+    let e = |v: f64, lo: f64, hi: f64| (lo + v.clamp(-30.0, 30.0).exp()).min(hi);
     vec![
-        e(z[0], 1e-3),
-        e(z[1], 0.0),
+        e(z[0], 1e-3, 1000.0),
+        e(z[1], 0.0, 1000.0),
         0.9 / (1.0 + (-z[2]).exp()),
-        e(z[3], 0.0),
-        e(z[4], 0.0),
-        e(z[5], 0.0),
-        e(z[6], 1e-4),
+        e(z[3], 0.0, 100.0),
+        e(z[4], 0.0, 100.0),
+        e(z[5], 0.0, 1000.0),
+        e(z[6], 1e-4, 10.0),
     ]
 }
 
@@ -268,5 +271,45 @@ pub fn fit_runs(p: &CarParams, rec: &[Run]) -> Fit {
         theta: th,
         sd,
         periods: m,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs that only drive forwards and coast leave the brake undetermined (the error is flat
+    /// in it); whatever the fit does with it, the fitted car stays a valid one.
+    #[test]
+    fn a_parameter_the_runs_do_not_determine_stays_within_its_range() {
+        let truth = CarParams::default();
+        let mut runs = Vec::new();
+        for duty in [0.5, 0.8] {
+            let mut run = Run {
+                duty,
+                dt: 0.1,
+                ending: Ending::Coast,
+                periods: (0..30)
+                    .map(|k| (if k < 15 { duty } else { 0.0 }, 0.0, 0.0))
+                    .collect(),
+                drive_len: 15,
+                cut_short: false,
+            };
+            let motion = simulate(&truth, &run);
+            for (p, (x, v)) in run.periods.iter_mut().zip(motion) {
+                (p.1, p.2) = (x, v);
+            }
+            runs.push(run);
+        }
+        // starting from a car whose brake is already near its limit
+        let start = CarParams {
+            brake: 900.0,
+            ..truth.clone()
+        };
+        let fit = fit_runs(&start, &runs);
+        fit.car
+            .validate()
+            .unwrap_or_else(|e| panic!("{e}: {:?}", fit.theta));
+        assert!(fit.rms_x < 0.01, "the runs are fitted: {}", fit.rms_x);
     }
 }
