@@ -79,8 +79,10 @@ pub struct Learning {
     pub risk: f64,
     /// The model check, once the target has been reached: when the new model predicts the
     /// last episode's policy a J above this many times the cost that episode actually had, the
-    /// model cannot reproduce what was just observed, and the episode runs the best policy so
-    /// far (lowest actual cost) again instead of a policy optimised on that model. 0: off.
+    /// model cannot reproduce what was just observed: the model is fitted again from pilco's
+    /// initial hyper-parameters (not warm-started), and if that one fails too, the episode runs
+    /// the best policy so far (lowest actual cost) again instead of a policy optimised on a
+    /// wrong model. 0: off.
     /// In {0} ∪ [1, 100].
     pub model_check: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).

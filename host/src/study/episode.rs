@@ -45,6 +45,10 @@ pub struct Learned {
     /// so far (`policy_params`) without a search.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model_check: Option<f64>,
+    /// The warm-started GP fit failed the model check and a fit from pilco's initial values
+    /// passed it: the episode's model (`gp_hyp`) is that one.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub gp_refit: bool,
     /// How often a failed quasi-Newton step reset the search to steepest descent.
     #[serde(default)]
     pub opt_resets: usize,

@@ -38,10 +38,14 @@ impl Study {
         let nin = names.len();
         let warm = last.map(|l| DMatrix::from_column_slice(nin + 2, d, &l.gp_hyp));
         let t_gp = Instant::now();
-        let (gp, rep) = pilco_core::gp::fit(&x, &y, warm.as_ref(), &self.cfg.gp_config())
-            .map_err(|e| anyhow!("training the GP model for episode {index}: {e}"))?;
-        let gp_seconds = t_gp.elapsed().as_secs_f64();
-        let dynamics = Dynamics { gp };
+        let gp_cfg = self.cfg.gp_config();
+        let fit = |warm: Option<&DMatrix<f64>>| {
+            pilco_core::gp::fit(&x, &y, warm, &gp_cfg)
+                .map_err(|e| anyhow!("training the GP model for episode {index}: {e}"))
+        };
+        let (gp, mut rep) = fit(warm.as_ref())?;
+        let mut gp_seconds = t_gp.elapsed().as_secs_f64();
+        let mut dynamics = Dynamics { gp };
         let start = match (last, &self.init_policy) {
             (Some(l), _) => l.policy_params.clone(),
             (None, Some(p)) => p.params.clone(),
@@ -67,11 +71,24 @@ impl Study {
         // the variance term guards a policy that reaches the target against exploiting the
         // model's errors; before that it would only hold the plant where it is well known
         let risk = if reached { self.cfg.learning.risk } else { 0.0 };
-        let kept = if reached && self.cfg.learning.model_check > 0.0 {
+        let mut kept = if reached && self.cfg.learning.model_check > 0.0 {
             self.model_check(&start, &dynamics, &m0, &s0, risk)?
         } else {
             None
         };
+        // A warm-started fit may have followed the previous hyper-parameters into a degenerate
+        // optimum (the car: length-scales pulled to the spread of a plant at rest): when the
+        // check fails, fit again from pilco's initial values and keep that model if it passes.
+        let mut gp_refit = false;
+        if kept.is_some() && warm.is_some() {
+            let t = Instant::now();
+            let (gp, cold_rep) = fit(None)?;
+            gp_seconds += t.elapsed().as_secs_f64();
+            let cold = Dynamics { gp };
+            if self.model_check(&start, &cold, &m0, &s0, risk)?.is_none() {
+                (dynamics, rep, kept, gp_refit) = (cold, cold_rep, None, true);
+            }
+        }
         let mut start = start;
         let mut j_start = f64::NAN;
         let mut resets = 0;
@@ -134,6 +151,7 @@ impl Study {
                 None => format!("{:?}", out.stop),
             },
             model_check: kept.map(|(_, ratio, _)| ratio),
+            gp_refit,
             opt_resets: resets + out.resets,
             warmup_factor,
             warmup_restarts,
