@@ -397,8 +397,8 @@ fn the_linear_stabiliser_takes_over_near_the_target() {
     );
 }
 
-/// Runs `base` twice — as it is (the defaults) and with `[learning] key = off` (`0` or `false`)
-/// — and returns the two run folders.
+/// Runs `base` twice — as it is (the defaults) and with `[learning] key = off` (e.g. `0`,
+/// `false`, or a value that switches something on) — and returns the two run folders.
 fn with_and_without_value(name: &str, base: &str, key: &str, off: &str) -> (PathBuf, PathBuf) {
     let dir = scratch_dir(name);
     let mut outs = Vec::new();

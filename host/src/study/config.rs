@@ -67,9 +67,10 @@ pub struct Learning {
     /// search or no progress), search again from up to this many random policies, keeping the
     /// lowest J under the warm-up cost. In [0, 20].
     pub restarts: usize,
-    /// Try the random policies of `restarts` also when the first warm-up search did not stall:
-    /// it may have converged to a slow local optimum (a policy that creeps to the target); the
-    /// lowest J under the warm-up cost wins either way. Off: only a stalled search restarts.
+    /// In the first learning episode, try the random policies of `restarts` also when the
+    /// warm-up search did not stall: it may have converged to a slow local optimum (a policy
+    /// that creeps to the target); the lowest J under the warm-up cost wins either way. Later
+    /// warm-ups (and with this off, every one) restart only when they stall.
     pub restart_always: bool,
     /// pilco's variance term, once the target has been reached: every step of J adds
     /// `risk · √Var[c(x_t)]` — above 0 the search avoids policies whose predictions are

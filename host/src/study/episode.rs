@@ -64,6 +64,7 @@ pub struct Learned {
     pub predicted_mean: Vec<Vec<f64>>,
     pub predicted_var: Vec<Vec<f64>>,
     pub predicted_cost: Vec<f64>,
+    /// Seconds training the model (with the model check and its refit, if any).
     pub gp_seconds: f64,
     pub opt_seconds: f64,
     /// Of `opt_seconds`: time inside the policy and cost plugins' calls.

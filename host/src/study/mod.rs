@@ -5,6 +5,7 @@ pub mod config;
 pub mod episode;
 pub mod figures;
 pub mod learn;
+mod model_check;
 mod open;
 pub mod reference;
 pub mod runfolder;

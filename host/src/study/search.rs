@@ -2,8 +2,9 @@
 //! predicted long-term cost J(p) with L-BFGS on analytic gradients (first under the warm-up cost
 //! while the target has not been reached, then under the configured cost).
 
-use super::episode::{Controller, Learned};
+use super::episode::Learned;
 use super::learn::Study;
+use super::model_check::unmoved;
 use super::open::settings;
 use anyhow::{Context, Result, anyhow};
 use pilco_core::optim::{LbfgsParams, minimize};
@@ -54,41 +55,35 @@ impl Study {
         let m0 = DVector::from_column_slice(&self.info.initial_state.mean);
         let s0 = DMatrix::from_column_slice(d, d, &self.info.initial_state.cov);
         let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
+        let reached = self.reached();
+        // the variance term guards a policy that reaches the target against exploiting the
+        // model's errors; before that it would only hold the plant where it is well known
+        let risk = if reached { self.cfg.learning.risk } else { 0.0 };
+        let (kept, gp_refit) = if reached && self.cfg.learning.model_check > 0.0 {
+            let t = Instant::now();
+            let refit = || fit(None);
+            let c = self.check_model(
+                &start,
+                &mut dynamics,
+                &mut rep,
+                warm.is_some(),
+                refit,
+                &m0,
+                &s0,
+                risk,
+            )?;
+            gp_seconds += t.elapsed().as_secs_f64();
+            c
+        } else {
+            (None, false)
+        };
         let t_opt = Instant::now();
         let (pol0, cost0) = (self.policy.call_stats().1, self.cost.call_stats().1);
         // Warm-up: while the policy has not brought the plant into the target region, a narrow
         // cost is flat where the predictions are (its gradient vanishes far from the target);
         // optimise under the warm-up cost settings first, then under the configured ones.
-        let reached = self
-            .episodes
-            .iter()
-            .rev()
-            .find(|e| e.controller != Controller::Random)
-            .and_then(|e| e.steps_to_target)
-            .is_some();
         // (its configuration was checked against the cost plugin when the study was set up)
         let warmup = self.cfg.warmup_enabled() && !reached;
-        // the variance term guards a policy that reaches the target against exploiting the
-        // model's errors; before that it would only hold the plant where it is well known
-        let risk = if reached { self.cfg.learning.risk } else { 0.0 };
-        let mut kept = if reached && self.cfg.learning.model_check > 0.0 {
-            self.model_check(&start, &dynamics, &m0, &s0, risk)?
-        } else {
-            None
-        };
-        // A warm-started fit may have followed the previous hyper-parameters into a degenerate
-        // optimum (the car: length-scales pulled to the spread of a plant at rest): when the
-        // check fails, fit again from pilco's initial values and keep that model if it passes.
-        let mut gp_refit = false;
-        if kept.is_some() && warm.is_some() {
-            let t = Instant::now();
-            let (gp, cold_rep) = fit(None)?;
-            gp_seconds += t.elapsed().as_secs_f64();
-            let cold = Dynamics { gp };
-            if self.model_check(&start, &cold, &m0, &s0, risk)?.is_none() {
-                (dynamics, rep, kept, gp_refit) = (cold, cold_rep, None, true);
-            }
-        }
         let mut start = start;
         let mut j_start = f64::NAN;
         let mut resets = 0;
@@ -103,7 +98,7 @@ impl Study {
             warmup_restarts = w.restarts;
         }
         let (out, j0) = match &kept {
-            Some((best, _, j_last)) => (unmoved(best), *j_last),
+            Some(k) => (unmoved(&k.params), k.j_last),
             None => self.optimise(
                 index,
                 &start,
@@ -150,7 +145,7 @@ impl Study {
                 Some(_) => "ModelCheck".into(),
                 None => format!("{:?}", out.stop),
             },
-            model_check: kept.map(|(_, ratio, _)| ratio),
+            model_check: kept.as_ref().map(|k| k.ratio),
             gp_refit,
             opt_resets: resets + out.resets,
             warmup_factor,
@@ -177,58 +172,6 @@ impl Study {
             .check_finite()
             .map_err(|e| anyhow!("the policy search of episode {index} produced {e}"))?;
         Ok(learned)
-    }
-
-    /// The model check (`learning.model-check`): J under the new model of the policy that the
-    /// last episode ran, over the cost that episode actually had. Above the bar, the model
-    /// cannot reproduce what was just observed; returns the best policy so far (the lowest
-    /// actual cost of a learned episode), the ratio, and that J.
-    fn model_check(
-        &mut self,
-        last_params: &[f64],
-        dynamics: &Dynamics,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
-        risk: f64,
-    ) -> Result<Option<(Vec<f64>, f64, f64)>> {
-        let Some(last) = self.episodes.last() else {
-            return Ok(None);
-        };
-        let ran_it = last
-            .learned
-            .as_ref()
-            .is_some_and(|l| l.policy_params == last_params);
-        if !ran_it || last.cost <= 0.0 {
-            return Ok(None);
-        }
-        let last_cost = last.cost;
-        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
-        let j_last = value_risk(
-            last_params,
-            m0,
-            s0,
-            &self.task.layout,
-            dynamics,
-            &mut self.policy,
-            &mut self.cost,
-            h,
-            gamma,
-            risk,
-            false,
-        )?
-        .j;
-        let ratio = j_last / last_cost;
-        if ratio <= self.cfg.learning.model_check {
-            return Ok(None);
-        }
-        let best = self
-            .episodes
-            .iter()
-            .filter_map(|e| e.learned.as_ref().map(|l| (e.cost, &l.policy_params)))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .map(|(_, p)| p.clone())
-            .expect("the last episode is a learned one");
-        Ok(Some((best, ratio, j_last)))
     }
 
     /// (Re)configure the cost plugin: for the warm-up, with the task's scales widened by
@@ -329,18 +272,5 @@ impl Study {
                 .context(format!("optimising the policy for episode {index}")));
         }
         Ok((out, j_start))
-    }
-}
-
-/// The outcome of a search that did not run (the model check kept the best policy).
-fn unmoved(x: &[f64]) -> pilco_core::optim::Outcome {
-    pilco_core::optim::Outcome {
-        x: x.to_vec(),
-        f: f64::NAN,
-        iters: 0,
-        evals: 0,
-        stop: pilco_core::optim::Stop::MaxIterations,
-        resets: 0,
-        history: Vec::new(),
     }
 }

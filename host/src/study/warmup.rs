@@ -27,9 +27,9 @@ pub(super) struct WarmUp {
 
 impl Study {
     /// The warm-up stage: minimise J under the widened cost from `start`, widening further while
-    /// J is flat there; then search again from `learning.restarts` random policies — always
-    /// with `restart-always` (a search that converged may sit in a slow local optimum), else
-    /// only while the searches stall (stop within a fifth of their iterations, e.g. a policy
+    /// J is flat there; then search again from `learning.restarts` random policies — in the
+    /// first learning episode always with `restart-always` (a search that converged may sit in
+    /// a slow local optimum), else only while the searches stall (stop within a fifth of their iterations, e.g. a policy
     /// that stops short and creeps). Candidates are compared by J under the cost at
     /// `warmup-scale`; the lowest wins.
     pub(super) fn warm_up(
@@ -44,6 +44,10 @@ impl Study {
         let base = self.cfg.learning.warmup_scale;
         let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
         let mut best: Option<(f64, WarmUp)> = None;
+        // the first policy search (on the random episodes' data, the cheapest) restarts even
+        // when it converged; later warm-ups only when they stall
+        let always =
+            self.cfg.learning.restart_always && self.episodes.iter().all(|e| e.learned.is_none());
         let mut resets = 0;
         for restart in 0..=self.cfg.learning.restarts {
             let from = if restart == 0 {
@@ -95,7 +99,7 @@ impl Study {
             if best.as_ref().is_none_or(|(j, _)| j_cmp < *j) {
                 best = Some((j_cmp, w));
             }
-            if !stalled && !self.cfg.learning.restart_always {
+            if !stalled && !always {
                 break;
             }
         }

@@ -1,0 +1,135 @@
+//! The model check (`learning.model-check`, BENCHMARKS.md issue 12): once the target has been
+//! reached, a newly trained model must reproduce what the last episode showed — its J of the
+//! policy that episode ran may not exceed `model-check` times the cost the episode actually had.
+//! A warm-started fit that fails is fitted again from pilco's initial values; if that one fails
+//! too, the episode reruns the best policy so far instead of a policy optimised on a model that
+//! is wrong where it matters (the car: length-scales pulled to the spread of a plant at rest
+//! predicted the policy that had just scored 17.1 at J = 40, and the search drove it backwards).
+
+use super::episode::Controller;
+use super::learn::Study;
+use anyhow::Result;
+use pilco_core::gp::FitReport;
+use pilco_core::optim::{Outcome, Stop};
+use pilco_core::predict::{Dynamics, value_risk};
+use pilco_gauss::gp::GpSet;
+use pilco_gauss::{DMatrix, DVector};
+
+/// The policy to rerun when the check failed.
+pub(super) struct Kept {
+    /// The best policy so far: the lowest actual cost of a learned episode.
+    pub params: Vec<f64>,
+    /// The model's J of the last episode's policy over that episode's cost.
+    pub ratio: f64,
+    /// That J.
+    pub j_last: f64,
+}
+
+impl Study {
+    /// Whether the last episode run with a policy reached the target region.
+    pub(super) fn reached(&self) -> bool {
+        self.episodes
+            .iter()
+            .rev()
+            .find(|e| e.controller != Controller::Random)
+            .and_then(|e| e.steps_to_target)
+            .is_some()
+    }
+
+    /// Check `dynamics` against the last episode (which ran `last_params`); when it fails and
+    /// the fit was warm-started, try `refit` (a fit from pilco's initial values) and keep it in
+    /// `dynamics` / `rep` if it passes. Returns the policy to rerun if no model passed, and
+    /// whether the refit replaced the model.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn check_model(
+        &mut self,
+        last_params: &[f64],
+        dynamics: &mut Dynamics,
+        rep: &mut FitReport,
+        warm_started: bool,
+        refit: impl FnOnce() -> Result<(GpSet, FitReport)>,
+        m0: &DVector<f64>,
+        s0: &DMatrix<f64>,
+        risk: f64,
+    ) -> Result<(Option<Kept>, bool)> {
+        let Some(kept) = self.check(last_params, dynamics, m0, s0, risk)? else {
+            return Ok((None, false));
+        };
+        if warm_started {
+            let (gp, cold_rep) = refit()?;
+            let cold = Dynamics { gp };
+            if self.check(last_params, &cold, m0, s0, risk)?.is_none() {
+                (*dynamics, *rep) = (cold, cold_rep);
+                return Ok((None, true));
+            }
+        }
+        Ok((Some(kept), false))
+    }
+
+    /// The check itself: None when `dynamics` passes (or the last episode did not run
+    /// `last_params`).
+    fn check(
+        &mut self,
+        last_params: &[f64],
+        dynamics: &Dynamics,
+        m0: &DVector<f64>,
+        s0: &DMatrix<f64>,
+        risk: f64,
+    ) -> Result<Option<Kept>> {
+        let Some(last) = self.episodes.last() else {
+            return Ok(None);
+        };
+        let ran_it = last
+            .learned
+            .as_ref()
+            .is_some_and(|l| l.policy_params == last_params);
+        if !ran_it || last.cost <= 0.0 {
+            return Ok(None);
+        }
+        let last_cost = last.cost;
+        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
+        let j_last = value_risk(
+            last_params,
+            m0,
+            s0,
+            &self.task.layout,
+            dynamics,
+            &mut self.policy,
+            &mut self.cost,
+            h,
+            gamma,
+            risk,
+            false,
+        )?
+        .j;
+        let ratio = j_last / last_cost;
+        if ratio <= self.cfg.learning.model_check {
+            return Ok(None);
+        }
+        let params = self
+            .episodes
+            .iter()
+            .filter_map(|e| e.learned.as_ref().map(|l| (e.cost, &l.policy_params)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, p)| p.clone())
+            .expect("the last episode is a learned one");
+        Ok(Some(Kept {
+            params,
+            ratio,
+            j_last,
+        }))
+    }
+}
+
+/// The outcome of a search that did not run (the model check kept the best policy).
+pub(super) fn unmoved(x: &[f64]) -> Outcome {
+    Outcome {
+        x: x.to_vec(),
+        f: f64::NAN,
+        iters: 0,
+        evals: 0,
+        stop: Stop::MaxIterations,
+        resets: 0,
+        history: Vec::new(),
+    }
+}
