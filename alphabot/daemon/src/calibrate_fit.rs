@@ -11,6 +11,7 @@
 use crate::calibrate::{Ending, Recording, Run};
 use crate::car::{CarParams, SimCar};
 use nalgebra::{DMatrix, DVector};
+use std::sync::LazyLock;
 
 /// Names of the fitted parameters, in the order of the vector θ.
 pub const FITTED: [&str; 7] = [
@@ -59,15 +60,27 @@ fn theta_of(p: &CarParams) -> Vec<f64> {
 /// episodes that never brake, whose error is flat in it) cannot run off to e^30 and make the
 /// fitted car unusable.
 fn theta_from(z: &[f64]) -> Vec<f64> {
+    static HIGHEST: LazyLock<[f64; 6]> = LazyLock::new(|| {
+        [
+            "force-max",
+            "back-emf",
+            "coulomb",
+            "drag",
+            "brake",
+            "motor-tau",
+        ]
+        .map(CarParams::highest)
+    });
+    let hi = &*HIGHEST;
     let e = |v: f64, lo: f64, hi: f64| (lo + v.clamp(-30.0, 30.0).exp()).min(hi);
     vec![
-        e(z[0], 1e-3, 1000.0),
-        e(z[1], 0.0, 1000.0),
+        e(z[0], 1e-3, hi[0]),
+        e(z[1], 0.0, hi[1]),
         0.9 / (1.0 + (-z[2]).exp()),
-        e(z[3], 0.0, 100.0),
-        e(z[4], 0.0, 100.0),
-        e(z[5], 0.0, 1000.0),
-        e(z[6], 1e-4, 10.0),
+        e(z[3], 0.0, hi[2]),
+        e(z[4], 0.0, hi[3]),
+        e(z[5], 0.0, hi[4]),
+        e(z[6], 1e-4, hi[5]),
     ]
 }
 

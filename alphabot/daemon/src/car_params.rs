@@ -102,11 +102,9 @@ impl CarParams {
         Ok(p)
     }
 
-    /// Every parameter finite and within its range (the error names it, its value and the
-    /// range), and the track's distances in order.
-    pub fn validate(&self) -> Result<(), String> {
-        // (name, value, lowest, highest, lowest allowed itself)
-        let ranges: [(&str, f64, f64, f64, bool); 20] = [
+    /// (name, value, lowest, highest, lowest allowed itself) of every parameter.
+    fn ranges(&self) -> [(&'static str, f64, f64, f64, bool); 20] {
+        [
             ("mass", self.mass, 0.0, 100.0, false),
             ("force-max", self.force_max, 0.0, 1000.0, false),
             ("battery", self.battery, 0.0, 2.0, false),
@@ -133,8 +131,23 @@ impl CarParams {
             ("target", self.target, 0.0, 100.0, false),
             ("e-stop", self.e_stop, 0.0, 100.0, true),
             ("back-limit", self.back_limit, 0.0, 100.0, true),
-        ];
-        for (name, v, lo, hi, closed) in ranges {
+        ]
+    }
+
+    /// The largest value parameter `name` may take (its range in [`CarParams::validate`]).
+    pub fn highest(name: &str) -> f64 {
+        CarParams::default()
+            .ranges()
+            .iter()
+            .find(|r| r.0 == name)
+            .map(|r| r.3)
+            .unwrap_or_else(|| panic!("no car parameter {name}"))
+    }
+
+    /// Every parameter finite and within its range (the error names it, its value and the
+    /// range), and the track's distances in order.
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v, lo, hi, closed) in self.ranges() {
             let above = if closed { v >= lo } else { v > lo };
             if !(v.is_finite() && above && v <= hi) {
                 return Err(format!(

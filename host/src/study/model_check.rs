@@ -103,7 +103,8 @@ impl Study {
         )?
         .j;
         let ratio = j_last / last_cost;
-        if ratio <= self.cfg.learning.model_check {
+        // (a J that is not finite is left to the search, which reports it)
+        if !ratio.is_finite() || ratio <= self.cfg.learning.model_check {
             return Ok(None);
         }
         let params = self
