@@ -70,9 +70,15 @@ pub fn daemon_bin() -> PathBuf {
 
 /// Run the binary with `args`; returns (exit code, stdout, stderr).
 pub fn run_host(args: &[&str]) -> (i32, String, String) {
+    run_host_env(args, &[])
+}
+
+/// [`run_host`] with extra environment variables.
+pub fn run_host_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
     let out = Command::new(host_bin())
         .args(args)
         .env("PILCO_CACHE_DIR", scratch_dir("cache"))
+        .envs(env.iter().copied())
         .output()
         .expect("running pilco-host");
     (

@@ -3,7 +3,7 @@
 //! no episode lost or repeated and ends identical to an uninterrupted run, and bad input gives
 //! clear errors.
 
-use pilco_tests::{host_bin, plugin, run_host, scratch_dir};
+use pilco_tests::{host_bin, plugin, run_host, run_host_env, scratch_dir};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -490,6 +490,28 @@ fn warm_up_restarts_also_beat_a_slow_optimum() {
         ep["steps_to_target"].as_u64().is_none_or(|s| s > 20),
         "{}",
         ep["steps_to_target"]
+    );
+    // the first episode's searches ran two at a time (on sibling plugin instances); one
+    // thread runs them one after another: the same episodes, bit for bit
+    let serial = always.with_file_name("serial");
+    let cfg = always.with_file_name("default.toml");
+    let (code, _, err) = run_host_env(
+        &[
+            "run",
+            "--plant",
+            plugin("double_integrator").to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            serial.to_str().unwrap(),
+            "--quiet",
+        ],
+        &[("RAYON_NUM_THREADS", "1")],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        episodes_without_timing(&always),
+        episodes_without_timing(&serial)
     );
 }
 

@@ -13,7 +13,7 @@ use wasmtime::Store;
 
 /// One sandboxed instance of a plugin in one role.
 pub struct Slot<G: RoleGuest> {
-    runtime: Arc<Runtime>,
+    pub(crate) runtime: Arc<Runtime>,
     pub file: Arc<PluginFile>,
     pub sandbox: Sandbox,
     ix: G::Indices,

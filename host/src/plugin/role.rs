@@ -182,6 +182,19 @@ impl<G: RoleGuest> Plugin<G> {
         })
     }
 
+    /// A second instance of the same file under the same sandbox, configured as this one is:
+    /// for calls on another thread (e.g. policy searches run side by side). A plugin whose
+    /// results depend only on its configuration and inputs (the model roles' contract) gives
+    /// the same bits on either instance.
+    pub fn sibling(&self) -> anyhow::Result<Self> {
+        let rt = self.slot.runtime.clone();
+        let mut twin = Plugin::new(&rt, &self.slot.file, self.slot.sandbox.clone())?;
+        if let Some((ctx, settings)) = &self.config {
+            twin.configure_with(ctx, settings)?;
+        }
+        Ok(twin)
+    }
+
     pub fn name(&self) -> &str {
         self.slot.name()
     }

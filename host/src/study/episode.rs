@@ -67,7 +67,8 @@ pub struct Learned {
     /// Seconds training the model (with the model check and its refit, if any).
     pub gp_seconds: f64,
     pub opt_seconds: f64,
-    /// Of `opt_seconds`: time inside the policy and cost plugins' calls.
+    /// Of `opt_seconds`: time inside the policy and cost plugins' calls (summed over the
+    /// instances of searches run side by side, so it can exceed `opt_seconds`).
     #[serde(default)]
     pub policy_call_seconds: f64,
     #[serde(default)]

@@ -3,11 +3,17 @@
 //! from random policies (always, or only when the search stalls: `learning.restart-always`),
 //! keeping the lowest J (BENCHMARKS.md, issue 12).
 
+use super::config::StudyConfig;
 use super::learn::Study;
+use super::search::{Problem, configure_cost, optimise};
+use crate::plugin::{CostPlugin, PolicyPlugin};
+use crate::task::Task;
 use anyhow::Result;
-use pilco_core::optim::Stop;
+use pilco_core::optim::{Outcome, Stop};
 use pilco_core::predict::{Dynamics, value};
 use pilco_gauss::{DMatrix, DVector};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Each widening of a flat warm-up multiplies the cost's scales by this.
 const WIDEN: f64 = 3.0;
@@ -23,15 +29,20 @@ pub(super) struct WarmUp {
     pub restarts: usize,
     /// L-BFGS memory resets over all its searches.
     pub resets: usize,
+    /// Seconds inside the calls of the sibling policy and cost instances (searches run side
+    /// by side), to add to the study's own instances' figures.
+    pub twin_seconds: (f64, f64),
 }
 
 impl Study {
     /// The warm-up stage: minimise J under the widened cost from `start`, widening further while
     /// J is flat there; then search again from `learning.restarts` random policies — in the
     /// first learning episode always with `restart-always` (a search that converged may sit in
-    /// a slow local optimum), else only while the searches stall (stop within a fifth of their iterations, e.g. a policy
-    /// that stops short and creeps). Candidates are compared by J under the cost at
-    /// `warmup-scale`; the lowest wins.
+    /// a slow local optimum), else only while the searches stall (stop within a fifth of their
+    /// iterations, e.g. a policy that stops short and creeps). Candidates are compared by J
+    /// under the cost at `warmup-scale`; the lowest wins (the first of equals). Searches that
+    /// all run anyway (the first episode's) run two at a time, the second on sibling instances
+    /// of the policy and the cost: the same searches, so the same bits, in less wall time.
     pub(super) fn warm_up(
         &mut self,
         index: u32,
@@ -41,71 +52,185 @@ impl Study {
         s0: &DMatrix<f64>,
     ) -> Result<WarmUp> {
         let budget = (self.cfg.learning.max_evals / 2).max(1);
-        let base = self.cfg.learning.warmup_scale;
-        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
-        let mut best: Option<(f64, WarmUp)> = None;
         // the first policy search (on the random episodes' data, the cheapest) restarts even
         // when it converged; later warm-ups only when they stall
         let always =
             self.cfg.learning.restart_always && self.episodes.iter().all(|e| e.learned.is_none());
-        let mut resets = 0;
-        for restart in 0..=self.cfg.learning.restarts {
-            let from = if restart == 0 {
-                start.to_vec()
-            } else {
-                let seed = self
-                    .cfg
-                    .seed
-                    .wrapping_mul(0x9e37_79b9_7f4a_7c15)
-                    .wrapping_add(((index as u64) << 16) | restart as u64);
-                self.policy.init_params(seed)?
-            };
-            let mut factor = base;
-            let (out, j0) = loop {
-                self.configure_cost(Some(factor))?;
-                let (out, j0) =
-                    self.optimise(index, &from, dynamics, m0, s0, budget, "warm-up", 0.0)?;
-                resets += out.resets;
-                // flat: the policy keeps the predictions where even this cost is saturated
-                // (e.g. a first policy pushing away from the target), so L-BFGS stops at once
-                let flat = out.iters == 0 || j0 - out.f <= 1e-3 * j0.abs().max(1.0);
-                if flat && factor < base * WIDEN.powi(self.cfg.learning.warmup_widen as i32) {
-                    factor *= WIDEN;
-                    continue;
-                }
-                break (out, j0);
-            };
-            let j_cmp = if factor == base {
-                out.f
-            } else {
-                self.configure_cost(Some(base))?;
-                let (policy, cost, layout) = (&mut self.policy, &mut self.cost, &self.task.layout);
-                value(
-                    &out.x, m0, s0, layout, dynamics, policy, cost, h, gamma, false,
-                )?
-                .j
-            };
-            let stalled = matches!(
-                out.stop,
-                Stop::LineSearchFailed | Stop::NoProgress | Stop::GradientSmall
-            ) && out.iters * 5 < self.cfg.learning.max_iters;
-            let w = WarmUp {
-                x: out.x,
-                j_start: j0,
-                factor,
-                restarts: restart,
-                resets: 0,
-            };
-            if best.as_ref().is_none_or(|(j, _)| j_cmp < *j) {
-                best = Some((j_cmp, w));
+        let restarts = self.cfg.learning.restarts;
+        let from = |study: &mut Study, restart: usize| -> Result<Vec<f64>> {
+            if restart == 0 {
+                return Ok(start.to_vec());
             }
-            if !stalled && !always {
-                break;
+            let seed = study
+                .cfg
+                .seed
+                .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+                .wrapping_add(((index as u64) << 16) | restart as u64);
+            Ok(study.policy.init_params(seed)?)
+        };
+        let mut found: Vec<Candidate> = Vec::new();
+        let mut twin_seconds = (0.0, 0.0);
+        if always && restarts > 0 && rayon::current_num_threads() > 1 {
+            let starts = (0..=restarts)
+                .map(|r| from(self, r))
+                .collect::<Result<Vec<_>>>()?;
+            let (mut policy2, mut cost2) = (self.policy.sibling()?, self.cost.sibling()?);
+            let (p0, c0) = (policy2.call_stats().1, cost2.call_stats().1);
+            let pr = Problem::new(
+                index,
+                dynamics,
+                m0,
+                s0,
+                &self.task,
+                self.horizon,
+                &self.cfg,
+                true,
+            );
+            let (cfg, task) = (&self.cfg, &self.task);
+            let next = AtomicUsize::new(0);
+            let slots: Vec<Mutex<Option<Result<Candidate>>>> =
+                starts.iter().map(|_| Mutex::new(None)).collect();
+            let work = |policy: &mut PolicyPlugin, cost: &mut CostPlugin| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(x) = starts.get(k) else { break };
+                let c = search_from(&pr, cfg, task, policy, cost, x, budget);
+                *slots[k].lock().expect("a search panicked") = Some(c);
+            };
+            std::thread::scope(|sc| {
+                let (policy, cost) = (&mut self.policy, &mut self.cost);
+                let h = sc.spawn(|| work(policy, cost));
+                work(&mut policy2, &mut cost2);
+                h.join().expect("a warm-up search panicked");
+            });
+            for slot in slots {
+                found.push(
+                    slot.into_inner()
+                        .expect("a search panicked")
+                        .expect("every search ran")?,
+                );
+            }
+            twin_seconds = (policy2.call_stats().1 - p0, cost2.call_stats().1 - c0);
+        } else {
+            for restart in 0..=restarts {
+                let x = from(self, restart)?;
+                let pr = Problem::new(
+                    index,
+                    dynamics,
+                    m0,
+                    s0,
+                    &self.task,
+                    self.horizon,
+                    &self.cfg,
+                    self.quiet,
+                );
+                let c = search_from(
+                    &pr,
+                    &self.cfg,
+                    &self.task,
+                    &mut self.policy,
+                    &mut self.cost,
+                    &x,
+                    budget,
+                )?;
+                let stalled = c.stalled(self.cfg.learning.max_iters);
+                found.push(c);
+                if !stalled && !always {
+                    break;
+                }
             }
         }
         self.configure_cost(None)?;
-        let (_, mut w) = best.expect("at least one warm-up search");
-        w.resets = resets;
-        Ok(w)
+        let resets = found.iter().map(|c| c.resets).sum();
+        let mut best = 0;
+        for (k, c) in found.iter().enumerate() {
+            if c.j_cmp < found[best].j_cmp {
+                best = k;
+            }
+        }
+        let c = found.swap_remove(best);
+        Ok(WarmUp {
+            x: c.out.x,
+            j_start: c.j0,
+            factor: c.factor,
+            restarts: best,
+            resets,
+            twin_seconds,
+        })
     }
+}
+
+/// One warm-up search and what the choice between them needs.
+struct Candidate {
+    out: Outcome,
+    /// L-BFGS memory resets, over the widened searches too.
+    resets: usize,
+    /// J at its start, under its cost.
+    j0: f64,
+    factor: f64,
+    /// J of its outcome under the cost at `warmup-scale`.
+    j_cmp: f64,
+}
+
+impl Candidate {
+    /// Stopped early for want of progress (within a fifth of the iterations).
+    fn stalled(&self, max_iters: usize) -> bool {
+        matches!(
+            self.out.stop,
+            Stop::LineSearchFailed | Stop::NoProgress | Stop::GradientSmall
+        ) && self.out.iters * 5 < max_iters
+    }
+}
+
+/// Search from `from` under the warm-up cost, widened while J is flat, on `policy` and `cost`.
+fn search_from(
+    pr: &Problem<'_>,
+    cfg: &StudyConfig,
+    task: &Task,
+    policy: &mut PolicyPlugin,
+    cost: &mut CostPlugin,
+    from: &[f64],
+    budget: usize,
+) -> Result<Candidate> {
+    let base = cfg.learning.warmup_scale;
+    let mut factor = base;
+    let mut resets = 0;
+    let (out, j0) = loop {
+        configure_cost(cost, cfg, task, Some(factor))?;
+        let (out, j0) = optimise(pr, policy, cost, from, budget, "warm-up", 0.0)?;
+        resets += out.resets;
+        // flat: the policy keeps the predictions where even this cost is saturated (e.g. a
+        // first policy pushing away from the target), so L-BFGS stops at once
+        let flat = out.iters == 0 || j0 - out.f <= 1e-3 * j0.abs().max(1.0);
+        if flat && factor < base * WIDEN.powi(cfg.learning.warmup_widen as i32) {
+            factor *= WIDEN;
+            continue;
+        }
+        break (out, j0);
+    };
+    let j_cmp = if factor == base {
+        out.f
+    } else {
+        configure_cost(cost, cfg, task, Some(base))?;
+        let (h, gamma) = (pr.horizon, pr.learning.gamma);
+        value(
+            &out.x,
+            pr.m0,
+            pr.s0,
+            pr.layout,
+            pr.dynamics,
+            policy,
+            cost,
+            h,
+            gamma,
+            false,
+        )?
+        .j
+    };
+    Ok(Candidate {
+        out,
+        resets,
+        j0,
+        factor,
+        j_cmp,
+    })
 }
