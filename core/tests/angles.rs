@@ -5,7 +5,10 @@
 use pilco_core::gp::GpConfig;
 use pilco_core::predict::synthetic::{pendulum_dynamics, pendulum_layout, pendulum_policy};
 use pilco_core::predict::value::cost_at;
-use pilco_core::predict::{Dynamics, NativeSaturating, propagate, value};
+use pilco_core::predict::{
+    CostModel, Dynamics, NativeSaturating, propagate, value, value_risk_with,
+};
+use pilco_gauss::Moments;
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, fd};
 
@@ -309,4 +312,84 @@ fn augmented_gaussian_jacobians_match_finite_differences() {
         rs.max_rel,
         rs.worst
     );
+}
+
+/// The chain rule on a second thread (one step behind the moments) gives the bits of the
+/// serial prediction: J, dJ/dθ (with the variance term) and every predicted moment.
+#[test]
+fn the_pipelined_chain_rule_has_the_serial_bits() {
+    let dynamics = dynamics();
+    let layout = pendulum_layout();
+    let (mut pol, p) = pendulum_policy(12, 3);
+    let (m0, s0) = start();
+    let mut c = cost();
+    let [serial, piped] = [false, true].map(|pipelined| {
+        value_risk_with(
+            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 0.97, 0.5, true, pipelined,
+        )
+        .unwrap()
+    });
+    let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert_eq!(serial.j.to_bits(), piped.j.to_bits());
+    assert_eq!(
+        bits(serial.djdp.as_ref().unwrap()),
+        bits(piped.djdp.as_ref().unwrap())
+    );
+    assert_eq!(bits(&serial.cost_var), bits(&piped.cost_var));
+    for (a, b) in serial.covs.iter().zip(&piped.covs) {
+        assert_eq!(bits(a.as_slice()), bits(b.as_slice()));
+    }
+    assert_eq!(serial.means.len(), 16);
+    assert_eq!(piped.u_mean.len(), 15);
+}
+
+/// A cost that fails at its `fail_at`-th call.
+struct FailingCost {
+    inner: NativeSaturating,
+    calls: usize,
+    fail_at: usize,
+}
+
+impl CostModel for FailingCost {
+    fn expected(
+        &mut self,
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> anyhow::Result<Moments> {
+        self.calls += 1;
+        anyhow::ensure!(
+            self.calls != self.fail_at,
+            "the cost fails at call {}",
+            self.calls
+        );
+        self.inner.expected(m, s, want_jac)
+    }
+}
+
+/// A cost that fails on the chain rule's thread is reported as it is serially, and the
+/// prediction stops.
+#[test]
+fn a_failing_cost_is_reported_from_the_pipelined_chain_rule() {
+    let dynamics = dynamics();
+    let layout = pendulum_layout();
+    let (mut pol, p) = pendulum_policy(12, 3);
+    let (m0, s0) = start();
+    for pipelined in [false, true] {
+        let mut c = FailingCost {
+            inner: cost(),
+            calls: 0,
+            fail_at: 6,
+        };
+        let err = value_risk_with(
+            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 1.0, 0.0, true, pipelined,
+        )
+        .err()
+        .expect("the cost's error");
+        assert!(
+            err.to_string().contains("fails at call 6"),
+            "pipelined {pipelined}: {err:#}"
+        );
+        assert_eq!(c.calls, 6, "pipelined {pipelined}: the prediction went on");
+    }
 }

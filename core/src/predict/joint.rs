@@ -62,27 +62,7 @@ impl Joint {
         let mut s = DMatrix::zeros(f, f);
         m.rows_mut(0, d0).copy_from(m0);
         s.view_mut((0, 0), (d0, d0)).copy_from(s0);
-        let jac = want_jac.then(|| {
-            let mut mdm = DMatrix::zeros(f, d0);
-            mdm.view_mut((0, 0), (d0, d0)).fill_with_identity();
-            // d vec(S)/d vec(s0): identity on the input block, symmetric-split.
-            let mut sds = DMatrix::zeros(f * f, d0 * d0);
-            for a in 0..d0 {
-                for b in 0..d0 {
-                    let row = a + b * f;
-                    sds[(row, a + b * d0)] += 0.5;
-                    sds[(row, b + a * d0)] += 0.5;
-                }
-            }
-            JointJac {
-                mdm,
-                mds: DMatrix::zeros(f, d0 * d0),
-                sdm: DMatrix::zeros(f * f, d0),
-                sds,
-                mdp: DMatrix::zeros(f, n_params),
-                sdp: DMatrix::zeros(f * f, n_params),
-            }
-        });
+        let jac = want_jac.then(|| JointJac::new(f, d0, n_params));
         Joint { f, m, s, jac }
     }
 
@@ -99,13 +79,16 @@ impl Joint {
     /// the policy's own (its input does not depend on p within a step); otherwise p enters
     /// through the block's input only.
     pub fn fill_in(&mut self, i: &[usize], k: &[usize], b: &Moments, own_params: bool) {
-        let f = self.f;
+        let sji = self.fill_values(i, k, b);
+        if let Some(jac) = self.jac.as_mut() {
+            jac.fill_in(self.f, i, k, b, own_params, &sji);
+        }
+    }
+
+    /// The values part of [`Joint::fill_in`]: the block's moments and its cross covariances;
+    /// returns S(j, i) before the block (j = `0..k[0]`), which its Jacobians need.
+    pub fn fill_values(&mut self, i: &[usize], k: &[usize], b: &Moments) -> DMatrix<f64> {
         let j: Vec<usize> = (0..k[0]).collect();
-        let ii = block_index(i, i, f);
-        let kk = block_index(k, k, f);
-        let ji = block_index(&j, i, f);
-        let jk = block_index(&j, k, f);
-        let kj: Vec<usize> = jk.iter().map(|&x| (x / f) + (x % f) * f).collect();
         for (a, &ka) in k.iter().enumerate() {
             self.m[ka] = b.m[a];
             for (c, &kc) in k.iter().enumerate() {
@@ -120,7 +103,52 @@ impl Joint {
                 self.s[(kc, jr)] = q[(r, c)];
             }
         }
-        let Some(jac) = self.jac.as_mut() else { return };
+        sji
+    }
+}
+
+impl JointJac {
+    /// The Jacobians of a joint of F entries whose first D0 are its input (identity there).
+    pub fn new(f: usize, d0: usize, n_params: usize) -> Self {
+        let mut mdm = DMatrix::zeros(f, d0);
+        mdm.view_mut((0, 0), (d0, d0)).fill_with_identity();
+        // d vec(S)/d vec(s0): identity on the input block, symmetric-split.
+        let mut sds = DMatrix::zeros(f * f, d0 * d0);
+        for a in 0..d0 {
+            for b in 0..d0 {
+                let row = a + b * f;
+                sds[(row, a + b * d0)] += 0.5;
+                sds[(row, b + a * d0)] += 0.5;
+            }
+        }
+        JointJac {
+            mdm,
+            mds: DMatrix::zeros(f, d0 * d0),
+            sdm: DMatrix::zeros(f * f, d0),
+            sds,
+            mdp: DMatrix::zeros(f, n_params),
+            sdp: DMatrix::zeros(f * f, n_params),
+        }
+    }
+
+    /// The Jacobians part of [`Joint::fill_in`] in a joint of `f` entries, given S(j, i)
+    /// before the block (from [`Joint::fill_values`]).
+    pub fn fill_in(
+        &mut self,
+        f: usize,
+        i: &[usize],
+        k: &[usize],
+        b: &Moments,
+        own_params: bool,
+        sji: &DMatrix<f64>,
+    ) {
+        let j: Vec<usize> = (0..k[0]).collect();
+        let ii = block_index(i, i, f);
+        let kk = block_index(k, k, f);
+        let ji = block_index(&j, i, f);
+        let jk = block_index(&j, k, f);
+        let kj: Vec<usize> = jk.iter().map(|&x| (x / f) + (x % f) * f).collect();
+        let jac = self;
         let bj = b
             .jac
             .as_ref()
@@ -158,7 +186,7 @@ impl Joint {
             &bj.dc_dm * &mdp_i + &bj.dc_ds * &sdp_ii
         };
         // vec(q) = (I_k ⊗ S_ji) vec(C): dq = (I ⊗ S_ji) dC + (Cᵀ ⊗ I_j) d vec(S_ji)
-        let ss = DMatrix::<f64>::identity(k.len(), k.len()).kronecker(&sji);
+        let ss = DMatrix::<f64>::identity(k.len(), k.len()).kronecker(sji);
         let cc =
             b.c.transpose()
                 .kronecker(&DMatrix::<f64>::identity(j.len(), j.len()));

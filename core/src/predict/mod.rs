@@ -11,4 +11,4 @@ pub mod value;
 pub use layout::{Augmented, Layout};
 pub use models::{CostModel, Dynamics, DynamicsModel, NativeRbf, NativeSaturating, PolicyModel};
 pub use propagate::{Step, StepJac, propagate};
-pub use value::{Prediction, value, value_risk};
+pub use value::{Prediction, value, value_risk, value_risk_with};

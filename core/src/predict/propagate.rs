@@ -8,12 +8,12 @@
 //! `dm_ds` D x D², `ds_ds` D² x D², `dm_dp` D x P, `ds_dp` D² x P; covariance rows and columns
 //! symmetric-split.
 
-use super::joint::Joint;
+use super::joint::{Joint, JointJac};
 use super::layout::Layout;
 use super::models::{DynamicsModel, PolicyModel};
 use anyhow::{Result, ensure};
 use pilco_gauss::layout::{sym_cols, sym_rows};
-use pilco_gauss::{DMatrix, DVector, trig};
+use pilco_gauss::{DMatrix, DVector, Moments, trig};
 
 /// Local Jacobians of one step.
 #[derive(Clone, Debug)]
@@ -61,6 +61,7 @@ pub fn repair_psd(s: &DMatrix<f64>) -> std::borrow::Cow<'_, DMatrix<f64>> {
     std::borrow::Cow::Owned(r)
 }
 
+/// One step with its Jacobians if `want_jac` (pilco `propagated.m`).
 pub fn propagate(
     m: &DVector<f64>,
     s: &DMatrix<f64>,
@@ -70,6 +71,45 @@ pub fn propagate(
     p: &[f64],
     want_jac: bool,
 ) -> Result<Step> {
+    let (mut step, record) = propagate_values(m, s, layout, dynamics, policy, p, want_jac)?;
+    step.jac = record.map(|r| r.jacobians());
+    Ok(step)
+}
+
+/// One fill-in of a step's joint: block `b` from entries `i` as entries `k`, and S(j, i)
+/// before it.
+struct Fill {
+    i: Vec<usize>,
+    k: Vec<usize>,
+    b: Moments,
+    own_params: bool,
+    sji: DMatrix<f64>,
+}
+
+/// What one step's Jacobians are formed from: its blocks (with their own Jacobians) and the
+/// covariances each fill-in read. [`StepRecord::jacobians`] gives the bits [`propagate`] does,
+/// on whichever thread it runs.
+pub struct StepRecord {
+    d: usize,
+    f: usize,
+    d2: usize,
+    n_params: usize,
+    differences: Vec<usize>,
+    fills: Vec<Fill>,
+}
+
+/// One step's values (`jac` None), and with `want_jac` the record its Jacobians are formed
+/// from: the moments come first and need none of the Jacobians, so that the chain rule can
+/// run beside the next step's moments.
+pub fn propagate_values(
+    m: &DVector<f64>,
+    s: &DMatrix<f64>,
+    layout: &Layout,
+    dynamics: &dyn DynamicsModel,
+    policy: &mut dyn PolicyModel,
+    p: &[f64],
+    want_jac: bool,
+) -> Result<(Step, Option<StepRecord>)> {
     let s = &*repair_psd(s);
     let d = m.len();
     ensure!(
@@ -98,14 +138,26 @@ pub fn propagate(
         "the dynamics model predicts {} outputs, the state has {d}",
         dynamics.n_outputs()
     );
-    let mut joint = Joint::new(m, s, f, np, want_jac);
+    let mut joint = Joint::new(m, s, f, np, false);
+    let mut fills = Vec::new();
+    let mut fill = |joint: &mut Joint, i: &[usize], k: Vec<usize>, b: Moments, own: bool| {
+        let sji = joint.fill_values(i, &k, &b);
+        if want_jac {
+            fills.push(Fill {
+                i: i.to_vec(),
+                k,
+                b,
+                own_params: own,
+                sji,
+            });
+        }
+    };
     // 1) the angles' sine and cosine
     if !layout.angles.is_empty() {
         let ones = vec![1.0; layout.angles.len()];
         let tr = trig::gtrig(m, s, &layout.angles, &ones, want_jac);
         let xi: Vec<usize> = (0..d).collect();
-        let ti: Vec<usize> = (d..d1).collect();
-        joint.fill_in(&xi, &ti, &tr, false);
+        fill(&mut joint, &xi, (d..d1).collect(), tr, false);
     }
     // 2) the control
     let pi = &layout.policy_inputs;
@@ -116,22 +168,15 @@ pub fn propagate(
         "the policy returned {} controls, the layout has {u}",
         pol.m.len()
     );
-    let ui: Vec<usize> = (d1..d2).collect();
-    joint.fill_in(pi, &ui, &pol, true);
+    let (u_mean, u_cov) = (pol.m.clone(), pol.s.clone());
+    fill(&mut joint, pi, (d1..d2).collect(), pol, true);
     // 3) the model's prediction
     let xu: Vec<usize> = layout.model_inputs.iter().copied().chain(d1..d2).collect();
-    let yi: Vec<usize> = (d2..f).collect();
     let (mxu, sxu) = joint.marginal(&xu);
     let delta = dynamics.moments(&mxu, &sxu, want_jac)?;
-    joint.fill_in(&xu, &yi, &delta, false);
+    fill(&mut joint, &xu, (d2..f).collect(), delta, false);
     // 4) x'_a = x_a + y_a (differences) or y_a: the joint entries that make up x'_a
-    let pick = |a: usize| -> Vec<usize> {
-        if layout.differences.contains(&a) {
-            vec![a, d2 + a]
-        } else {
-            vec![d2 + a]
-        }
-    };
+    let pick = |a: usize| picks(&layout.differences, d2, a);
     let m_next = DVector::from_fn(d, |a, _| pick(a).iter().map(|&x| joint.m[x]).sum());
     let mut s_next = DMatrix::zeros(d, d);
     for a in 0..d {
@@ -145,7 +190,42 @@ pub fn propagate(
     }
     let s_next = (&s_next + s_next.transpose()) * 0.5;
     let s_next = repair_psd(&s_next).into_owned();
-    let jac = joint.jac.as_ref().map(|jj| {
+    let record = want_jac.then(|| StepRecord {
+        d,
+        f,
+        d2,
+        n_params: np,
+        differences: layout.differences.clone(),
+        fills,
+    });
+    let step = Step {
+        m: m_next,
+        s: s_next,
+        u_mean,
+        u_cov,
+        jac: None,
+    };
+    Ok((step, record))
+}
+
+/// The joint entries whose sum is x'_a: x_a and y_a for a difference, y_a alone otherwise.
+fn picks(differences: &[usize], d2: usize, a: usize) -> Vec<usize> {
+    if differences.contains(&a) {
+        vec![a, d2 + a]
+    } else {
+        vec![d2 + a]
+    }
+}
+
+impl StepRecord {
+    /// The step's Jacobians (the chain rule through its fill-ins).
+    pub fn jacobians(&self) -> StepJac {
+        let (d, f) = (self.d, self.f);
+        let mut jj = JointJac::new(f, d, self.n_params);
+        for x in &self.fills {
+            jj.fill_in(f, &x.i, &x.k, &x.b, x.own_params, &x.sji);
+        }
+        let pick = |a: usize| picks(&self.differences, self.d2, a);
         let mrow = |mat: &DMatrix<f64>, a: usize| {
             let mut r = mat.row(0) * 0.0;
             for x in pick(a) {
@@ -190,12 +270,5 @@ pub fn propagate(
         sym_cols(&mut sj.dm_ds, d);
         sym_cols(&mut sj.ds_ds, d);
         sj
-    });
-    Ok(Step {
-        m: m_next,
-        s: s_next,
-        u_mean: pol.m.clone(),
-        u_cov: pol.s.clone(),
-        jac,
-    })
+    }
 }

@@ -9,7 +9,7 @@
 
 use super::layout::Layout;
 use super::models::{CostModel, DynamicsModel, PolicyModel};
-use super::propagate::propagate;
+use super::propagate::{StepJac, StepRecord, propagate, propagate_values};
 use anyhow::Result;
 use pilco_gauss::{DMatrix, DVector};
 
@@ -93,7 +93,7 @@ pub fn value(
     layout: &Layout,
     dynamics: &dyn DynamicsModel,
     policy: &mut dyn PolicyModel,
-    cost: &mut dyn CostModel,
+    cost: &mut (dyn CostModel + Send),
     horizon: usize,
     gamma: f64,
     want_grad: bool,
@@ -114,7 +114,9 @@ fn risk_term(b: f64, v: f64) -> (f64, f64) {
 }
 
 /// Evaluate `J = Σ_{t=1..H} γ^t (E[c(x_t)] + risk · √Var[c(x_t)])` (and dJ/dp when
-/// `want_grad`); `risk = 0` is [`value`].
+/// `want_grad`); `risk = 0` is [`value`]. With the gradient and more than one of rayon's
+/// threads, the chain rule (each step's Jacobians, the cost's, dJ/dp) runs on a second thread
+/// one step behind the moments: the same operations in the same order, so the same bits.
 #[allow(clippy::too_many_arguments)]
 pub fn value_risk(
     p: &[f64],
@@ -123,39 +125,68 @@ pub fn value_risk(
     layout: &Layout,
     dynamics: &dyn DynamicsModel,
     policy: &mut dyn PolicyModel,
-    cost: &mut dyn CostModel,
+    cost: &mut (dyn CostModel + Send),
     horizon: usize,
     gamma: f64,
     risk: f64,
     want_grad: bool,
 ) -> Result<Prediction> {
-    let d = m0.len();
-    let np = p.len();
-    let (mut m, mut s) = (m0.clone(), s0.clone());
-    let mut dmdp = DMatrix::zeros(d, np);
-    let mut dsdp = DMatrix::zeros(d * d, np);
-    let mut grad = vec![0.0; np];
-    let c0 = cost_at(cost, layout, &m, &s, false)?;
-    let mut out = Prediction {
-        j: 0.0,
-        djdp: None,
-        means: vec![m.clone()],
-        covs: vec![s.clone()],
-        cost_mean: vec![c0.mean],
-        cost_var: vec![c0.var],
-        u_mean: Vec::with_capacity(horizon),
-        u_cov: Vec::with_capacity(horizon),
-    };
-    let mut disc = 1.0;
-    for _ in 0..horizon {
-        let step = propagate(&m, &s, layout, dynamics, policy, p, want_grad)?;
-        disc *= gamma;
-        let c = cost_at(cost, layout, &step.m, &step.s, want_grad)?;
-        let (rv, drv) = risk_term(risk, c.var);
-        out.j += disc * (c.mean + rv);
-        if let Some(sj) = &step.jac {
-            let new_dmdp = &sj.dm_dm * &dmdp + &sj.dm_ds * &dsdp + &sj.dm_dp;
-            let new_dsdp = &sj.ds_dm * &dmdp + &sj.ds_ds * &dsdp + &sj.ds_dp;
+    let pipelined = want_grad && rayon::current_num_threads() > 1;
+    value_risk_with(
+        p, m0, s0, layout, dynamics, policy, cost, horizon, gamma, risk, want_grad, pipelined,
+    )
+}
+
+/// The running sums along the prediction: J, dJ/dp and the state's parameter Jacobians.
+struct Chain {
+    risk: f64,
+    gamma: f64,
+    disc: f64,
+    j: f64,
+    grad: Vec<f64>,
+    dmdp: DMatrix<f64>,
+    dsdp: DMatrix<f64>,
+    cost_mean: Vec<f64>,
+    cost_var: Vec<f64>,
+}
+
+impl Chain {
+    fn new(d: usize, np: usize, risk: f64, gamma: f64, c0: &CostAt, horizon: usize) -> Self {
+        let mut cost_mean = Vec::with_capacity(horizon + 1);
+        let mut cost_var = Vec::with_capacity(horizon + 1);
+        cost_mean.push(c0.mean);
+        cost_var.push(c0.var);
+        Chain {
+            risk,
+            gamma,
+            disc: 1.0,
+            j: 0.0,
+            grad: vec![0.0; np],
+            dmdp: DMatrix::zeros(d, np),
+            dsdp: DMatrix::zeros(d * d, np),
+            cost_mean,
+            cost_var,
+        }
+    }
+
+    /// Add step t's discounted cost at x_t ~ N(m, s) and, given the step's Jacobians, its
+    /// share of dJ/dp.
+    fn step(
+        &mut self,
+        cost: &mut dyn CostModel,
+        layout: &Layout,
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        jac: Option<&StepJac>,
+    ) -> Result<()> {
+        self.disc *= self.gamma;
+        let disc = self.disc;
+        let c = cost_at(cost, layout, m, s, jac.is_some())?;
+        let (rv, drv) = risk_term(self.risk, c.var);
+        self.j += disc * (c.mean + rv);
+        if let Some(sj) = jac {
+            let new_dmdp = &sj.dm_dm * &self.dmdp + &sj.dm_ds * &self.dsdp + &sj.dm_dp;
+            let new_dsdp = &sj.ds_dm * &self.dmdp + &sj.ds_ds * &self.dsdp + &sj.ds_dp;
             let (dedm, deds) = c.grad.as_ref().expect("cost Jacobians were asked for");
             let mut g = dedm * &new_dmdp + deds * &new_dsdp;
             if drv != 0.0 {
@@ -163,23 +194,101 @@ pub fn value_risk(
                 g += (dvdm * &new_dmdp + dvds * &new_dsdp) * drv;
             }
             let g = g * disc;
-            for (gi, v) in grad.iter_mut().zip(g.iter()) {
+            for (gi, v) in self.grad.iter_mut().zip(g.iter()) {
                 *gi += v;
             }
-            dmdp = new_dmdp;
-            dsdp = new_dsdp;
+            self.dmdp = new_dmdp;
+            self.dsdp = new_dsdp;
         }
-        out.u_mean.push(step.u_mean);
-        out.u_cov.push(step.u_cov);
-        out.cost_mean.push(c.mean);
-        out.cost_var.push(c.var);
-        m = step.m;
-        s = step.s;
-        out.means.push(m.clone());
-        out.covs.push(s.clone());
+        self.cost_mean.push(c.mean);
+        self.cost_var.push(c.var);
+        Ok(())
     }
-    if want_grad {
-        out.djdp = Some(grad);
+}
+
+/// [`value_risk`] with the chain rule on a second thread (`pipelined`, with the gradient
+/// only) or on this one.
+#[allow(clippy::too_many_arguments)]
+pub fn value_risk_with(
+    p: &[f64],
+    m0: &DVector<f64>,
+    s0: &DMatrix<f64>,
+    layout: &Layout,
+    dynamics: &dyn DynamicsModel,
+    policy: &mut dyn PolicyModel,
+    cost: &mut (dyn CostModel + Send),
+    horizon: usize,
+    gamma: f64,
+    risk: f64,
+    want_grad: bool,
+    pipelined: bool,
+) -> Result<Prediction> {
+    let d = m0.len();
+    let c0 = cost_at(cost, layout, m0, s0, false)?;
+    let mut chain = Chain::new(d, p.len(), risk, gamma, &c0, horizon);
+    let mut means = Vec::with_capacity(horizon + 1);
+    let mut covs = Vec::with_capacity(horizon + 1);
+    let mut u_mean = Vec::with_capacity(horizon);
+    let mut u_cov = Vec::with_capacity(horizon);
+    let (mut m, mut s) = (m0.clone(), s0.clone());
+    means.push(m.clone());
+    covs.push(s.clone());
+    if !pipelined {
+        for _ in 0..horizon {
+            let step = propagate(&m, &s, layout, dynamics, policy, p, want_grad)?;
+            chain.step(cost, layout, &step.m, &step.s, step.jac.as_ref())?;
+            u_mean.push(step.u_mean);
+            u_cov.push(step.u_cov);
+            m = step.m;
+            s = step.s;
+            means.push(m.clone());
+            covs.push(s.clone());
+        }
+    } else {
+        type Message = (StepRecord, DVector<f64>, DMatrix<f64>);
+        let (front, back) = std::thread::scope(|sc| {
+            let (tx, rx) = std::sync::mpsc::channel::<Message>();
+            let worker = sc.spawn(move || -> Result<Chain> {
+                for (record, m, s) in rx {
+                    chain.step(cost, layout, &m, &s, Some(&record.jacobians()))?;
+                }
+                Ok(chain)
+            });
+            let front = (|| -> Result<()> {
+                for _ in 0..horizon {
+                    let (step, record) =
+                        propagate_values(&m, &s, layout, dynamics, policy, p, true)?;
+                    let record = record.expect("a record was asked for");
+                    if tx.send((record, step.m.clone(), step.s.clone())).is_err() {
+                        break; // the chain rule stopped at an error: it is reported below
+                    }
+                    u_mean.push(step.u_mean);
+                    u_cov.push(step.u_cov);
+                    m = step.m;
+                    s = step.s;
+                    means.push(m.clone());
+                    covs.push(s.clone());
+                }
+                Ok(())
+            })();
+            drop(tx);
+            let back = worker
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (front, back)
+        });
+        // the chain rule runs behind the moments: its error comes from an earlier step
+        chain = back?;
+        front?;
     }
-    Ok(out)
+    Ok(Prediction {
+        j: chain.j,
+        djdp: want_grad.then_some(chain.grad),
+        means,
+        covs,
+        cost_mean: chain.cost_mean,
+        cost_var: chain.cost_var,
+        u_mean,
+        u_cov,
+    })
 }
