@@ -7,6 +7,7 @@ pub mod figures;
 pub mod learn;
 mod model_check;
 mod open;
+mod optimise;
 pub mod reference;
 pub mod runfolder;
 mod search;

@@ -5,7 +5,7 @@
 
 use super::config::StudyConfig;
 use super::learn::Study;
-use super::search::{Problem, configure_cost, optimise};
+use super::optimise::{Problem, configure_cost, optimise};
 use crate::plugin::{CostPlugin, PolicyPlugin};
 use crate::task::Task;
 use anyhow::Result;

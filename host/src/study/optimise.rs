@@ -1,0 +1,156 @@
+//! One policy search on given plugin instances: the fixed parts of an episode's searches
+//! ([`Problem`], shared by searches run side by side), L-BFGS on J's analytic gradient
+//! ([`optimise`]) and the cost plugin's configuration for the warm-up or the task
+//! ([`configure_cost`]).
+
+use super::config::{Learning, StudyConfig};
+use super::open::settings;
+use crate::plugin::{CostPlugin, PolicyPlugin};
+use crate::task::Task;
+use anyhow::{Context, Result, anyhow};
+use pilco_core::optim::{LbfgsParams, minimize};
+use pilco_core::predict::{Dynamics, Layout, value_risk};
+use pilco_gauss::{DMatrix, DVector};
+use std::io::{IsTerminal, Write};
+
+/// (Re)configure `cost` for the study `cfg` of `task` (see [`Study::configure_cost`]).
+pub(super) fn configure_cost(
+    cost: &mut CostPlugin,
+    cfg: &StudyConfig,
+    task: &Task,
+    warmup: Option<f64>,
+) -> Result<()> {
+    let mut table = cfg.cost.clone();
+    let factor = match warmup {
+        Some(f) => {
+            table.extend(cfg.learning.warmup_cost.clone());
+            f
+        }
+        None => 1.0,
+    };
+    let what = if warmup.is_some() {
+        "the warm-up cost ([cost] with [learning] warmup-cost over it)"
+    } else {
+        "[cost]"
+    };
+    cost.configure(&task.cost_context(factor), &settings(&table, "cost")?)
+        .with_context(|| format!("configuring the cost from {what}"))?;
+    Ok(())
+}
+
+/// The fixed parts of one episode's policy searches: the model, the start distribution, the
+/// task's layout, the horizon and the search settings (`Sync`: searches on other threads read
+/// it as they are).
+pub(super) struct Problem<'a> {
+    pub index: u32,
+    pub dynamics: &'a Dynamics,
+    pub m0: &'a DVector<f64>,
+    pub s0: &'a DMatrix<f64>,
+    pub layout: &'a Layout,
+    pub horizon: usize,
+    pub learning: &'a Learning,
+    /// Draw the progress bar (a terminal, not quiet, and one search at a time).
+    pub progress: bool,
+}
+
+impl<'a> Problem<'a> {
+    /// Episode `index`'s problem for a study of `task` under `cfg` (a progress bar unless
+    /// `quiet` or not on a terminal).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        index: u32,
+        dynamics: &'a Dynamics,
+        m0: &'a DVector<f64>,
+        s0: &'a DMatrix<f64>,
+        task: &'a Task,
+        horizon: usize,
+        cfg: &'a StudyConfig,
+        quiet: bool,
+    ) -> Self {
+        Problem {
+            index,
+            dynamics,
+            m0,
+            s0,
+            layout: &task.layout,
+            horizon,
+            learning: &cfg.learning,
+            progress: !quiet && std::io::stderr().is_terminal(),
+        }
+    }
+}
+
+/// Minimise J from `start` with at most `budget` evaluations on the given plugin instances;
+/// returns the outcome and J at the start.
+pub(super) fn optimise(
+    pr: &Problem<'_>,
+    policy: &mut PolicyPlugin,
+    cost: &mut CostPlugin,
+    start: &[f64],
+    budget: usize,
+    label: &str,
+    risk: f64,
+) -> Result<(pilco_core::optim::Outcome, f64)> {
+    let (h, gamma, index) = (pr.horizon, pr.learning.gamma, pr.index);
+    let (m0, s0, layout, dynamics) = (pr.m0, pr.s0, pr.layout, pr.dynamics);
+    let mut last_err: Option<anyhow::Error> = None;
+    let prm = LbfgsParams {
+        max_iters: pr.learning.max_iters,
+        max_evals: budget,
+        gtol: 1e-7,
+        ftol: 1e-9,
+        max_step: match pr.learning.max_step {
+            0.0 => f64::INFINITY,
+            m => m,
+        },
+        retry_steepest: pr.learning.retry_steepest,
+        ..Default::default()
+    };
+    let tty = pr.progress;
+    let mut j_start = f64::NAN;
+    // The search runs on one of rayon's threads, so that the kernel's parallel blocks
+    // start there (a join) instead of being handed over from this thread and waited for.
+    let out = rayon::scope(|_| {
+        minimize(
+            |p, g| match value_risk(
+                p, m0, s0, layout, dynamics, policy, cost, h, gamma, risk, true,
+            ) {
+                Ok(pred) => {
+                    if j_start.is_nan() {
+                        j_start = pred.j;
+                    }
+                    g.copy_from_slice(pred.djdp.as_ref().expect("gradient"));
+                    pred.j
+                }
+                Err(e) => {
+                    last_err = Some(e);
+                    f64::NAN
+                }
+            },
+            start,
+            &prm,
+            |it, f| {
+                if tty {
+                    let w = 30;
+                    let done = (it * w / prm.max_iters.max(1)).min(w);
+                    eprint!(
+                        "\r  episode {index:>3}: {label} [{}{}] iteration {it:>3}/{} J = {f:.4}   ",
+                        "#".repeat(done),
+                        " ".repeat(w - done),
+                        prm.max_iters
+                    );
+                    let _ = std::io::stderr().flush();
+                }
+            },
+        )
+    });
+    if tty {
+        eprint!("\r{}\r", " ".repeat(100));
+    }
+    if out.stop == pilco_core::optim::Stop::NonFiniteStart {
+        return Err(last_err
+            .unwrap_or_else(|| anyhow!("the objective is not finite at the start"))
+            .context(format!("optimising the policy for episode {index}")));
+    }
+    Ok((out, j_start))
+}
