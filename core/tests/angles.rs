@@ -6,7 +6,8 @@ use pilco_core::gp::GpConfig;
 use pilco_core::predict::synthetic::{pendulum_dynamics, pendulum_layout, pendulum_policy};
 use pilco_core::predict::value::cost_at;
 use pilco_core::predict::{
-    CostModel, Dynamics, NativeSaturating, propagate, value, value_risk_with,
+    CostModel, Dynamics, NativeRbf, NativeSaturating, PolicyMismatch, PolicyModel, Threads,
+    propagate, value, value_risk_with,
 };
 use pilco_gauss::Moments;
 use pilco_gauss::rng::Rng;
@@ -314,33 +315,94 @@ fn augmented_gaussian_jacobians_match_finite_differences() {
     );
 }
 
-/// The chain rule on a second thread (one step behind the moments) gives the bits of the
-/// serial prediction: J, dJ/dθ (with the variance term) and every predicted moment.
+/// The chain rule on a second thread (one step behind the moments), also with the policy's
+/// Jacobians from a second instance there, gives the bits of the serial prediction: J, dJ/dθ
+/// (with the variance term) and every predicted moment.
 #[test]
 fn the_pipelined_chain_rule_has_the_serial_bits() {
     let dynamics = dynamics();
     let layout = pendulum_layout();
     let (mut pol, p) = pendulum_policy(12, 3);
+    let (mut twin, _) = pendulum_policy(12, 3);
     let (m0, s0) = start();
     let mut c = cost();
-    let [serial, piped] = [false, true].map(|pipelined| {
+    let mut run = |threads: Threads<'_>| {
         value_risk_with(
-            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 0.97, 0.5, true, pipelined,
+            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 0.97, 0.5, true, threads,
         )
         .unwrap()
-    });
+    };
+    let serial = run(Threads::One);
     let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    assert_eq!(serial.j.to_bits(), piped.j.to_bits());
-    assert_eq!(
-        bits(serial.djdp.as_ref().unwrap()),
-        bits(piped.djdp.as_ref().unwrap())
-    );
-    assert_eq!(bits(&serial.cost_var), bits(&piped.cost_var));
-    for (a, b) in serial.covs.iter().zip(&piped.covs) {
-        assert_eq!(bits(a.as_slice()), bits(b.as_slice()));
+    for piped in [run(Threads::Two), run(Threads::TwoWithTwin(&mut twin))] {
+        assert_eq!(serial.j.to_bits(), piped.j.to_bits());
+        assert_eq!(
+            bits(serial.djdp.as_ref().unwrap()),
+            bits(piped.djdp.as_ref().unwrap())
+        );
+        assert_eq!(bits(&serial.cost_var), bits(&piped.cost_var));
+        for (a, b) in serial.covs.iter().zip(&piped.covs) {
+            assert_eq!(bits(a.as_slice()), bits(b.as_slice()));
+        }
+        assert_eq!(piped.u_mean.len(), 15);
     }
     assert_eq!(serial.means.len(), 16);
-    assert_eq!(piped.u_mean.len(), 15);
+}
+
+/// A policy whose control variance moves by one ulp when its Jacobians are asked for.
+struct WobblyPolicy(NativeRbf);
+
+impl PolicyModel for WobblyPolicy {
+    fn n_params(&self) -> usize {
+        self.0.n_params()
+    }
+    fn moments(
+        &mut self,
+        p: &[f64],
+        m: &DVector<f64>,
+        s: &DMatrix<f64>,
+        want_jac: bool,
+    ) -> anyhow::Result<Moments> {
+        let mut out = self.0.moments(p, m, s, want_jac)?;
+        if want_jac {
+            out.s[(0, 0)] = f64::from_bits(out.s[(0, 0)].to_bits() + 1);
+        }
+        Ok(out)
+    }
+}
+
+/// A twin whose values depend on want-jacobians is caught on the second thread: a
+/// [`PolicyMismatch`] naming the entry and both values, not a silently different gradient.
+#[test]
+fn a_twin_whose_values_depend_on_the_jacobians_is_caught() {
+    let dynamics = dynamics();
+    let layout = pendulum_layout();
+    let (mut pol, p) = pendulum_policy(12, 3);
+    let mut twin = WobblyPolicy(pendulum_policy(12, 3).0);
+    let (m0, s0) = start();
+    let mut c = cost();
+    let err = value_risk_with(
+        &p,
+        &m0,
+        &s0,
+        &layout,
+        &dynamics,
+        &mut pol,
+        &mut c,
+        15,
+        0.97,
+        0.0,
+        true,
+        Threads::TwoWithTwin(&mut twin),
+    )
+    .err()
+    .expect("the mismatch");
+    let mismatch = err
+        .downcast_ref::<PolicyMismatch>()
+        .unwrap_or_else(|| panic!("not a PolicyMismatch: {err:#}"));
+    assert_eq!(mismatch.what, "covariance S entry 0");
+    assert_eq!(mismatch.with.to_bits(), mismatch.without.to_bits() + 1);
+    assert!(err.to_string().contains("without its Jacobians"), "{err}");
 }
 
 /// A cost that fails at its `fail_at`-th call.
@@ -376,13 +438,18 @@ fn a_failing_cost_is_reported_from_the_pipelined_chain_rule() {
     let (mut pol, p) = pendulum_policy(12, 3);
     let (m0, s0) = start();
     for pipelined in [false, true] {
+        let threads = if pipelined {
+            Threads::Two
+        } else {
+            Threads::One
+        };
         let mut c = FailingCost {
             inner: cost(),
             calls: 0,
             fail_at: 6,
         };
         let err = value_risk_with(
-            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 1.0, 0.0, true, pipelined,
+            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 1.0, 0.0, true, threads,
         )
         .err()
         .expect("the cost's error");

@@ -84,6 +84,14 @@ fn benches(c: &mut Criterion) {
         b.iter(|| black_box(prepared.moments(&mv, &sm, true).unwrap()))
     });
     g.finish();
+    let mut g = c.benchmark_group("moments_rbf100_values");
+    g.bench_function("plugin", |b| {
+        b.iter(|| black_box(pol.moments(black_box(&p), &m, &s, false).unwrap()))
+    });
+    g.bench_function("native", |b| {
+        b.iter(|| black_box(prepared.moments(&mv, &sm, false).unwrap()))
+    });
+    g.finish();
 
     // Pure boundary cost with ~1000 f64 each way.
     let file = rt.load(&plugin("bench_echo")).unwrap();

@@ -170,6 +170,13 @@ fn the_grids_find_faults_off_the_default_inputs() {
             vec!["at the state", "NaN"],
         ),
         (
+            Role::Policy,
+            "policy",
+            "wobbly-moments",
+            "moments.same-without-jacobians[0]",
+            vec!["is 0e0 without the Jacobians but 1e-9 with them"],
+        ),
+        (
             Role::Cost,
             "cost",
             "above-range-far",

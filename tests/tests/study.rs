@@ -515,6 +515,46 @@ fn warm_up_restarts_also_beat_a_slow_optimum() {
     );
 }
 
+/// A policy whose moments change with want-jacobians (the hostile fixture's `wobbly-moments`:
+/// a control mean of 1e-9 with its Jacobians, 0 without) cannot have its Jacobians computed
+/// beside its moments on a second instance: the host notes it once and computes both in one
+/// call, and the run has the bits of a run on one thread (which never splits the call).
+#[test]
+fn a_policy_whose_moments_depend_on_the_jacobians_runs_as_on_one_thread() {
+    let dir = scratch_dir("wobbly");
+    let cfg = write_config(
+        &dir,
+        "wobbly.toml",
+        "seed = 2\nlearning-episodes = 1\n[policy]\nmode = \"wobbly-moments\"\n[learning]\nmax-evals = 8\n",
+    );
+    let run = |label: &str, env: &[(&str, &str)]| {
+        let out = dir.join(label);
+        let (code, _, err) = run_host_env(
+            &[
+                "run",
+                "--plant",
+                plugin("double_integrator").to_str().unwrap(),
+                "--policy",
+                plugin("hostile").to_str().unwrap(),
+                "--config",
+                cfg.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            env,
+        );
+        assert_eq!(code, 0, "{label}: {err}");
+        (out, err)
+    };
+    let (two, err) = run("two", &[("RAYON_NUM_THREADS", "2")]);
+    let note = "note: policy plugin `hostile`: the policy's mean M entry 0 is 0e0 without its \
+                Jacobians but 1e-9 with them";
+    assert_eq!(err.matches(note).count(), 1, "{err}");
+    let (one, err) = run("one", &[("RAYON_NUM_THREADS", "1")]);
+    assert!(!err.contains("note: policy plugin"), "{err}");
+    assert_eq!(episodes_without_timing(&two), episodes_without_timing(&one));
+}
+
 /// The variance term (`learning.risk`) enters J only once the target has been reached: with
 /// `risk = 1` seed 1's first learning episode (nothing reached before it) is the default's, bit
 /// for bit; its second (the first episode arrived) is searched under the larger J.

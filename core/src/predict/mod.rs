@@ -10,5 +10,5 @@ pub mod value;
 
 pub use layout::{Augmented, Layout};
 pub use models::{CostModel, Dynamics, DynamicsModel, NativeRbf, NativeSaturating, PolicyModel};
-pub use propagate::{Step, StepJac, propagate};
-pub use value::{Prediction, value, value_risk, value_risk_with};
+pub use propagate::{PolicyMismatch, Record, Step, StepJac, propagate};
+pub use value::{Prediction, Threads, value, value_risk, value_risk_with};

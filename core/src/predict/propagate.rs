@@ -71,7 +71,8 @@ pub fn propagate(
     p: &[f64],
     want_jac: bool,
 ) -> Result<Step> {
-    let (mut step, record) = propagate_values(m, s, layout, dynamics, policy, p, want_jac)?;
+    let record = if want_jac { Record::Full } else { Record::None };
+    let (mut step, record) = propagate_values(m, s, layout, dynamics, policy, p, record)?;
     step.jac = record.map(|r| r.jacobians());
     Ok(step)
 }
@@ -96,6 +97,37 @@ pub struct StepRecord {
     n_params: usize,
     differences: Vec<usize>,
     fills: Vec<Fill>,
+    /// With [`Record::PolicyLater`]: the policy's fill-in (its index in `fills`, its values
+    /// without Jacobians) and the input x ~ N(m, s) it was called with.
+    policy_later: Option<(usize, DVector<f64>, DMatrix<f64>)>,
+}
+
+/// What a step's values come with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Record {
+    /// Nothing: values only.
+    None,
+    /// The record of its fill-ins, every block with its Jacobians.
+    Full,
+    /// The record, with the policy's moments taken without their Jacobians: they are added to
+    /// the record later ([`StepRecord::complete_policy`], e.g. by a second instance of the
+    /// policy on the chain rule's thread), so that the policy's Jacobians leave the moments'
+    /// critical path.
+    PolicyLater,
+}
+
+/// A policy's moments depended on whether their Jacobians were asked for: which output and
+/// entry, and the two values. The prediction that met it used the values without Jacobians;
+/// redo it with [`Record::Full`] to keep the serial prediction's bits.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "the policy's {what} is {without:e} without its Jacobians but {with:e} with them (the \
+     moments must not depend on want-jacobians)"
+)]
+pub struct PolicyMismatch {
+    pub what: String,
+    pub without: f64,
+    pub with: f64,
 }
 
 /// One step's values (`jac` None), and with `want_jac` the record its Jacobians are formed
@@ -108,8 +140,9 @@ pub fn propagate_values(
     dynamics: &dyn DynamicsModel,
     policy: &mut dyn PolicyModel,
     p: &[f64],
-    want_jac: bool,
+    record: Record,
 ) -> Result<(Step, Option<StepRecord>)> {
+    let want_jac = record != Record::None;
     let s = &*repair_psd(s);
     let d = m.len();
     ensure!(
@@ -162,13 +195,15 @@ pub fn propagate_values(
     // 2) the control
     let pi = &layout.policy_inputs;
     let (mp, sp) = joint.marginal(pi);
-    let pol = policy.moments(p, &mp, &sp, want_jac)?;
+    let later = record == Record::PolicyLater;
+    let pol = policy.moments(p, &mp, &sp, want_jac && !later)?;
     ensure!(
         pol.m.len() == u,
         "the policy returned {} controls, the layout has {u}",
         pol.m.len()
     );
     let (u_mean, u_cov) = (pol.m.clone(), pol.s.clone());
+    let policy_fill = usize::from(!layout.angles.is_empty()); // after the angles' fill-in
     fill(&mut joint, pi, (d1..d2).collect(), pol, true);
     // 3) the model's prediction
     let xu: Vec<usize> = layout.model_inputs.iter().copied().chain(d1..d2).collect();
@@ -197,6 +232,7 @@ pub fn propagate_values(
         n_params: np,
         differences: layout.differences.clone(),
         fills,
+        policy_later: later.then_some((policy_fill, mp, sp)),
     });
     let step = Step {
         m: m_next,
@@ -218,6 +254,44 @@ fn picks(differences: &[usize], d2: usize, a: usize) -> Vec<usize> {
 }
 
 impl StepRecord {
+    /// With [`Record::PolicyLater`], add the policy's Jacobians to the record: `policy` (the
+    /// same policy, possibly a second instance of it) is called with them at the step's input,
+    /// and its values must be bit for bit those the step used ([`PolicyMismatch`] if not).
+    pub fn complete_policy(&mut self, policy: &mut dyn PolicyModel, p: &[f64]) -> Result<()> {
+        let Some((at, mp, sp)) = self.policy_later.take() else {
+            return Ok(());
+        };
+        let full = policy.moments(p, &mp, &sp, true)?;
+        let used = &mut self.fills[at].b;
+        let pairs = [
+            ("mean M", used.m.as_slice(), full.m.as_slice()),
+            ("covariance S", used.s.as_slice(), full.s.as_slice()),
+            ("C", used.c.as_slice(), full.c.as_slice()),
+        ];
+        for (what, a, b) in pairs {
+            ensure!(
+                a.len() == b.len(),
+                "the policy's {what} has {} entries without its Jacobians but {} with them",
+                a.len(),
+                b.len()
+            );
+            if let Some(k) = (0..a.len()).find(|&k| a[k].to_bits() != b[k].to_bits()) {
+                return Err(PolicyMismatch {
+                    what: format!("{what} entry {k}"),
+                    without: a[k],
+                    with: b[k],
+                }
+                .into());
+            }
+        }
+        ensure!(
+            full.jac.is_some(),
+            "the policy returned no Jacobians although they were asked for"
+        );
+        *used = full;
+        Ok(())
+    }
+
     /// The step's Jacobians (the chain rule through its fill-ins).
     pub fn jacobians(&self) -> StepJac {
         let (d, f) = (self.d, self.f);

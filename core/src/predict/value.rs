@@ -9,7 +9,7 @@
 
 use super::layout::Layout;
 use super::models::{CostModel, DynamicsModel, PolicyModel};
-use super::propagate::{StepJac, StepRecord, propagate, propagate_values};
+use super::propagate::{Record, StepJac, StepRecord, propagate, propagate_values};
 use anyhow::Result;
 use pilco_gauss::{DMatrix, DVector};
 
@@ -131,10 +131,29 @@ pub fn value_risk(
     risk: f64,
     want_grad: bool,
 ) -> Result<Prediction> {
-    let pipelined = want_grad && rayon::current_num_threads() > 1;
+    let threads = if want_grad && rayon::current_num_threads() > 1 {
+        Threads::Two
+    } else {
+        Threads::One
+    };
     value_risk_with(
-        p, m0, s0, layout, dynamics, policy, cost, horizon, gamma, risk, want_grad, pipelined,
+        p, m0, s0, layout, dynamics, policy, cost, horizon, gamma, risk, want_grad, threads,
     )
+}
+
+/// Where [`value_risk_with`] runs the chain rule (with the gradient; without it, everything
+/// runs on the calling thread).
+pub enum Threads<'t> {
+    /// Everything on the calling thread.
+    One,
+    /// Each step's Jacobians, the cost and dJ/dp on a second thread, one step behind the
+    /// moments.
+    Two,
+    /// As [`Threads::Two`], and the policy's Jacobians there as well: the calling thread asks
+    /// the policy for its moments without Jacobians; `twin`, a second instance of the same
+    /// policy, gives them with their Jacobians on the second thread. Its values must equal the
+    /// first's bit for bit ([`super::propagate::PolicyMismatch`] otherwise).
+    TwoWithTwin(&'t mut (dyn PolicyModel + Send)),
 }
 
 /// The running sums along the prediction: J, dJ/dp and the state's parameter Jacobians.
@@ -206,8 +225,8 @@ impl Chain {
     }
 }
 
-/// [`value_risk`] with the chain rule on a second thread (`pipelined`, with the gradient
-/// only) or on this one.
+/// [`value_risk`] with the chain rule on the threads `threads` says (a second one with the
+/// gradient only).
 #[allow(clippy::too_many_arguments)]
 pub fn value_risk_with(
     p: &[f64],
@@ -221,8 +240,18 @@ pub fn value_risk_with(
     gamma: f64,
     risk: f64,
     want_grad: bool,
-    pipelined: bool,
+    threads: Threads<'_>,
 ) -> Result<Prediction> {
+    let (pipelined, mut twin) = match threads {
+        Threads::One => (false, None),
+        Threads::Two => (want_grad, None),
+        Threads::TwoWithTwin(twin) => (want_grad, Some(twin)),
+    };
+    let record = if twin.is_some() {
+        Record::PolicyLater
+    } else {
+        Record::Full
+    };
     let d = m0.len();
     let c0 = cost_at(cost, layout, m0, s0, false)?;
     let mut chain = Chain::new(d, p.len(), risk, gamma, &c0, horizon);
@@ -249,7 +278,10 @@ pub fn value_risk_with(
         let (front, back) = std::thread::scope(|sc| {
             let (tx, rx) = std::sync::mpsc::channel::<Message>();
             let worker = sc.spawn(move || -> Result<Chain> {
-                for (record, m, s) in rx {
+                for (mut record, m, s) in rx {
+                    if let Some(twin) = twin.as_deref_mut() {
+                        record.complete_policy(twin, p)?;
+                    }
                     chain.step(cost, layout, &m, &s, Some(&record.jacobians()))?;
                 }
                 Ok(chain)
@@ -257,7 +289,7 @@ pub fn value_risk_with(
             let front = (|| -> Result<()> {
                 for _ in 0..horizon {
                     let (step, record) =
-                        propagate_values(&m, &s, layout, dynamics, policy, p, true)?;
+                        propagate_values(&m, &s, layout, dynamics, policy, p, record)?;
                     let record = record.expect("a record was asked for");
                     if tx.send((record, step.m.clone(), step.s.clone())).is_err() {
                         break; // the chain rule stopped at an error: it is reported below

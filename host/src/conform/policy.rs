@@ -9,6 +9,29 @@ use pilco_gauss::{DMatrix, Moments, fd};
 use std::cell::RefCell;
 use std::sync::Arc;
 
+/// M, S and C with Jacobians (`with`) and without (`without`) are the same bits: the host
+/// forms a prediction's moments from the call without and takes the Jacobians from a second
+/// instance beside it.
+fn same_values(with: &Moments, without: &Moments) -> Result<String, String> {
+    let (a, b) = (flat(without), flat(with));
+    if a.len() != b.len() {
+        return Err(format!(
+            "(M, S, C) has {} entries without the Jacobians but {} with them",
+            a.len(),
+            b.len()
+        ));
+    }
+    match (0..a.len()).find(|&k| a[k].to_bits() != b[k].to_bits()) {
+        None => Ok("M, S and C are the same bits with and without the Jacobians".into()),
+        Some(k) => Err(format!(
+            "entry {k} of vec([M; S; C]) is {:e} without the Jacobians but {:e} with them: the \
+             moments must not depend on want-jacobians (the host then computes the Jacobians \
+             with the moments, on one thread)",
+            a[k], b[k]
+        )),
+    }
+}
+
 /// vec([M; S; C]) of policy moments.
 fn flat(mo: &Moments) -> Vec<f64> {
     mo.m.iter()
@@ -264,6 +287,12 @@ pub fn suite(
                 mo.m.as_slice(),
                 mo.s.as_slice()
             ))
+        });
+        s.check(&format!("moments.same-without-jacobians[{k}]"), || {
+            let v = p
+                .moments(&params, &g.mean, &g.cov, false)
+                .map_err(|e| e.to_string())?;
+            same_values(&mo, &v)
         });
         s.check(&format!("moments.monte-carlo[{k}]"), || {
             monte_carlo(g, &mo, &pc.numerics, &mut rng, |x| {

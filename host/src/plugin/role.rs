@@ -195,6 +195,16 @@ impl<G: RoleGuest> Plugin<G> {
         Ok(twin)
     }
 
+    /// Count a sibling's calls, their seconds, its traps and the instances it made after
+    /// traps as this plugin's (when the sibling is done).
+    pub fn absorb(&mut self, sibling: Self) {
+        let s = &sibling.slot;
+        self.slot.calls += s.calls;
+        self.slot.call_seconds += s.call_seconds;
+        self.slot.traps += s.traps;
+        self.slot.instances += s.instances.saturating_sub(1);
+    }
+
     pub fn name(&self) -> &str {
         self.slot.name()
     }

@@ -14,6 +14,7 @@ mod search;
 pub mod stabilizer;
 pub mod summary;
 pub mod transfer;
+mod twin;
 mod warmup;
 
 pub use config::StudyConfig;

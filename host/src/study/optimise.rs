@@ -5,11 +5,12 @@
 
 use super::config::{Learning, StudyConfig};
 use super::open::settings;
+use super::twin::Split;
 use crate::plugin::{CostPlugin, PolicyPlugin};
 use crate::task::Task;
 use anyhow::{Context, Result, anyhow};
 use pilco_core::optim::{LbfgsParams, minimize};
-use pilco_core::predict::{Dynamics, Layout, value_risk};
+use pilco_core::predict::{Dynamics, Layout, value_risk_with};
 use pilco_gauss::{DMatrix, DVector};
 use std::io::{IsTerminal, Write};
 
@@ -51,6 +52,11 @@ pub(super) struct Problem<'a> {
     pub learning: &'a Learning,
     /// Draw the progress bar (a terminal, not quiet, and one search at a time).
     pub progress: bool,
+    /// Say nothing on stderr.
+    pub quiet: bool,
+    /// May a search take the policy's Jacobians from a sibling instance on the chain rule's
+    /// thread ([`Split`]; off where searches already run side by side).
+    pub twin: bool,
 }
 
 impl<'a> Problem<'a> {
@@ -76,12 +82,16 @@ impl<'a> Problem<'a> {
             horizon,
             learning: &cfg.learning,
             progress: !quiet && std::io::stderr().is_terminal(),
+            quiet,
+            twin: true,
         }
     }
 }
 
 /// Minimise J from `start` with at most `budget` evaluations on the given plugin instances;
-/// returns the outcome and J at the start.
+/// returns the outcome and J at the start. With more than one of rayon's threads, each
+/// evaluation runs its chain rule on a second thread, and (where it pays, [`Split`]) the
+/// policy's Jacobians there too, from a sibling instance of the policy.
 pub(super) fn optimise(
     pr: &Problem<'_>,
     policy: &mut PolicyPlugin,
@@ -108,13 +118,20 @@ pub(super) fn optimise(
     };
     let tty = pr.progress;
     let mut j_start = f64::NAN;
+    let mut split = Split::new(
+        policy,
+        pr.twin && rayon::current_num_threads() > 1,
+        pr.quiet,
+    );
     // The search runs on one of rayon's threads, so that the kernel's parallel blocks
     // start there (a join) instead of being handed over from this thread and waited for.
     let out = rayon::scope(|_| {
         minimize(
-            |p, g| match value_risk(
-                p, m0, s0, layout, dynamics, policy, cost, h, gamma, risk, true,
-            ) {
+            |p, g| match split.evaluate(p, |p, threads| {
+                value_risk_with(
+                    p, m0, s0, layout, dynamics, policy, cost, h, gamma, risk, true, threads,
+                )
+            }) {
                 Ok(pred) => {
                     if j_start.is_nan() {
                         j_start = pred.j;
@@ -147,6 +164,7 @@ pub(super) fn optimise(
     if tty {
         eprint!("\r{}\r", " ".repeat(100));
     }
+    split.finish(policy);
     if out.stop == pilco_core::optim::Stop::NonFiniteStart {
         return Err(last_err
             .unwrap_or_else(|| anyhow!("the objective is not finite at the start"))

@@ -87,7 +87,6 @@ impl Study {
         let mut resets = 0;
         let mut warmup_factor = None;
         let mut warmup_restarts = 0;
-        let mut twin_seconds = (0.0, 0.0);
         if warmup {
             let w = self.warm_up(index, &start, &dynamics, &m0, &s0)?;
             resets += w.resets;
@@ -95,7 +94,6 @@ impl Study {
             start = w.x;
             warmup_factor = Some(w.factor);
             warmup_restarts = w.restarts;
-            twin_seconds = w.twin_seconds;
         }
         let (out, j0) = match &kept {
             Some(k) => (unmoved(&k.params), k.j_last),
@@ -115,8 +113,8 @@ impl Study {
         }
         let opt_seconds = t_opt.elapsed().as_secs_f64();
         let (policy_call_seconds, cost_call_seconds) = (
-            self.policy.call_stats().1 - pol0 + twin_seconds.0,
-            self.cost.call_stats().1 - cost0 + twin_seconds.1,
+            self.policy.call_stats().1 - pol0,
+            self.cost.call_stats().1 - cost0,
         );
         let pred = value_risk(
             &out.x,

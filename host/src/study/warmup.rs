@@ -29,9 +29,6 @@ pub(super) struct WarmUp {
     pub restarts: usize,
     /// L-BFGS memory resets over all its searches.
     pub resets: usize,
-    /// Seconds inside the calls of the sibling policy and cost instances (searches run side
-    /// by side), to add to the study's own instances' figures.
-    pub twin_seconds: (f64, f64),
 }
 
 impl Study {
@@ -69,14 +66,12 @@ impl Study {
             Ok(study.policy.init_params(seed)?)
         };
         let mut found: Vec<Candidate> = Vec::new();
-        let mut twin_seconds = (0.0, 0.0);
         if always && restarts > 0 && rayon::current_num_threads() > 1 {
             let starts = (0..=restarts)
                 .map(|r| from(self, r))
                 .collect::<Result<Vec<_>>>()?;
             let (mut policy2, mut cost2) = (self.policy.sibling()?, self.cost.sibling()?);
-            let (p0, c0) = (policy2.call_stats().1, cost2.call_stats().1);
-            let pr = Problem::new(
+            let mut pr = Problem::new(
                 index,
                 dynamics,
                 m0,
@@ -86,6 +81,8 @@ impl Study {
                 &self.cfg,
                 true,
             );
+            pr.twin = false; // both cores are busy with the searches
+            let pr = pr;
             let (cfg, task) = (&self.cfg, &self.task);
             let next = AtomicUsize::new(0);
             let slots: Vec<Mutex<Option<Result<Candidate>>>> =
@@ -109,7 +106,9 @@ impl Study {
                         .expect("every search ran")?,
                 );
             }
-            twin_seconds = (policy2.call_stats().1 - p0, cost2.call_stats().1 - c0);
+            // the siblings' calls count as the study's plugins' calls
+            self.policy.absorb(policy2);
+            self.cost.absorb(cost2);
         } else {
             for restart in 0..=restarts {
                 let x = from(self, restart)?;
@@ -154,7 +153,6 @@ impl Study {
             factor: c.factor,
             restarts: best,
             resets,
-            twin_seconds,
         })
     }
 }
