@@ -9,10 +9,11 @@
 //! rayon's threads with per-thread column accumulators.
 
 // The fused pass on x86-64 (AVX-512, AVX2 or plain arrays, picked at run time); the separate
-// loops elsewhere (the plugins' wasm SIMD). Both give the same bits.
-#[cfg(not(target_arch = "x86_64"))]
+// loops elsewhere (the plugins' wasm SIMD) and with the `two-lanes` feature. All give the same
+// bits.
+#[cfg(any(not(target_arch = "x86_64"), feature = "two-lanes"))]
 use crate::kernel_loops::block;
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(target_arch = "x86_64", not(feature = "two-lanes")))]
 use crate::kernel_pass::block;
 use nalgebra::{DMatrix, DVector};
 
