@@ -94,7 +94,10 @@ pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
 /// Rows `rows` of the pair into `acc`: per row, the exponents of the visited columns are built
 /// in a buffer, exponentiated, weighted, and reduced, each step a simple loop over contiguous
 /// data that the compiler vectorises.
-#[cfg_attr(all(target_arch = "x86_64", not(feature = "two-lanes")), allow(dead_code))]
+#[cfg_attr(
+    all(target_arch = "x86_64", not(feature = "two-lanes")),
+    allow(dead_code)
+)]
 pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &mut Acc) {
     let n = inp.alpha.len();
     let d = inp.u.ncols();

@@ -1,6 +1,7 @@
 //! PILCO's long-term prediction and policy objective: one contract (block moments with
 //! Jacobians) chained by a propagate step over the horizon.
 
+mod chain;
 pub mod joint;
 pub mod layout;
 pub mod models;

@@ -7,9 +7,10 @@
 //! functions' `b`): `J = Σ γ^t (E[c(x_t)] + b √Var[c(x_t)])`, b > 0 averse to uncertain
 //! predictions, b < 0 seeking them.
 
+use super::chain::{Chain, Trajectory};
 use super::layout::Layout;
 use super::models::{CostModel, DynamicsModel, PolicyModel};
-use super::propagate::{Record, StepJac, StepRecord, propagate, propagate_values};
+use super::propagate::{Record, StepRecord, propagate, propagate_values};
 use anyhow::Result;
 use pilco_gauss::{DMatrix, DVector};
 
@@ -103,16 +104,6 @@ pub fn value(
     )
 }
 
-/// The variance term `b √v` of one step and its derivative with respect to v (0 where v <= 0:
-/// a numerically negative variance counts as none).
-fn risk_term(b: f64, v: f64) -> (f64, f64) {
-    if b == 0.0 || v <= 0.0 {
-        return (0.0, 0.0);
-    }
-    let r = v.sqrt();
-    (b * r, b / (2.0 * r))
-}
-
 /// Evaluate `J = Σ_{t=1..H} γ^t (E[c(x_t)] + risk · √Var[c(x_t)])` (and dJ/dp when
 /// `want_grad`); `risk = 0` is [`value`]. With the gradient and more than one of rayon's
 /// threads, the chain rule (each step's Jacobians, the cost's, dJ/dp) runs on a second thread
@@ -156,75 +147,6 @@ pub enum Threads<'t> {
     TwoWithTwin(&'t mut (dyn PolicyModel + Send)),
 }
 
-/// The running sums along the prediction: J, dJ/dp and the state's parameter Jacobians.
-struct Chain {
-    risk: f64,
-    gamma: f64,
-    disc: f64,
-    j: f64,
-    grad: Vec<f64>,
-    dmdp: DMatrix<f64>,
-    dsdp: DMatrix<f64>,
-    cost_mean: Vec<f64>,
-    cost_var: Vec<f64>,
-}
-
-impl Chain {
-    fn new(d: usize, np: usize, risk: f64, gamma: f64, c0: &CostAt, horizon: usize) -> Self {
-        let mut cost_mean = Vec::with_capacity(horizon + 1);
-        let mut cost_var = Vec::with_capacity(horizon + 1);
-        cost_mean.push(c0.mean);
-        cost_var.push(c0.var);
-        Chain {
-            risk,
-            gamma,
-            disc: 1.0,
-            j: 0.0,
-            grad: vec![0.0; np],
-            dmdp: DMatrix::zeros(d, np),
-            dsdp: DMatrix::zeros(d * d, np),
-            cost_mean,
-            cost_var,
-        }
-    }
-
-    /// Add step t's discounted cost at x_t ~ N(m, s) and, given the step's Jacobians, its
-    /// share of dJ/dp.
-    fn step(
-        &mut self,
-        cost: &mut dyn CostModel,
-        layout: &Layout,
-        m: &DVector<f64>,
-        s: &DMatrix<f64>,
-        jac: Option<&StepJac>,
-    ) -> Result<()> {
-        self.disc *= self.gamma;
-        let disc = self.disc;
-        let c = cost_at(cost, layout, m, s, jac.is_some())?;
-        let (rv, drv) = risk_term(self.risk, c.var);
-        self.j += disc * (c.mean + rv);
-        if let Some(sj) = jac {
-            let new_dmdp = &sj.dm_dm * &self.dmdp + &sj.dm_ds * &self.dsdp + &sj.dm_dp;
-            let new_dsdp = &sj.ds_dm * &self.dmdp + &sj.ds_ds * &self.dsdp + &sj.ds_dp;
-            let (dedm, deds) = c.grad.as_ref().expect("cost Jacobians were asked for");
-            let mut g = dedm * &new_dmdp + deds * &new_dsdp;
-            if drv != 0.0 {
-                let (dvdm, dvds) = c.var_grad.as_ref().expect("cost Jacobians were asked for");
-                g += (dvdm * &new_dmdp + dvds * &new_dsdp) * drv;
-            }
-            let g = g * disc;
-            for (gi, v) in self.grad.iter_mut().zip(g.iter()) {
-                *gi += v;
-            }
-            self.dmdp = new_dmdp;
-            self.dsdp = new_dsdp;
-        }
-        self.cost_mean.push(c.mean);
-        self.cost_var.push(c.var);
-        Ok(())
-    }
-}
-
 /// [`value_risk`] with the chain rule on the threads `threads` says (a second one with the
 /// gradient only).
 #[allow(clippy::too_many_arguments)]
@@ -255,23 +177,13 @@ pub fn value_risk_with(
     let d = m0.len();
     let c0 = cost_at(cost, layout, m0, s0, false)?;
     let mut chain = Chain::new(d, p.len(), risk, gamma, &c0, horizon);
-    let mut means = Vec::with_capacity(horizon + 1);
-    let mut covs = Vec::with_capacity(horizon + 1);
-    let mut u_mean = Vec::with_capacity(horizon);
-    let mut u_cov = Vec::with_capacity(horizon);
-    let (mut m, mut s) = (m0.clone(), s0.clone());
-    means.push(m.clone());
-    covs.push(s.clone());
+    let mut tr = Trajectory::new(m0, s0, horizon);
     if !pipelined {
         for _ in 0..horizon {
-            let step = propagate(&m, &s, layout, dynamics, policy, p, want_grad)?;
+            let (m, s) = tr.state();
+            let step = propagate(m, s, layout, dynamics, policy, p, want_grad)?;
             chain.step(cost, layout, &step.m, &step.s, step.jac.as_ref())?;
-            u_mean.push(step.u_mean);
-            u_cov.push(step.u_cov);
-            m = step.m;
-            s = step.s;
-            means.push(m.clone());
-            covs.push(s.clone());
+            tr.push(step);
         }
     } else {
         type Message = (StepRecord, DVector<f64>, DMatrix<f64>);
@@ -288,18 +200,14 @@ pub fn value_risk_with(
             });
             let front = (|| -> Result<()> {
                 for _ in 0..horizon {
+                    let (m, s) = tr.state();
                     let (step, record) =
-                        propagate_values(&m, &s, layout, dynamics, policy, p, record)?;
+                        propagate_values(m, s, layout, dynamics, policy, p, record)?;
                     let record = record.expect("a record was asked for");
                     if tx.send((record, step.m.clone(), step.s.clone())).is_err() {
                         break; // the chain rule stopped at an error: it is reported below
                     }
-                    u_mean.push(step.u_mean);
-                    u_cov.push(step.u_cov);
-                    m = step.m;
-                    s = step.s;
-                    means.push(m.clone());
-                    covs.push(s.clone());
+                    tr.push(step);
                 }
                 Ok(())
             })();
@@ -316,11 +224,11 @@ pub fn value_risk_with(
     Ok(Prediction {
         j: chain.j,
         djdp: want_grad.then_some(chain.grad),
-        means,
-        covs,
+        means: tr.means,
+        covs: tr.covs,
         cost_mean: chain.cost_mean,
         cost_var: chain.cost_var,
-        u_mean,
-        u_cov,
+        u_mean: tr.u_mean,
+        u_cov: tr.u_cov,
     })
 }
