@@ -316,7 +316,8 @@ fn augmented_gaussian_jacobians_match_finite_differences() {
 }
 
 /// The chain rule on a second thread (one step behind the moments), also with the policy's
-/// Jacobians from a second instance there, gives the bits of the serial prediction: J, dJ/dθ
+/// Jacobians from a second instance there (or those alone), gives the bits of the serial
+/// prediction: J, dJ/dθ
 /// (with the variance term) and every predicted moment.
 #[test]
 fn the_pipelined_chain_rule_has_the_serial_bits() {
@@ -324,6 +325,7 @@ fn the_pipelined_chain_rule_has_the_serial_bits() {
     let layout = pendulum_layout();
     let (mut pol, p) = pendulum_policy(12, 3);
     let (mut twin, _) = pendulum_policy(12, 3);
+    let (mut twin2, _) = pendulum_policy(12, 3);
     let (m0, s0) = start();
     let mut c = cost();
     let mut run = |threads: Threads<'_>| {
@@ -334,7 +336,12 @@ fn the_pipelined_chain_rule_has_the_serial_bits() {
     };
     let serial = run(Threads::One);
     let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    for piped in [run(Threads::Two), run(Threads::TwoWithTwin(&mut twin))] {
+    let runs = [
+        run(Threads::Two),
+        run(Threads::TwoWithTwin(&mut twin)),
+        run(Threads::TwinServes(&mut twin2)),
+    ];
+    for piped in runs {
         assert_eq!(serial.j.to_bits(), piped.j.to_bits());
         assert_eq!(
             bits(serial.djdp.as_ref().unwrap()),
@@ -379,30 +386,25 @@ fn a_twin_whose_values_depend_on_the_jacobians_is_caught() {
     let layout = pendulum_layout();
     let (mut pol, p) = pendulum_policy(12, 3);
     let mut twin = WobblyPolicy(pendulum_policy(12, 3).0);
+    let mut twin2 = WobblyPolicy(pendulum_policy(12, 3).0);
     let (m0, s0) = start();
     let mut c = cost();
-    let err = value_risk_with(
-        &p,
-        &m0,
-        &s0,
-        &layout,
-        &dynamics,
-        &mut pol,
-        &mut c,
-        15,
-        0.97,
-        0.0,
-        true,
+    for threads in [
         Threads::TwoWithTwin(&mut twin),
-    )
-    .err()
-    .expect("the mismatch");
-    let mismatch = err
-        .downcast_ref::<PolicyMismatch>()
-        .unwrap_or_else(|| panic!("not a PolicyMismatch: {err:#}"));
-    assert_eq!(mismatch.what, "covariance S entry 0");
-    assert_eq!(mismatch.with.to_bits(), mismatch.without.to_bits() + 1);
-    assert!(err.to_string().contains("without its Jacobians"), "{err}");
+        Threads::TwinServes(&mut twin2),
+    ] {
+        let err = value_risk_with(
+            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 0.97, 0.0, true, threads,
+        )
+        .err()
+        .expect("the mismatch");
+        let mismatch = err
+            .downcast_ref::<PolicyMismatch>()
+            .unwrap_or_else(|| panic!("not a PolicyMismatch: {err:#}"));
+        assert_eq!(mismatch.what, "covariance S entry 0");
+        assert_eq!(mismatch.with.to_bits(), mismatch.without.to_bits() + 1);
+        assert!(err.to_string().contains("without its Jacobians"), "{err}");
+    }
 }
 
 /// A cost that fails at its `fail_at`-th call.
@@ -429,7 +431,8 @@ impl CostModel for FailingCost {
     }
 }
 
-/// A cost that fails on the chain rule's thread is reported as it is serially, and the
+/// A cost that fails on the chain rule's thread (or one step behind on the moments' thread,
+/// with the policy's Jacobians served from a twin) is reported as it is serially, and the
 /// prediction stops.
 #[test]
 fn a_failing_cost_is_reported_from_the_pipelined_chain_rule() {
@@ -437,11 +440,12 @@ fn a_failing_cost_is_reported_from_the_pipelined_chain_rule() {
     let layout = pendulum_layout();
     let (mut pol, p) = pendulum_policy(12, 3);
     let (m0, s0) = start();
-    for pipelined in [false, true] {
-        let threads = if pipelined {
-            Threads::Two
-        } else {
-            Threads::One
+    let (mut twin, _) = pendulum_policy(12, 3);
+    for mode in 0..3 {
+        let threads = match mode {
+            0 => Threads::One,
+            1 => Threads::Two,
+            _ => Threads::TwinServes(&mut twin),
         };
         let mut c = FailingCost {
             inner: cost(),
@@ -455,8 +459,8 @@ fn a_failing_cost_is_reported_from_the_pipelined_chain_rule() {
         .expect("the cost's error");
         assert!(
             err.to_string().contains("fails at call 6"),
-            "pipelined {pipelined}: {err:#}"
+            "mode {mode}: {err:#}"
         );
-        assert_eq!(c.calls, 6, "pipelined {pipelined}: the prediction went on");
+        assert_eq!(c.calls, 6, "mode {mode}: the prediction went on");
     }
 }

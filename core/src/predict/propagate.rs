@@ -258,10 +258,19 @@ impl StepRecord {
     /// same policy, possibly a second instance of it) is called with them at the step's input,
     /// and its values must be bit for bit those the step used ([`PolicyMismatch`] if not).
     pub fn complete_policy(&mut self, policy: &mut dyn PolicyModel, p: &[f64]) -> Result<()> {
-        let Some((at, mp, sp)) = self.policy_later.take() else {
+        let Some((_, mp, sp)) = &self.policy_later else {
             return Ok(());
         };
-        let full = policy.moments(p, &mp, &sp, true)?;
+        let full = policy.moments(p, mp, sp, true)?;
+        self.complete_policy_with(full)
+    }
+
+    /// [`StepRecord::complete_policy`] with the policy's moments with Jacobians at the step's
+    /// input already at hand (e.g. from another thread).
+    pub fn complete_policy_with(&mut self, full: Moments) -> Result<()> {
+        let Some((at, _, _)) = self.policy_later.take() else {
+            return Ok(());
+        };
         let used = &mut self.fills[at].b;
         let pairs = [
             ("mean M", used.m.as_slice(), full.m.as_slice()),

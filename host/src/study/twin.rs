@@ -1,11 +1,13 @@
 //! The policy's Jacobians beside its moments: a policy search may ask the policy plugin for
 //! each step's moments without Jacobians on the prediction's thread and take the Jacobians from
-//! a sibling instance on the chain rule's thread ([`Threads::TwoWithTwin`]) — the policy's
-//! Jacobian work leaves the critical path, at the price of computing its values twice. Whether
-//! that pays depends on how busy the chain rule's thread already is (small models: it is the
-//! slower one), so [`Split`] times the search's first evaluations both ways and keeps the
-//! faster. The bits are the same either way (the sibling's values are checked against the
-//! policy's), so the choice changes only the wall time.
+//! a sibling instance on the second thread — with the chain rule there too
+//! ([`Threads::TwoWithTwin`]) or with the chain rule back on the prediction's thread
+//! ([`Threads::TwinServes`]) — so that the policy's Jacobian work leaves the critical path, at
+//! the price of computing its values twice. Which of these and the plain pipeline
+//! ([`Threads::Two`]) is fastest depends on the model's size against the policy's, so [`Split`]
+//! times the search's first evaluations each way and keeps the fastest. The bits are the same
+//! every way (the sibling's values are checked against the policy's), so the choice changes
+//! only the wall time.
 
 use crate::plugin::PolicyPlugin;
 use anyhow::Result;
@@ -13,8 +15,10 @@ use pilco_core::predict::{PolicyMismatch, Threads};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// Evaluations timed at a search's start, alternately with and without the twin.
-const TRIALS: usize = 4;
+/// The ways an evaluation can run, in the order they are tried.
+const WAYS: usize = 3;
+/// Evaluations timed at a search's start: each way twice, in turn.
+const TRIALS: usize = 2 * WAYS;
 
 /// Where one search takes its policy's Jacobians from.
 pub(super) struct Split {
@@ -22,8 +26,9 @@ pub(super) struct Split {
     twin: Option<PolicyPlugin>,
     /// The plugin's values depend on want-jacobians: no twin for the rest of the search.
     broken: bool,
-    /// The fastest evaluation seen with the twin (0) and without (1), seconds.
-    best: [f64; 2],
+    /// The fastest evaluation seen each way (0: twin and chain rule on the second thread, 1:
+    /// no twin, 2: the twin alone there), seconds.
+    best: [f64; WAYS],
     /// Evaluations timed so far (at most [`TRIALS`]).
     trials: usize,
     /// The policy's name, for the note on a mismatch.
@@ -38,21 +43,22 @@ impl Split {
         Split {
             twin: if wanted { policy.sibling().ok() } else { None },
             broken: false,
-            best: [f64::INFINITY; 2],
+            best: [f64::INFINITY; WAYS],
             trials: 0,
             name: policy.name().to_string(),
             quiet,
         }
     }
 
-    /// Whether the next evaluation uses the twin.
-    fn with_twin(&self) -> bool {
+    /// The way of the next evaluation (see `best`).
+    fn way(&self) -> usize {
         if self.twin.is_none() || self.broken {
-            false
+            1
         } else if self.trials < TRIALS {
-            self.trials.is_multiple_of(2)
+            self.trials % WAYS
         } else {
-            self.best[0] <= self.best[1]
+            // the first of the fastest
+            (0..WAYS).fold(0, |b, k| if self.best[k] < self.best[b] { k } else { b })
         }
     }
 
@@ -64,11 +70,12 @@ impl Split {
         p: &[f64],
         mut value: impl FnMut(&[f64], Threads<'_>) -> Result<R>,
     ) -> Result<R> {
-        let with = self.with_twin();
+        let way = self.way();
         let t0 = Instant::now();
-        let out = match self.twin.as_mut().filter(|_| with) {
-            Some(twin) => value(p, Threads::TwoWithTwin(twin)),
-            None => value(p, Threads::Two),
+        let out = match (self.twin.as_mut(), way) {
+            (Some(twin), 0) => value(p, Threads::TwoWithTwin(twin)),
+            (Some(twin), 2) => value(p, Threads::TwinServes(twin)),
+            _ => value(p, Threads::Two),
         };
         if let Err(e) = &out
             && let Some(mismatch) = e.downcast_ref::<PolicyMismatch>()
@@ -86,8 +93,7 @@ impl Split {
             return value(p, Threads::Two);
         }
         if self.trials < TRIALS && out.is_ok() && self.twin.is_some() && !self.broken {
-            let k = usize::from(!with);
-            self.best[k] = self.best[k].min(t0.elapsed().as_secs_f64());
+            self.best[way] = self.best[way].min(t0.elapsed().as_secs_f64());
             self.trials += 1;
         }
         out
