@@ -396,8 +396,7 @@ fn a_twin_whose_values_depend_on_the_jacobians_is_caught() {
         let err = value_risk_with(
             &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 0.97, 0.0, true, threads,
         )
-        .err()
-        .expect("the mismatch");
+        .expect_err("the mismatch");
         let mismatch = err
             .downcast_ref::<PolicyMismatch>()
             .unwrap_or_else(|| panic!("not a PolicyMismatch: {err:#}"));
@@ -455,8 +454,7 @@ fn a_failing_cost_is_reported_from_the_pipelined_chain_rule() {
         let err = value_risk_with(
             &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 1.0, 0.0, true, threads,
         )
-        .err()
-        .expect("the cost's error");
+        .expect_err("the cost's error");
         assert!(
             err.to_string().contains("fails at call 6"),
             "mode {mode}: {err:#}"
