@@ -10,6 +10,8 @@
 //! a second table does the same for 600 random transitions of the (nonlinear) pendulum, inputs
 //! (θ', sin θ, cos θ, u), noise sd 0.01, split 480 / 120 at random. Predictions are at the test
 //! inputs themselves (zero input covariance) with the model's uncertainty plus the noise sn².
+//! With `FITC_EXPORT=FILE` the pendulum's transitions are also written to FILE as JSON
+//! (`inputs`, `targets`: rows), for `tools/octave/fitc_side_by_side.m`.
 
 use pilco_core::gp::{GpConfig, fit};
 use pilco_core::predict::synthetic::{pendulum_transitions, policy};
@@ -124,6 +126,19 @@ fn main() {
         );
     }
     let (x, y) = pendulum_transitions(600, 21, 0.01);
+    if let Some(file) = std::env::var_os("FITC_EXPORT") {
+        let rows = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
+            (0..m.nrows())
+                .map(|i| m.row(i).iter().copied().collect())
+                .collect()
+        };
+        let json = serde_json::json!({
+            "source": "pendulum_transitions(600, 21, 0.01) of core/benches/fitc_accuracy.rs",
+            "inputs": rows(&x),
+            "targets": rows(&y),
+        });
+        std::fs::write(&file, json.to_string()).expect("writing FITC_EXPORT");
+    }
     println!();
     println!("pendulum: train on 480 random transitions, test on 120 others");
     println!("| model | NLPD Δθ' | NLPD Δθ | RMSE Δθ' | RMSE Δθ | variance ≤ 0 |");
