@@ -36,7 +36,9 @@ pub trait Policy: Default + Clone + 'static {
     fn act(&self, params: &[f64], state: &[f64]) -> Result<Vec<f64>, PluginError>;
 
     /// Control moments for x ~ N(m, s) (E = U outputs), with Jacobians w.r.t. m, s and p when
-    /// `want_jacobians`.
+    /// `want_jacobians`. M, S and C must be the same bits either way: the host takes a
+    /// prediction's moments from a call without Jacobians and the Jacobians from a second
+    /// instance (`pilco-host check` tests it: `moments.same-without-jacobians`).
     fn moments(
         &self,
         params: &[f64],
