@@ -6,6 +6,7 @@ pub mod joint;
 pub mod layout;
 pub mod models;
 pub mod propagate;
+mod served;
 pub mod synthetic;
 pub mod value;
 

@@ -11,11 +11,12 @@ use super::chain::{Chain, Trajectory};
 use super::layout::Layout;
 use super::models::{CostModel, DynamicsModel, PolicyModel};
 use super::propagate::{Record, StepRecord, propagate, propagate_values};
+use super::served::served;
 use anyhow::Result;
-use pilco_gauss::{DMatrix, DVector, Moments};
+use pilco_gauss::{DMatrix, DVector};
 
 /// A step's record and moments, on their way to the chain rule.
-type Message = (StepRecord, DVector<f64>, DMatrix<f64>);
+pub(super) type Message = (StepRecord, DVector<f64>, DMatrix<f64>);
 
 /// The expected cost of x ~ N(m, s), its variance, dE/dm (1 x D), dE/ds (1 x D²), and
 /// dVar/dm, dVar/ds (same shapes).
@@ -172,69 +173,71 @@ pub fn value_risk_with(
     want_grad: bool,
     threads: Threads<'_>,
 ) -> Result<Prediction> {
-    let (pipelined, mut twin) = match threads {
-        Threads::One => (false, None),
-        Threads::Two => (want_grad, None),
-        Threads::TwoWithTwin(twin) => (want_grad, Some(twin)),
+    let c0 = cost_at(cost, layout, m0, s0, false)?;
+    let mut chain = Chain::new(m0.len(), p.len(), risk, gamma, &c0, horizon);
+    let mut tr = Trajectory::new(m0, s0, horizon);
+    let mut twin = match threads {
         Threads::TwinServes(twin) if want_grad => {
-            return served(
-                p, m0, s0, layout, dynamics, policy, cost, horizon, gamma, risk, twin,
-            );
+            served(
+                &mut chain, &mut tr, p, layout, dynamics, policy, cost, horizon, twin,
+            )?;
+            return Ok(prediction(chain, tr, true));
         }
-        Threads::TwinServes(_) => (false, None),
+        Threads::TwoWithTwin(twin) if want_grad => Some(twin),
+        Threads::Two if want_grad => None,
+        _ => {
+            for _ in 0..horizon {
+                let (m, s) = tr.state();
+                let step = propagate(m, s, layout, dynamics, policy, p, want_grad)?;
+                chain.step(cost, layout, &step.m, &step.s, step.jac.as_ref())?;
+                tr.push(step);
+            }
+            return Ok(prediction(chain, tr, want_grad));
+        }
     };
     let record = if twin.is_some() {
         Record::PolicyLater
     } else {
         Record::Full
     };
-    let d = m0.len();
-    let c0 = cost_at(cost, layout, m0, s0, false)?;
-    let mut chain = Chain::new(d, p.len(), risk, gamma, &c0, horizon);
-    let mut tr = Trajectory::new(m0, s0, horizon);
-    if !pipelined {
-        for _ in 0..horizon {
-            let (m, s) = tr.state();
-            let step = propagate(m, s, layout, dynamics, policy, p, want_grad)?;
-            chain.step(cost, layout, &step.m, &step.s, step.jac.as_ref())?;
-            tr.push(step);
-        }
-    } else {
-        let (front, back) = std::thread::scope(|sc| {
-            let (tx, rx) = std::sync::mpsc::channel::<Message>();
-            let worker = sc.spawn(move || -> Result<Chain> {
-                for (mut record, m, s) in rx {
-                    if let Some(twin) = twin.as_deref_mut() {
-                        record.complete_policy(twin, p)?;
-                    }
-                    chain.step(cost, layout, &m, &s, Some(&record.jacobians()))?;
+    let (front, back) = std::thread::scope(|sc| {
+        let (tx, rx) = std::sync::mpsc::channel::<Message>();
+        let worker = sc.spawn(move || -> Result<Chain> {
+            for (mut record, m, s) in rx {
+                if let Some(twin) = twin.as_deref_mut() {
+                    record.complete_policy(twin, p)?;
                 }
-                Ok(chain)
-            });
-            let front = (|| -> Result<()> {
-                for _ in 0..horizon {
-                    let (m, s) = tr.state();
-                    let (step, record) =
-                        propagate_values(m, s, layout, dynamics, policy, p, record)?;
-                    let record = record.expect("a record was asked for");
-                    if tx.send((record, step.m.clone(), step.s.clone())).is_err() {
-                        break; // the chain rule stopped at an error: it is reported below
-                    }
-                    tr.push(step);
-                }
-                Ok(())
-            })();
-            drop(tx);
-            let back = worker
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            (front, back)
+                chain.step(cost, layout, &m, &s, Some(&record.jacobians()))?;
+            }
+            Ok(chain)
         });
-        // the chain rule runs behind the moments: its error comes from an earlier step
-        chain = back?;
-        front?;
-    }
-    Ok(Prediction {
+        let front = (|| -> Result<()> {
+            for _ in 0..horizon {
+                let (m, s) = tr.state();
+                let (step, record) = propagate_values(m, s, layout, dynamics, policy, p, record)?;
+                let record = record.expect("a record was asked for");
+                if tx.send((record, step.m.clone(), step.s.clone())).is_err() {
+                    break; // the chain rule stopped at an error: it is reported below
+                }
+                tr.push(step);
+            }
+            Ok(())
+        })();
+        drop(tx);
+        let back = worker
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (front, back)
+    });
+    // the chain rule runs behind the moments: its error comes from an earlier step
+    chain = back?;
+    front?;
+    Ok(prediction(chain, tr, true))
+}
+
+/// The prediction from its finished parts (dJ/dp with `want_grad`).
+fn prediction(chain: Chain, tr: Trajectory, want_grad: bool) -> Prediction {
+    Prediction {
         j: chain.j,
         djdp: want_grad.then_some(chain.grad),
         means: tr.means,
@@ -243,107 +246,5 @@ pub fn value_risk_with(
         cost_var: chain.cost_var,
         u_mean: tr.u_mean,
         u_cov: tr.u_cov,
-    })
-}
-
-/// The policy as the moments' thread sees it while a twin serves the Jacobians: each call
-/// without Jacobians first hands its input to the twin's thread.
-struct Announcing<'a, 'b> {
-    inner: &'a mut (dyn PolicyModel + 'b),
-    tx: std::sync::mpsc::Sender<(DVector<f64>, DMatrix<f64>)>,
-}
-
-impl PolicyModel for Announcing<'_, '_> {
-    fn n_params(&self) -> usize {
-        self.inner.n_params()
     }
-    fn moments(
-        &mut self,
-        p: &[f64],
-        m: &DVector<f64>,
-        s: &DMatrix<f64>,
-        want_jac: bool,
-    ) -> Result<Moments> {
-        if !want_jac {
-            // the twin's thread ends on an error of its own, reported by its answer
-            let _ = self.tx.send((m.clone(), s.clone()));
-        }
-        self.inner.moments(p, m, s, want_jac)
-    }
-}
-
-/// [`value_risk_with`] with [`Threads::TwinServes`] and the gradient: the twin gives each
-/// step's policy moments with Jacobians on a second thread while this one forms the step's
-/// moments; the chain rule of step t runs here after the moments of step t + 1.
-#[allow(clippy::too_many_arguments)]
-fn served(
-    p: &[f64],
-    m0: &DVector<f64>,
-    s0: &DMatrix<f64>,
-    layout: &Layout,
-    dynamics: &dyn DynamicsModel,
-    policy: &mut dyn PolicyModel,
-    cost: &mut (dyn CostModel + Send),
-    horizon: usize,
-    gamma: f64,
-    risk: f64,
-    twin: &mut (dyn PolicyModel + Send),
-) -> Result<Prediction> {
-    let c0 = cost_at(cost, layout, m0, s0, false)?;
-    let mut chain = Chain::new(m0.len(), p.len(), risk, gamma, &c0, horizon);
-    let mut tr = Trajectory::new(m0, s0, horizon);
-    std::thread::scope(|sc| -> Result<()> {
-        let (tx, inputs) = std::sync::mpsc::channel::<(DVector<f64>, DMatrix<f64>)>();
-        let (answer, answers) = std::sync::mpsc::channel::<Result<Moments>>();
-        sc.spawn(move || {
-            for (m, s) in inputs {
-                let r = twin.moments(p, &m, &s, true);
-                let failed = r.is_err();
-                if answer.send(r).is_err() || failed {
-                    break;
-                }
-            }
-        });
-        let mut pol = Announcing { inner: policy, tx };
-        let mut finish = |chain: &mut Chain, (mut record, m, s): Message| -> Result<()> {
-            let full = answers
-                .recv()
-                .map_err(|_| anyhow::anyhow!("the policy's second instance stopped"))??;
-            record.complete_policy_with(full)?;
-            chain.step(cost, layout, &m, &s, Some(&record.jacobians()))
-        };
-        let mut pending: Option<Message> = None;
-        let out = (|| -> Result<()> {
-            for _ in 0..horizon {
-                let (m, s) = tr.state();
-                let (step, record) =
-                    propagate_values(m, s, layout, dynamics, &mut pol, p, Record::PolicyLater)?;
-                let next = (
-                    record.expect("a record was asked for"),
-                    step.m.clone(),
-                    step.s.clone(),
-                );
-                tr.push(step);
-                if let Some(prev) = pending.replace(next) {
-                    finish(&mut chain, prev)?;
-                }
-            }
-            match pending.take() {
-                Some(prev) => finish(&mut chain, prev),
-                None => Ok(()),
-            }
-        })();
-        drop(pol); // the twin's thread ends with its inputs
-        out
-    })?;
-    Ok(Prediction {
-        j: chain.j,
-        djdp: Some(chain.grad),
-        means: tr.means,
-        covs: tr.covs,
-        cost_mean: chain.cost_mean,
-        cost_var: chain.cost_var,
-        u_mean: tr.u_mean,
-        u_cov: tr.u_cov,
-    })
 }
