@@ -54,17 +54,82 @@ fn build_bin(package: &str, bin: &str) {
     assert!(status.success(), "building {bin} failed");
 }
 
-/// The pilco-host binary, (re)built once per test binary so it is never stale.
+/// The newest modification time of the files under `paths` (folders walked).
+fn newest(paths: &[PathBuf]) -> Option<std::time::SystemTime> {
+    let mut best = None;
+    let mut stack: Vec<PathBuf> = paths.to_vec();
+    while let Some(p) = stack.pop() {
+        let Ok(meta) = std::fs::metadata(&p) else {
+            continue;
+        };
+        if meta.is_dir() {
+            if let Ok(rd) = std::fs::read_dir(&p) {
+                stack.extend(rd.flatten().map(|e| e.path()));
+            }
+        } else if let Ok(t) = meta.modified() {
+            best = best.max(Some(t));
+        }
+    }
+    best
+}
+
+/// Whether `exe` exists and is newer than every file it is built from (`crates`: folders under
+/// the workspace root, with the workspace manifest, lock file and cargo config).
+fn fresh(exe: &str, crates: &[&str]) -> bool {
+    fresh_in(Path::new(ROOT), Path::new(exe), crates)
+}
+
+fn fresh_in(root: &Path, exe: &Path, crates: &[&str]) -> bool {
+    let Ok(built) = std::fs::metadata(exe).and_then(|m| m.modified()) else {
+        return false;
+    };
+    let mut paths: Vec<PathBuf> = crates.iter().map(|c| root.join(c)).collect();
+    paths.extend(
+        ["Cargo.toml", "Cargo.lock", ".cargo/config.toml"]
+            .iter()
+            .map(|f| root.join(f)),
+    );
+    newest(&paths).is_some_and(|t| t <= built)
+}
+
+/// Build `bin` of `package` once per test binary, unless it is newer than its sources.
+///
+/// A workspace-wide `cargo test` (`cargo xtask test`, CI) builds both binaries itself, with the
+/// features of the whole workspace; a `cargo build -p` of one package resolves the features of
+/// that package alone, and would compile wasmtime and the host a second time (about 7 minutes on
+/// a clean 2-core machine) for nothing. After an edit, or under `cargo test -p pilco-tests`
+/// (which does not build the binaries), the binary is rebuilt.
+fn ensure_bin(package: &str, bin: &str, exe: &str, crates: &[&str]) {
+    if !fresh(exe, crates) {
+        build_bin(package, bin);
+    }
+}
+
+/// The pilco-host binary, (re)built once per test binary if it is older than its sources.
 pub fn host_bin() -> PathBuf {
     static BUILT: OnceLock<()> = OnceLock::new();
-    BUILT.get_or_init(|| build_bin("pilco-host", "pilco-host"));
+    BUILT.get_or_init(|| {
+        ensure_bin(
+            "pilco-host",
+            "pilco-host",
+            HOST_BIN,
+            &["host", "core", "gauss", "wit"],
+        )
+    });
     PathBuf::from(HOST_BIN)
 }
 
-/// The alphabot-daemon binary, (re)built once per test binary.
+/// The alphabot-daemon binary, (re)built once per test binary if it is older than its sources.
 pub fn daemon_bin() -> PathBuf {
     static BUILT: OnceLock<()> = OnceLock::new();
-    BUILT.get_or_init(|| build_bin("alphabot-daemon", "alphabot-daemon"));
+    BUILT.get_or_init(|| {
+        ensure_bin(
+            "alphabot-daemon",
+            "alphabot-daemon",
+            DAEMON_BIN,
+            &["alphabot/daemon", "alphabot/protocol", "gauss"],
+        )
+    });
     PathBuf::from(DAEMON_BIN)
 }
 
@@ -97,4 +162,44 @@ pub fn scratch_dir(name: &str) -> PathBuf {
         .join(format!("{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fresh_in;
+    use std::time::{Duration, SystemTime};
+
+    fn touch(p: &std::path::Path, t: SystemTime) {
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, b"x").unwrap();
+        std::fs::File::options()
+            .write(true)
+            .open(p)
+            .unwrap()
+            .set_modified(t)
+            .unwrap();
+    }
+
+    #[test]
+    fn a_binary_older_than_any_source_is_stale() {
+        let root = super::scratch_dir("fresh");
+        let t0 = SystemTime::now() - Duration::from_secs(3600);
+        let exe = root.join("target/release/app");
+        touch(&root.join("host/src/lib.rs"), t0);
+        touch(&root.join("Cargo.lock"), t0);
+        assert!(!fresh_in(&root, &exe, &["host"]), "missing binary");
+        touch(&exe, t0 + Duration::from_secs(10));
+        assert!(fresh_in(&root, &exe, &["host"]));
+        // an edit deep in a crate, or to the lock file, makes it stale
+        touch(&root.join("host/src/a/b.rs"), t0 + Duration::from_secs(20));
+        assert!(!fresh_in(&root, &exe, &["host"]));
+        touch(&exe, t0 + Duration::from_secs(30));
+        assert!(fresh_in(&root, &exe, &["host"]));
+        touch(&root.join("Cargo.lock"), t0 + Duration::from_secs(40));
+        assert!(!fresh_in(&root, &exe, &["host"]));
+        // files of crates it is not built from do not count
+        touch(&exe, t0 + Duration::from_secs(50));
+        touch(&root.join("sdk/src/lib.rs"), t0 + Duration::from_secs(60));
+        assert!(fresh_in(&root, &exe, &["host"]));
+    }
 }

@@ -4,8 +4,8 @@
 //!   wasm32-wasip2, installing the target if it is missing) and copy them to
 //!   `<target-dir>/plugins/`, the one folder the host and the tests look in.
 //! * `test [ARGS]` — `plugins`, then `cargo test --release [ARGS]` on the native crates; without
-//!   ARGS also `cargo check` of the car daemon's `gpio` backend (for this machine and for the Pi,
-//!   aarch64-unknown-linux-gnu, installing that target if it is missing) and the plugins' unit tests.
+//!   ARGS also `cargo check` of the car daemon's `gpio` backend for the Pi
+//!   (aarch64-unknown-linux-gnu, installing that target if it is missing) and the plugins' unit tests.
 //! * `study [ARGS]` — `plugins`, then build the host and run
 //!   `pilco-host run --plant <target-dir>/plugins/double_integrator.wasm [ARGS]`.
 //! * `alphabot [--address HOST:PORT] [--token-file F] [--calibration F] [--params F]
@@ -189,16 +189,8 @@ fn main() -> ExitCode {
             if args.len() > 1 {
                 return Ok(());
             }
-            // The car daemon's Raspberry Pi backend cannot run here, but it must compile.
-            run(cargo().current_dir(root()).args([
-                "check",
-                "-q",
-                "-p",
-                "alphabot-daemon",
-                "--features",
-                "gpio",
-            ]))?;
-            // ... and for the Pi itself (a check compiles without a cross linker)
+            // The car daemon's Raspberry Pi backend (rppal, no target-specific code of its own)
+            // cannot run here, but it must compile for the Pi (a check needs no cross linker).
             ensure(PI_TARGET)?;
             run(cargo().current_dir(root()).args([
                 "check",
