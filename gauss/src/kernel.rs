@@ -12,9 +12,9 @@
 // loops elsewhere (the plugins' wasm SIMD) and with the `two-lanes` feature. All give the same
 // bits.
 #[cfg(any(not(target_arch = "x86_64"), feature = "two-lanes"))]
-use crate::kernel_loops::block;
+pub(crate) use crate::kernel_loops::block;
 #[cfg(all(target_arch = "x86_64", not(feature = "two-lanes")))]
-use crate::kernel_pass::block;
+pub(crate) use crate::kernel_pass::block;
 use nalgebra::{DMatrix, DVector};
 
 /// Lanes of the chunked inner loop.
@@ -145,15 +145,26 @@ pub fn pair_kernel(inp: &KernelInput<'_>) -> KernelOutput {
 
 /// Run the kernels of several pairs (the output pairs of one prediction step) in one parallel
 /// region: one hand-off to the threads instead of one per pair. Each pair's output has the bits
-/// [`pair_kernel`] gives it alone.
+/// [`pair_kernel`] gives it alone. An installed offload (`kernel_offload::set_offload`: a
+/// plugin's host) is tried first.
 pub fn pair_kernels(inps: &[KernelInput<'_>]) -> Vec<KernelOutput> {
-    inps.iter()
-        .zip(run_blocks(inps))
-        .map(|(inp, acc)| output(inp, acc))
-        .collect()
+    if let Some(out) = crate::kernel_offload::offload().and_then(|f| f(inps)) {
+        return out;
+    }
+    #[cfg(feature = "parallel")]
+    {
+        inps.iter()
+            .zip(run_blocks(inps))
+            .map(|(inp, acc)| output(inp, acc))
+            .collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        crate::kernel_offload::pair_kernels_serial(inps)
+    }
 }
 
-fn output(inp: &KernelInput<'_>, acc: Acc) -> KernelOutput {
+pub(crate) fn output(inp: &KernelInput<'_>, acc: Acc) -> KernelOutput {
     let n = inp.alpha.len();
     let d = inp.u.ncols();
     let acc_ikq = acc.ikq;
@@ -256,17 +267,5 @@ fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
         .into_iter()
         .zip(inps)
         .map(|(t, inp)| t.unwrap_or_else(|| Acc::new(inp.alpha.len(), inp.u.ncols())))
-        .collect()
-}
-
-#[cfg(not(feature = "parallel"))]
-fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
-    inps.iter()
-        .map(|inp| {
-            let n = inp.alpha.len();
-            let mut acc = Acc::new(n, inp.u.ncols());
-            block(inp, 0..n, &mut acc);
-            acc
-        })
         .collect()
 }

@@ -31,6 +31,7 @@ mod gp_pairs;
 pub mod gp_params;
 pub mod kernel;
 mod kernel_loops;
+pub mod kernel_offload;
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod kernel_pass;

@@ -11,7 +11,7 @@ wasmtime::component::bindgen!({
 });
 
 pub use exports::pilco::plugin::{cost, plant, policy, profile};
-pub use pilco::plugin::types;
+pub use pilco::plugin::{kernels, types};
 
 /// WIT package version this host speaks.
 pub const PACKAGE: &str = "pilco:plugin";

@@ -23,6 +23,8 @@ pub mod policy_world {
         world: "policy-plugin",
         pub_export_macro: true,
         export_macro_name: "__export_policy_world",
+        // the host's kernels take the blocks' slices as they are (no copies)
+        ownership: Borrowing { duplicate_if_necessary: false },
         default_bindings_module: "pilco_sdk::bindings::policy_world",
         runtime_path: "pilco_sdk::__private::wit_bindgen::rt",
         additional_derives: [PartialEq],

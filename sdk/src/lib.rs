@@ -31,6 +31,7 @@ extern crate self as pilco_sdk;
 pub mod bindings;
 pub mod checks;
 pub mod cost;
+pub mod kernels;
 pub mod plant;
 pub mod policy;
 pub mod profile;

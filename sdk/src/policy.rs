@@ -151,6 +151,7 @@ impl<T: Policy> PolicyCell<T> {
         input: Gaussian,
         want: bool,
     ) -> Result<PolicyMoments, PluginError> {
+        crate::kernels::install();
         let info = self.ready()?;
         checks::vector("params", &params, info.param_count as usize)?;
         let (m, s) = checks::gaussian("input", &input, info.state_dim as usize)?;

@@ -97,6 +97,11 @@ impl<G: RoleGuest> Slot<G> {
         })
     }
 
+    /// Calls of the host's kernels by the current instance (`pilco:plugin/kernels`).
+    pub fn kernel_calls(&self) -> u64 {
+        self.store.data().kernel_calls
+    }
+
     /// The plugin's name.
     pub fn name(&self) -> &str {
         &self.file.name

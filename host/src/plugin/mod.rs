@@ -5,6 +5,7 @@ pub mod cost;
 pub mod error;
 pub mod file;
 pub mod instance;
+pub mod kernels;
 pub mod models;
 pub mod pipe;
 pub mod plant;

@@ -235,6 +235,10 @@ impl<G: RoleGuest> Plugin<G> {
     pub fn traps(&self) -> u64 {
         self.slot.traps
     }
+    /// Calls of the host's kernels (`pilco:plugin/kernels`) by the current instance.
+    pub fn kernel_calls(&self) -> u64 {
+        self.slot.kernel_calls()
+    }
     /// (number of calls, seconds spent in them) so far.
     pub fn call_stats(&self) -> (u64, f64) {
         (self.slot.calls, self.slot.call_seconds)

@@ -42,6 +42,9 @@ pub struct Sandbox {
     pub network: Vec<SocketAddr>,
     /// Pass the guest's stderr through to ours (for plugin authors debugging).
     pub inherit_stderr: bool,
+    /// Serve the host's native kernels (`pilco:plugin/kernels`); off, the plugin computes them
+    /// in the sandbox (the same bits, slower).
+    pub host_kernels: bool,
 }
 
 impl Default for Sandbox {
@@ -52,6 +55,7 @@ impl Default for Sandbox {
             memory_bytes: 512 * 1024 * 1024,
             network: Vec::new(),
             inherit_stderr: false,
+            host_kernels: true,
         }
     }
 }
@@ -144,6 +148,10 @@ pub struct HostState {
     pub limiter: Limiter,
     pub stdout: TailPipe,
     pub stderr: TailPipe,
+    /// Calls of the host's kernels (`pilco:plugin/kernels`) made by this instance.
+    pub kernel_calls: u64,
+    /// Whether the host's kernels serve this instance ([`Sandbox::host_kernels`]).
+    pub host_kernels: bool,
 }
 
 impl WasiView for HostState {
@@ -227,6 +235,11 @@ impl Runtime {
         let mut linker = Linker::new(&engine);
         wasmtime_wasi::p2::add_to_linker_async(&mut linker)
             .map_err(|e| anyhow::anyhow!("linking WASI: {e:#}"))?;
+        crate::bindings::kernels::add_to_linker::<HostState, wasmtime::component::HasSelf<HostState>>(
+            &mut linker,
+            |s| s,
+        )
+        .map_err(|e| anyhow::anyhow!("linking the host's kernels: {e:#}"))?;
         let executor = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
@@ -348,6 +361,8 @@ impl Runtime {
             },
             stdout,
             stderr,
+            kernel_calls: 0,
+            host_kernels: sandbox.host_kernels,
         };
         let mut store = Store::new(&self.engine, state);
         store.limiter(|s| &mut s.limiter);

@@ -155,6 +155,9 @@ pub struct SandboxConfig {
     pub network: Vec<String>,
     /// Pass the plugin's stderr through (debugging).
     pub inherit_stderr: bool,
+    /// Let the plugin hand its n² kernels to the host's native code (`pilco:plugin/kernels`);
+    /// false keeps every computation in the sandbox (the same results, slower).
+    pub host_kernels: bool,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Default)]
@@ -252,6 +255,7 @@ impl Default for SandboxConfig {
             memory_mib: (s.memory_bytes >> 20) as u64,
             network: Vec::new(),
             inherit_stderr: false,
+            host_kernels: s.host_kernels,
         }
     }
 }
@@ -291,6 +295,7 @@ impl SandboxConfig {
         }
         sb.network = network;
         sb.inherit_stderr = self.inherit_stderr;
+        sb.host_kernels = self.host_kernels;
         Ok(sb)
     }
 }
