@@ -88,15 +88,8 @@ pub fn concat_squash(
                 }
             }
         }
-        let mut j = Jacobians::zeros(d, e, p);
-        j.dm_dm = &sa.dm_dm * &mdm + &sa.dm_ds * &sdm;
-        j.dm_ds = &sa.dm_dm * &mds + &sa.dm_ds * &sds;
-        j.ds_dm = &sa.ds_dm * &mdm + &sa.ds_ds * &sdm;
-        j.ds_ds = &sa.ds_dm * &mds + &sa.ds_ds * &sds;
         let rdm = &sa.dc_dm * &mdm + &sa.dc_ds * &sdm;
         let rds = &sa.dc_dm * &mds + &sa.dc_ds * &sds;
-        j.dm_dp = small::mul(&sa.dm_dm, &mdp) + small::mul(&sa.dm_ds, &sdp);
-        j.ds_dp = small::mul(&sa.ds_dm, &mdp) + small::mul(&sa.ds_ds, &sdp);
         let rdp = small::mul(&sa.dc_dm, &mdp) + small::mul(&sa.dc_ds, &sdp);
         // C = [I Q] R: dC = (I_E ⊗ [I Q]) dR + (R(j,:)ᵀ ⊗ I_D) dQ
         let rr = sat
@@ -105,9 +98,17 @@ pub fn concat_squash(
             .transpose()
             .kronecker(&DMatrix::<f64>::identity(d, d));
         let qq2 = DMatrix::<f64>::identity(e, e).kronecker(&iq);
-        j.dc_dm = &qq2 * rdm + &rr * &cj.dc_dm;
-        j.dc_ds = &qq2 * rds + &rr * &cj.dc_ds;
-        j.dc_dp = small::mul(&qq2, &rdp) + small::mul(&rr, &cj.dc_dp);
+        let mut j = Jacobians {
+            dm_dm: &sa.dm_dm * &mdm + &sa.dm_ds * &sdm,
+            dm_ds: &sa.dm_dm * &mds + &sa.dm_ds * &sds,
+            ds_dm: &sa.ds_dm * &mdm + &sa.ds_ds * &sdm,
+            ds_ds: &sa.ds_dm * &mds + &sa.ds_ds * &sds,
+            dm_dp: small::mul(&sa.dm_dm, &mdp) + small::mul(&sa.dm_ds, &sdp),
+            ds_dp: small::mul(&sa.ds_dm, &mdp) + small::mul(&sa.ds_ds, &sdp),
+            dc_dm: &qq2 * rdm + &rr * &cj.dc_dm,
+            dc_ds: &qq2 * rds + &rr * &cj.dc_ds,
+            dc_dp: small::mul(&qq2, &rdp) + small::mul(&rr, &cj.dc_dp),
+        };
         sym_cols(&mut j.dm_ds, d);
         sym_cols(&mut j.ds_ds, d);
         sym_cols(&mut j.dc_ds, d);

@@ -18,31 +18,29 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let (m, k) = a.shape();
     assert_eq!(k, b.nrows(), "small::mul: inner dimensions differ");
     let p = b.ncols();
-    // The terms (l, rows of A with a_il != 0) that can contribute: rows of B that are not all zero.
-    let mut nonzero_row = vec![false; k];
-    for col in b.as_slice().chunks_exact(k.max(1)) {
-        for (nz, v) in nonzero_row.iter_mut().zip(col) {
-            *nz |= *v != 0.0;
-        }
+    let mut c = DMatrix::zeros(m, p);
+    if k == 0 || m == 0 || p == 0 {
+        return c;
     }
+    let bs = b.as_slice();
+    // The terms that can contribute: a_il != 0 where row l of B is not all zero (a strided
+    // scan of B's row, stopping at its first non-zero, and only for the columns of A with a
+    // non-zero: the chain rule's A has few).
+    let row_nonzero = |l: usize| bs[l..].iter().step_by(k).any(|v| *v != 0.0);
     // The non-zero terms (l, i, a_il) in ascending l: each entry of a column receives its
     // terms in the order nalgebra adds them; starting from 0 instead of the first term
     // changes only a −0.
     let terms: Vec<(usize, usize, f64)> = (0..k)
-        .filter(|&l| nonzero_row[l])
+        .filter(|&l| (0..m).any(|i| a[(i, l)] != 0.0) && row_nonzero(l))
         .flat_map(|l| (0..m).map(move |i| (l, i)))
         .filter_map(|(l, i)| (a[(i, l)] != 0.0).then_some((l, i, a[(i, l)])))
         .collect();
-    let mut c = DMatrix::zeros(m, p);
-    if k == 0 || m == 0 {
-        return c;
-    }
     // Term by term along whole rows: the columns are independent, so the additions pipeline
     // (column by column each entry would wait for its previous term).
-    let (bs, cs) = (b.as_slice(), c.as_mut_slice());
+    let cs = c.as_mut_slice();
     for &(l, i, ail) in &terms {
-        for j in 0..p {
-            cs[i + j * m] += ail * bs[l + j * k];
+        for (cj, bj) in cs.chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
+            cj[i] += ail * bj[l];
         }
     }
     c
@@ -63,6 +61,8 @@ mod tests {
             (2, 3, 17),
             (2, 2, 5),
             (4, 1, 9),
+            (3, 9, 302),
+            (9, 2, 1),
         ] {
             let mut a = DMatrix::from_fn(m, k, |_, _| rng.normal());
             let mut b = DMatrix::from_fn(k, p, |_, _| rng.normal());
