@@ -1,10 +1,11 @@
 //! How long after its limit a call is cut off, for a busy guest (epoch deadline), a sleeping
-//! guest and a guest blocked on a silent granted socket (host-side timer), and how long the
+//! guest, a guest blocked on a silent granted socket (host-side timer) and a guest that keeps the
+//! host's native kernels busy (each call bounded), and how long the
 //! next call on the fresh instance takes. Prints the figures (README "Sandbox", BENCHMARKS.md).
 //! Run with `cargo bench -p pilco-tests --bench cutoff` (after `cargo plugins`).
 
 use pilco_host::bindings::types::{Setting, SettingValue};
-use pilco_host::plugin::{CostPlugin, PlantPlugin, Runtime, Sandbox};
+use pilco_host::plugin::{CostPlugin, PlantPlugin, PolicyPlugin, Runtime, Sandbox};
 use pilco_tests::plugin;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -107,4 +108,36 @@ fn main() {
         &[text("mode", "socket"), text("address", &addr.to_string())],
         vec![addr],
     );
+    // busy in the host's kernels: the hostile policy calls them without end, each call as
+    // large as the host accepts (the epoch deadline strikes when a call returns)
+    {
+        let file = rt.load(&plugin("hostile")).unwrap();
+        let sb = Sandbox {
+            timeout: LIMIT,
+            ..Sandbox::default()
+        };
+        let mut pol = PolicyPlugin::new(&rt, &file, sb).unwrap();
+        let ctx = pilco_host::task::Task::plain(vec![0.0, 0.0], vec![0.1, 0.1], 1)
+            .plain_policy_context(
+                vec![-1.0],
+                vec![1.0],
+                pilco_host::bindings::types::Gaussian {
+                    mean: vec![0.0, 0.0],
+                    cov: vec![0.1, 0.0, 0.0, 0.1],
+                },
+            );
+        pol.configure(&ctx, &[text("mode", "kernel-flood")])
+            .unwrap();
+        let (mut over, mut recover) = (Vec::new(), Vec::new());
+        for _ in 0..TRIALS {
+            let t0 = Instant::now();
+            pol.moments(&[0.0], &[0.0, 0.0], &[0.1, 0.0, 0.0, 0.1], false)
+                .expect_err("cut off");
+            over.push((t0.elapsed().as_secs_f64() - LIMIT.as_secs_f64()) * 1e3);
+            let t1 = Instant::now();
+            pol.act(&[0.0], &[0.0, 0.0]).unwrap();
+            recover.push(t1.elapsed().as_secs_f64() * 1e3);
+        }
+        report("busy in the host's kernels", &mut over, &mut recover);
+    }
 }

@@ -12,8 +12,8 @@ use crate::plugin::runtime::HostState;
 use pilco_gauss::DMatrix;
 use pilco_gauss::kernel::KernelInput;
 
-/// Largest sum of n² over the pairs of one call (2^24: about 30 ms of native work).
-pub const MAX_ENTRIES: u64 = 1 << 24;
+/// Largest sum of n² over the pairs of one call (2^22, e.g. one pair of 2048 points: about 10 ms of native work on a fast core).
+pub const MAX_ENTRIES: u64 = 1 << 22;
 /// Largest input dimension d.
 pub const MAX_D: u32 = 64;
 
@@ -266,10 +266,10 @@ mod tests {
         );
         // the size limit is checked before anything is shaped
         let mut big = input(&mut rng, 1, 1, false, false);
-        big.alpha = vec![0.0; 4097];
+        big.alpha = vec![0.0; 2049];
         let e = pair_kernels(vec![big]).unwrap_err();
         assert!(
-            e.contains("16785409 n² entries in 1 pairs is above the host's limit of 16777216"),
+            e.contains("4198401 n² entries in 1 pairs is above the host's limit of 4194304"),
             "{e}"
         );
     }
