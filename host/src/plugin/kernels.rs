@@ -16,6 +16,9 @@ use pilco_gauss::kernel::KernelInput;
 pub const MAX_ENTRIES: u64 = 1 << 22;
 /// Largest input dimension d.
 pub const MAX_D: u32 = 64;
+/// Most pairs in one call (the output pairs of 64 GP outputs): bounds the work per call also
+/// for many tiny pairs.
+pub const MAX_PAIRS: usize = 64 * 65 / 2;
 
 /// One pair's matrices, checked and shaped.
 struct Shaped {
@@ -71,6 +74,12 @@ fn shape(k: usize, p: &mut PairInput) -> Result<Shaped, String> {
 
 /// The kernels of `pairs`, or why not.
 pub fn pair_kernels(mut pairs: Vec<PairInput>) -> Result<Vec<PairOutput>, String> {
+    if pairs.len() > MAX_PAIRS {
+        return Err(format!(
+            "{} pairs in one call is above the host's limit of {MAX_PAIRS}",
+            pairs.len()
+        ));
+    }
     let entries: u64 = pairs.iter().map(|p| (p.alpha.len() as u64).pow(2)).sum();
     if entries > MAX_ENTRIES {
         return Err(format!(
@@ -264,7 +273,14 @@ mod tests {
             })
             .contains("pairs[1].ik has 15 entries, expected 16")
         );
-        // the size limit is checked before anything is shaped
+        // the limits are checked before anything is shaped
+        let many: Vec<PairInput> = (0..=MAX_PAIRS)
+            .map(|_| input(&mut rng, 1, 1, true, false))
+            .collect();
+        assert_eq!(
+            pair_kernels(many).unwrap_err(),
+            "2081 pairs in one call is above the host's limit of 2080"
+        );
         let mut big = input(&mut rng, 1, 1, false, false);
         big.alpha = vec![0.0; 2049];
         let e = pair_kernels(vec![big]).unwrap_err();
