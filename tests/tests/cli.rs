@@ -21,6 +21,26 @@ fn inspect_every_shipped_plugin() {
     for key in ["mass", "friction", "u-max", "position [m]", "dt"] {
         assert!(out.contains(key), "inspect output lacks {key}: {out}");
     }
+    assert!(!out.contains("pilco:plugin/kernels"), "{out}");
+    // the policy hands its n² kernels to the host, and inspect says so
+    let p = plugin("rbf_policy");
+    let (_, out, _) = run_host(&["inspect", p.to_str().unwrap()]);
+    assert!(
+        out.contains("pilco:plugin/kernels@0.3.0 (the host's native n² kernels)"),
+        "{out}"
+    );
+    let (_, out, _) = run_host(&["inspect", "--json", p.to_str().unwrap()]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let imports: Vec<&str> = v["imports"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|i| i.as_str())
+        .collect();
+    assert!(
+        imports.contains(&"pilco:plugin/kernels@0.3.0"),
+        "{imports:?}"
+    );
 }
 
 #[test]

@@ -73,16 +73,39 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
         };
         out.push(v);
     }
+    // What the component asks of the host: WASI interfaces and the host's own services
+    // (`pilco:plugin/kernels`: the host's native n² kernels).
+    let imports: Vec<String> = file
+        .component
+        .component_type()
+        .imports(rt.engine())
+        .map(|(name, _)| name.to_string())
+        .collect();
     if a.json {
         println!(
             "{}",
             serde_json::to_string_pretty(
-                &json!({"path": file.path, "sha256": file.hash, "exports": out})
+                &json!({"path": file.path, "sha256": file.hash, "exports": out, "imports": imports})
             )?
         );
         return Ok(0);
     }
     println!("{}  sha256 {}", file.path.display(), file.hash);
+    let (wasi, host): (Vec<&String>, Vec<&String>) =
+        imports.iter().partition(|n| n.starts_with("wasi:"));
+    let mut uses: Vec<String> = host
+        .iter()
+        .map(|n| match n.split('@').next() {
+            Some("pilco:plugin/kernels") => format!("{n} (the host's native n² kernels)"),
+            _ => n.to_string(),
+        })
+        .collect();
+    if !wasi.is_empty() {
+        uses.push(format!("{} WASI interfaces", wasi.len()));
+    }
+    if !uses.is_empty() {
+        println!("  imports:     {}", uses.join(", "));
+    }
     for v in out {
         println!("  role:        {}", v["role"].as_str().unwrap_or(""));
         println!(
