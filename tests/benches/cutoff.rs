@@ -117,15 +117,7 @@ fn main() {
             ..Sandbox::default()
         };
         let mut pol = PolicyPlugin::new(&rt, &file, sb).unwrap();
-        let ctx = pilco_host::task::Task::plain(vec![0.0, 0.0], vec![0.1, 0.1], 1)
-            .plain_policy_context(
-                vec![-1.0],
-                vec![1.0],
-                pilco_host::bindings::types::Gaussian {
-                    mean: vec![0.0, 0.0],
-                    cov: vec![0.1, 0.0, 0.0, 0.1],
-                },
-            );
+        let ctx = pilco_tests::policy_context();
         pol.configure(&ctx, &[text("mode", "kernel-flood")])
             .unwrap();
         let (mut over, mut recover) = (Vec::new(), Vec::new());

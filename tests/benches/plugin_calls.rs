@@ -7,23 +7,11 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector};
-use pilco_host::bindings::policy::PolicyContext;
-use pilco_host::bindings::types::{Gaussian, Setting, SettingValue};
+use pilco_host::bindings::types::{Setting, SettingValue};
 use pilco_host::plugin::{PlantPlugin, PolicyPlugin, Runtime, Sandbox};
 use pilco_tests::plugin;
 use std::hint::black_box;
 use std::sync::Arc;
-
-fn ctx() -> PolicyContext {
-    pilco_host::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1).plain_policy_context(
-        vec![-4.0],
-        vec![4.0],
-        Gaussian {
-            mean: vec![0.0, 0.0],
-            cov: vec![1e-4, 0.0, 0.0, 1e-4],
-        },
-    )
-}
 
 /// The double integrator's exact step, written out natively for comparison.
 fn zoh(x: [f64; 2], u: f64) -> [f64; 2] {
@@ -59,7 +47,7 @@ fn benches(c: &mut Criterion) {
 
     let file = rt.load(&plugin("rbf_policy")).unwrap();
     let mut pol = PolicyPlugin::new(&rt, &file, sb.clone()).unwrap();
-    pol.configure(&ctx(), &[]).unwrap();
+    pol.configure(&pilco_tests::policy_context(), &[]).unwrap();
     let p = pol.init_params(3).unwrap();
     let native = RbfController::weights(2, 1, 100, vec![4.0]);
     let prepared = native.prepare(&p).unwrap();
@@ -97,7 +85,7 @@ fn benches(c: &mut Criterion) {
     let file = rt.load(&plugin("bench_echo")).unwrap();
     let mut echo = PolicyPlugin::new(&rt, &file, sb.clone()).unwrap();
     echo.configure(
-        &ctx(),
+        &pilco_tests::policy_context(),
         &[Setting {
             key: "params".into(),
             value: SettingValue::Integer(1000),

@@ -5,22 +5,10 @@
 
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::{DMatrix, DVector, Moments};
-use pilco_host::bindings::policy::PolicyContext;
-use pilco_host::bindings::types::{Gaussian, Setting, SettingValue};
+use pilco_host::bindings::types::{Setting, SettingValue};
 use pilco_host::plugin::{PolicyPlugin, Runtime, Sandbox};
 use pilco_tests::plugin;
 use std::sync::Arc;
-
-fn ctx() -> PolicyContext {
-    pilco_host::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1).plain_policy_context(
-        vec![-4.0],
-        vec![4.0],
-        Gaussian {
-            mean: vec![0.0, 0.0],
-            cov: vec![1e-4, 0.0, 0.0, 1e-4],
-        },
-    )
-}
 
 /// Every number of the moments and their Jacobians, as bits.
 fn bits(mo: &Moments) -> Vec<u64> {
@@ -49,7 +37,8 @@ fn policy(rt: &Arc<Runtime>, basis: i64, host_kernels: bool) -> PolicyPlugin {
         key: "basis".into(),
         value: SettingValue::Integer(basis),
     };
-    pol.configure(&ctx(), &[set]).unwrap();
+    pol.configure(&pilco_tests::policy_context(), &[set])
+        .unwrap();
     pol
 }
 
