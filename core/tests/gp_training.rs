@@ -109,6 +109,48 @@ fn hyper_gradient_matches_finite_differences() {
     }
 }
 
+/// The gradient's length-scale sums run four input dimensions at a time: one, five and nine
+/// inputs (one, two and three passes, with padded lanes) against finite differences; and
+/// buffers reused across evaluations (`nlml_in`) give the bits of fresh ones.
+#[test]
+fn hyper_gradient_matches_finite_differences_in_any_dimension() {
+    use pilco_core::gp::train::{NlmlWork, nlml_in};
+    for d in [1usize, 5, 9] {
+        let mut rng = Rng::new(40 + d as u64);
+        let n = 30;
+        let x = DMatrix::from_fn(n, d, |_, _| rng.normal());
+        let y = DVector::from_fn(n, |i, _| x[(i, 0)].sin() + 0.05 * rng.normal());
+        let mut work = NlmlWork::new(n);
+        for shift in [0.0, 0.3] {
+            let lh: Vec<f64> = (0..d)
+                .map(|k| 0.2 * k as f64 - 0.3 + shift)
+                .chain([0.1, -2.0])
+                .collect();
+            let mut g = vec![0.0; lh.len()];
+            let f = nlml(&lh, &x, &y, None, Some(&mut g)).unwrap();
+            let mut g2 = vec![0.0; lh.len()];
+            assert_eq!(
+                nlml_in(&mut work, &lh, &x, &y, None, Some(&mut g2)).unwrap(),
+                f
+            );
+            assert_eq!(g2, g, "d = {d}: reused buffers");
+            let ana = DMatrix::from_row_slice(1, lh.len(), &g);
+            let rep = fd::check(
+                &|h| vec![nlml(h, &x, &y, None, None).unwrap()],
+                &lh,
+                &ana,
+                1e-4,
+            );
+            assert!(
+                rep.max_rel < 1e-7,
+                "d = {d}: rel {:.2e} abs {:.2e}",
+                rep.max_rel,
+                rep.max_abs
+            );
+        }
+    }
+}
+
 /// `ls_short` bounds a length-scale below the data's spread without touching the long side:
 /// y = sin(8 x) wants a length-scale near 0.3 for inputs of std ~1; curbed at a factor 2 below
 /// the spread it stays above std / 2.2. With y = sin(2 x) the second, irrelevant input's

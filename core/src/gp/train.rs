@@ -8,7 +8,7 @@
 //! `ls` of the data's spread (`ls_short` in place of `ls` below the spread, pilco: the same), `((log sf − log sn)/log snr)^30` bounds the signal-to-noise ratio,
 //! and an optional quadratic barrier keeps sn above a noise floor.
 
-use super::linalg::chol;
+pub use super::likelihood::{NlmlWork, nlml, nlml_in};
 use crate::optim::{LbfgsParams, minimize};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, GaussError};
@@ -30,89 +30,7 @@ pub struct Curb {
 
 const POWER: i32 = 30;
 
-/// Negative log marginal likelihood of one output (plus curbs if given) and its gradient
-/// with respect to `lh` (written to `grad` if given).
-pub fn nlml(
-    lh: &[f64],
-    x: &DMatrix<f64>,
-    y: &DVector<f64>,
-    curb: Option<&Curb>,
-    grad: Option<&mut [f64]>,
-) -> Result<f64, GaussError> {
-    let (n, d) = x.shape();
-    let il2: Vec<f64> = (0..d).map(|k| (-2.0 * lh[k]).exp()).collect();
-    let (sf2, sn2) = ((2.0 * lh[d]).exp(), (2.0 * lh[d + 1]).exp());
-    let kf = kernel_lower_mirrored(x, &il2, sf2);
-    let mut kn = kf.clone();
-    for i in 0..n {
-        kn[(i, i)] += sn2;
-    }
-    let (c, _) = chol("GP kernel matrix K + sn² I", &kn, 1e-10 * sf2)?;
-    let alpha = c.solve(y);
-    let mut f = 0.5 * y.dot(&alpha)
-        + 0.5 * c.log_det()
-        + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
-    if let Some(g) = grad {
-        g.iter_mut().for_each(|v| *v = 0.0);
-        let ik = c.inverse_lower(); // the loop below reads i >= j only
-        let mut tr_w = 0.0;
-        for j in 0..n {
-            let wjj = ik[(j, j)] - alpha[j] * alpha[j];
-            tr_w += wjj;
-            g[d] += wjj * kf[(j, j)];
-            for i in (j + 1)..n {
-                // symmetric: count (i,j) and (j,i) together
-                let w = 2.0 * (ik[(i, j)] - alpha[i] * alpha[j]) * kf[(i, j)];
-                g[d] += w;
-                for k in 0..d {
-                    let t = x[(i, k)] - x[(j, k)];
-                    g[k] += 0.5 * w * t * t * il2[k];
-                }
-            }
-        }
-        g[d + 1] = sn2 * tr_w;
-        if let Some(cb) = curb {
-            curb_terms(lh, d, cb, Some(g), &mut f);
-        }
-    } else if let Some(cb) = curb {
-        curb_terms(lh, d, cb, None, &mut f);
-    }
-    Ok(f)
-}
-
-/// K_f = sf² exp(−½ Σ_k (x_ik − x_jk)² / l_k²) (n x n): the lower triangle column by column
-/// (contiguous), then mirrored in blocks that stay in cache.
-fn kernel_lower_mirrored(x: &DMatrix<f64>, il2: &[f64], sf2: f64) -> DMatrix<f64> {
-    let (n, d) = x.shape();
-    let mut kf = DMatrix::zeros(n, n);
-    let xs = x.as_slice();
-    let out = kf.as_mut_slice();
-    for j in 0..n {
-        let col = &mut out[j * n..(j + 1) * n];
-        col[j] = sf2;
-        for i in (j + 1)..n {
-            let mut q = 0.0;
-            for k in 0..d {
-                let t = xs[k * n + i] - xs[k * n + j];
-                q += t * t * il2[k];
-            }
-            col[i] = sf2 * (-0.5 * q).exp();
-        }
-    }
-    const B: usize = 32;
-    for jb in (0..n).step_by(B) {
-        for ib in (jb..n).step_by(B) {
-            for j in jb..(jb + B).min(n) {
-                for i in ib.max(j + 1)..(ib + B).min(n) {
-                    out[i * n + j] = out[j * n + i];
-                }
-            }
-        }
-    }
-    kf
-}
-
-fn curb_terms(lh: &[f64], d: usize, cb: &Curb, mut g: Option<&mut [f64]>, f: &mut f64) {
+pub(super) fn curb_terms(lh: &[f64], d: usize, cb: &Curb, mut g: Option<&mut [f64]>, f: &mut f64) {
     let (lls_long, lls_short) = (cb.ls.ln(), cb.ls_short.ln());
     for k in 0..d {
         let u = lh[k] - cb.std[k].ln();
@@ -236,6 +154,7 @@ pub fn train_output(
     }
     let mut best: Option<OutputFit> = None;
     let mut last_err = None;
+    let mut work = NlmlWork::new(x.nrows());
     for s0 in starts {
         let prm = LbfgsParams {
             max_evals: budget,
@@ -245,7 +164,7 @@ pub fn train_output(
             ..Default::default()
         };
         let out = minimize(
-            |lh, g| match nlml(lh, x, y, Some(&curb), Some(g)) {
+            |lh, g| match nlml_in(&mut work, lh, x, y, Some(&curb), Some(g)) {
                 Ok(v) => v,
                 Err(e) => {
                     last_err = Some(e);
