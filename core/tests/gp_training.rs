@@ -151,6 +151,50 @@ fn hyper_gradient_matches_finite_differences_in_any_dimension() {
     }
 }
 
+/// faer's splits are fixed at two threads' worth: at n = 640, where one thread and two gave
+/// other last digits before, the likelihood and its gradient have the same bits on one, two
+/// and three rayon threads; and so has the model fitted on them (its inverse).
+#[test]
+fn the_likelihood_has_the_same_bits_on_any_number_of_threads() {
+    let n = 640;
+    let mut rng = Rng::new(77);
+    let x = DMatrix::from_fn(n, 3, |_, _| rng.normal());
+    let y = DVector::from_fn(n, |i, _| {
+        (x[(i, 0)] - x[(i, 2)]).sin() + 0.01 * rng.normal()
+    });
+    let lh = [0.2, 0.4, 0.1, 0.0, -3.0];
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut g = vec![0.0; 5];
+            let f = nlml(&lh, &x, &y, None, Some(&mut g)).unwrap();
+            let (c, _) = pilco_core::gp::linalg::chol(
+                "K",
+                &DMatrix::from_fn(n, n, |i, j| {
+                    (-(x[(i, 0)] - x[(j, 0)]).powi(2)).exp() + if i == j { 0.1 } else { 0.0 }
+                }),
+                1e-10,
+            )
+            .unwrap();
+            (f, g, c.inverse())
+        })
+    };
+    let one = on(1);
+    for threads in [2, 3] {
+        let other = on(threads);
+        assert_eq!(
+            other.0.to_bits(),
+            one.0.to_bits(),
+            "{threads} threads: nlml"
+        );
+        assert_eq!(other.1, one.1, "{threads} threads: gradient");
+        assert!(other.2 == one.2, "{threads} threads: the inverse");
+    }
+}
+
 /// `ls_short` bounds a length-scale below the data's spread without touching the long side:
 /// y = sin(8 x) wants a length-scale near 0.3 for inputs of std ~1; curbed at a factor 2 below
 /// the spread it stays above std / 2.2. With y = sin(2 x) the second, irrelevant input's
