@@ -55,21 +55,23 @@ fn pair_setup<'a>(
     let zeta = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ia[k]);
     let xi = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ib[k]);
     let hdet = -0.25 * det_r.ln();
-    let logk = |w: &[f64], z: &DMatrix<f64>, sf2: f64| -> Vec<f64> {
-        let zo = z * &omega;
-        (0..n)
-            .map(|i| {
-                let mut e = sf2.ln() + hdet;
-                for k in 0..d {
-                    e += -0.5 * nu[(i, k)] * nu[(i, k)] * w[k] + 0.5 * zo[(i, k)] * z[(i, k)];
-                }
-                e
-            })
-            .collect()
+    // log of the kernel's scale per centre i: ln sf² + hdet + Σ_k (−½ ν_ik² w_k + ½ (zΩ)_ik z_ik),
+    // summed over k in order, all i at once (column-major slices: no index checks, and the
+    // loop over i vectorises); zΩ for α is u itself.
+    let logk = |w: &[f64], z: &DMatrix<f64>, zo: &DMatrix<f64>, sf2: f64| -> Vec<f64> {
+        let mut e = vec![sf2.ln() + hdet; n];
+        for (k, &wk) in w.iter().enumerate() {
+            let (nk, zk, zok) = (nu.column(k), z.column(k), zo.column(k));
+            let (nk, zk, zok) = (nk.as_slice(), zk.as_slice(), zok.as_slice());
+            for (((ei, &v), &zv), &zov) in e.iter_mut().zip(nk).zip(zk).zip(zok) {
+                *ei += -0.5 * v * v * wk + 0.5 * zov * zv;
+            }
+        }
+        e
     };
-    let alpha = logk(&ia, &zeta, gp.sf2(a));
-    let gamma = logk(&ib, &xi, gp.sf2(b));
     let u = &zeta * &omega;
+    let alpha = logk(&ia, &zeta, &u, gp.sf2(a));
+    let gamma = logk(&ib, &xi, &(&xi * &omega), gp.sf2(b));
     let ik = if opt.model_variance && a == b {
         Some(gp.ik.get(a).ok_or_else(|| GaussError::Invalid {
             what: "GP set".into(),
