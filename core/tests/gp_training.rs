@@ -120,7 +120,7 @@ fn hyper_gradient_matches_finite_differences_in_any_dimension() {
         let n = 30;
         let x = DMatrix::from_fn(n, d, |_, _| rng.normal());
         let y = DVector::from_fn(n, |i, _| x[(i, 0)].sin() + 0.05 * rng.normal());
-        let mut work = NlmlWork::new(n);
+        let mut work = NlmlWork::new(n + 3); // made for another size: remade on first use
         for shift in [0.0, 0.3] {
             let lh: Vec<f64> = (0..d)
                 .map(|k| 0.2 * k as f64 - 0.3 + shift)

@@ -35,7 +35,7 @@ impl NlmlWork {
     }
 }
 
-/// [`nlml`] in the buffers `w` (made for `x.nrows()` points).
+/// [`nlml`] in the buffers `w` (remade first if they were made for another number of points).
 pub fn nlml_in(
     w: &mut NlmlWork,
     lh: &[f64],
@@ -45,6 +45,9 @@ pub fn nlml_in(
     grad: Option<&mut [f64]>,
 ) -> Result<f64, GaussError> {
     let (n, d) = x.shape();
+    if w.kf.len() != n * n {
+        *w = NlmlWork::new(n);
+    }
     let il2: Vec<f64> = (0..d).map(|k| (-2.0 * lh[k]).exp()).collect();
     let (sf2, sn2) = ((2.0 * lh[d]).exp(), (2.0 * lh[d + 1]).exp());
     kernel_lower(&mut w.kf, x, &il2, sf2);
