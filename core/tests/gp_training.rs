@@ -93,20 +93,33 @@ fn hyper_gradient_matches_finite_differences() {
     ] {
         let mut g = vec![0.0; lh.len()];
         nlml(&lh, &x, &y, Some(&curb), Some(&mut g)).unwrap();
-        let ana = DMatrix::from_row_slice(1, lh.len(), &g);
-        let rep = fd::check(
-            &|h| vec![nlml(h, &x, &y, Some(&curb), None).unwrap()],
-            &lh,
-            &ana,
-            1e-4,
-        );
-        assert!(
-            rep.max_rel < 1e-8,
-            "rel {:.2e} abs {:.2e}",
-            rep.max_rel,
-            rep.max_abs
-        );
+        assert_gradient(&g, &lh, &x, &y, Some(&curb), 1e-8, "curbed");
     }
+}
+
+/// `g` against central differences of `nlml` at `lh`, within `tol` (relative).
+fn assert_gradient(
+    g: &[f64],
+    lh: &[f64],
+    x: &DMatrix<f64>,
+    y: &DVector<f64>,
+    curb: Option<&Curb>,
+    tol: f64,
+    what: &str,
+) {
+    let ana = DMatrix::from_row_slice(1, lh.len(), g);
+    let rep = fd::check(
+        &|h| vec![nlml(h, x, y, curb, None).unwrap()],
+        lh,
+        &ana,
+        1e-4,
+    );
+    assert!(
+        rep.max_rel < tol,
+        "{what}: rel {:.2e} abs {:.2e}",
+        rep.max_rel,
+        rep.max_abs
+    );
 }
 
 /// The gradient's length-scale sums run four input dimensions at a time: one, five and nine
@@ -134,19 +147,7 @@ fn hyper_gradient_matches_finite_differences_in_any_dimension() {
                 f
             );
             assert_eq!(g2, g, "d = {d}: reused buffers");
-            let ana = DMatrix::from_row_slice(1, lh.len(), &g);
-            let rep = fd::check(
-                &|h| vec![nlml(h, &x, &y, None, None).unwrap()],
-                &lh,
-                &ana,
-                1e-4,
-            );
-            assert!(
-                rep.max_rel < 1e-7,
-                "d = {d}: rel {:.2e} abs {:.2e}",
-                rep.max_rel,
-                rep.max_abs
-            );
+            assert_gradient(&g, &lh, &x, &y, None, 1e-7, &format!("d = {d}"));
         }
     }
 }
