@@ -115,8 +115,9 @@ fn grad_sums(
     let (n, d) = x.shape();
     let (mut gsf, mut tr_w) = (0.0, 0.0);
     let mut xr = vec![0.0; n * L];
+    // at least one pass: it also forms tr(W K_f) and tr W
     for k0 in (0..d.max(1)).step_by(L) {
-        let lanes = (d - k0.min(d)).min(L);
+        let lanes = (d - k0).min(L);
         let mut il = [0.0; L];
         il[..lanes].copy_from_slice(&il2[k0..k0 + lanes]);
         for (i, row) in xr.chunks_exact_mut(L).enumerate() {

@@ -1,8 +1,8 @@
 //! Dense symmetric positive-definite linear algebra for the GP (faer: blocked, vectorised,
 //! parallel), with jitter escalation when a kernel matrix is numerically singular.
 //!
-//! faer's bits depend on how it splits its work: at n of about 500 and more, one thread and two
-//! give different last digits. Every call here therefore asks for the splits of two threads
+//! faer's bits depend on how it splits its work: at n = 640 (not yet at 400), one thread and
+//! two give different last digits. Every call here therefore asks for the splits of two threads
 //! ([`PAR`]) whatever the machine, so a run gives the same results on any number of cores
 //! (and the ones it gave on this 2-core machine before; with one rayon thread the two halves
 //! simply run one after the other).
@@ -39,8 +39,7 @@ fn not_factorisable(what: &str, jitter: f64) -> GaussError {
 impl Chol {
     /// A⁻¹ b.
     pub fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
-        let x = self.w.solve_cols(b.as_slice(), 1);
-        DVector::from_column_slice(x.as_slice())
+        self.w.solve(b.as_slice())
     }
 
     /// A⁻¹ B for a matrix B.
