@@ -33,19 +33,45 @@ macro_rules! by_dim {
     };
 }
 
-/// Rows `rows` of the pair into `acc`, with AVX-512, AVX2 or plain arrays as the CPU offers;
-/// every version forms the same sums in the same order (the same bits).
+/// The widest version this CPU runs, or a narrower one named by the environment variable
+/// `PILCO_LANES` (`avx2` or `plain`; for measuring what a CPU without AVX-512 gets). Every
+/// version gives the same bits.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(crate) enum Version {
+    Avx512,
+    Avx2,
+    Plain,
+}
+
+pub(crate) fn version() -> Version {
+    static CHOSEN: std::sync::OnceLock<Version> = std::sync::OnceLock::new();
+    *CHOSEN.get_or_init(|| {
+        let widest = if std::is_x86_feature_detected!("avx512f") {
+            Version::Avx512
+        } else if std::is_x86_feature_detected!("avx2") {
+            Version::Avx2
+        } else {
+            Version::Plain
+        };
+        match std::env::var("PILCO_LANES").as_deref() {
+            Ok("avx2") if widest != Version::Plain => Version::Avx2,
+            Ok("plain") => Version::Plain,
+            _ => widest,
+        }
+    })
+}
+
+/// Rows `rows` of the pair into `acc`, with AVX-512, AVX2 or plain arrays as the CPU offers
+/// ([`version`]); every version forms the same sums in the same order (the same bits).
 pub(crate) fn block(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
     let d = inp.u.ncols();
-    if std::is_x86_feature_detected!("avx512f") {
+    match version() {
         // SAFETY: the CPU has AVX-512F.
-        return unsafe { by_dim!(rows_avx512, d)(inp, rows, acc) };
-    }
-    if std::is_x86_feature_detected!("avx2") {
+        Version::Avx512 => unsafe { by_dim!(rows_avx512, d)(inp, rows, acc) },
         // SAFETY: the CPU has AVX2.
-        return unsafe { by_dim!(rows_avx2, d)(inp, rows, acc) };
+        Version::Avx2 => unsafe { by_dim!(rows_avx2, d)(inp, rows, acc) },
+        Version::Plain => by_dim!(rows_plain, d)(inp, rows, acc),
     }
-    by_dim!(rows_plain, d)(inp, rows, acc)
 }
 
 #[target_feature(enable = "avx512f")]

@@ -58,12 +58,17 @@ pub(crate) trait Lanes: Copy {
         let r2 = r.mul(r);
         let r4 = r2.mul(r2);
         let r8 = r4.mul(r4);
-        let lin = |a: usize| s(C[a]).add(s(C[a + 1]).mul(r));
-        let q0 = lin(0).add(lin(2).mul(r2));
-        let q1 = lin(4).add(lin(6).mul(r2));
-        let q2 = lin(8).add(lin(10).mul(r2));
+        // A nested fn, not a closure: a closure is compiled without the caller's target
+        // features and does not inline its intrinsics (the AVX2 pass ran 6x slower so).
+        #[inline(always)]
+        fn lin<L: Lanes>(a: usize, r: L) -> L {
+            L::splat(C[a]).add(L::splat(C[a + 1]).mul(r))
+        }
+        let q0 = lin(0, r).add(lin(2, r).mul(r2));
+        let q1 = lin(4, r).add(lin(6, r).mul(r2));
+        let q2 = lin(8, r).add(lin(10, r).mul(r2));
         let s0 = q0.add(q1.mul(r4));
-        let s1 = q2.add(lin(12).mul(r4));
+        let s1 = q2.add(lin(12, r).mul(r4));
         let p = s0.add(s1.mul(r8));
         p.mul(t.pow2_of_rounded(ROUND))
     }
@@ -282,11 +287,13 @@ mod x86 {
                     _mm256_set1_epi64x(r.to_bits() as i64),
                     _mm256_set1_epi64x(1023),
                 );
-                let f = |v: __m256d| {
-                    let e = _mm256_add_epi64(_mm256_sub_epi64(_mm256_castpd_si256(v), rb), b);
-                    _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e))
-                };
-                Avx2(f(self.0), f(self.1))
+                // Written out, not as a closure (which would lack the avx2 feature).
+                let e0 = _mm256_add_epi64(_mm256_sub_epi64(_mm256_castpd_si256(self.0), rb), b);
+                let e1 = _mm256_add_epi64(_mm256_sub_epi64(_mm256_castpd_si256(self.1), rb), b);
+                Avx2(
+                    _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e0)),
+                    _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e1)),
+                )
             }
         }
     }
