@@ -17,14 +17,17 @@
 //! controller in pilco's parameter layout), and [`fd`], a finite-difference checker used by the
 //! tests of every block and by plugin authors.
 
-// The only unsafe code is the n² kernel's SIMD on x86-64: the intrinsics of `lanes` and the
-// run-time CPU dispatch in `kernel_pass` (both allowed there, with their safety argument).
+// The only unsafe code is the run-time CPU dispatch on x86-64: the n² kernel's SIMD (the
+// intrinsics of `lanes`, the dispatch in `kernel_pass`) and `fused`'s FMA (each allowed there,
+// with its safety argument).
 #![deny(unsafe_code)]
 
 pub mod concat;
 pub mod error;
 pub mod fastexp;
 pub mod fd;
+#[allow(unsafe_code)]
+pub mod fused;
 pub mod gp;
 pub mod gp_moments;
 mod gp_pairs;

@@ -7,6 +7,7 @@
 //! parameters p (P): `mdm` F x D0, `mds` F x D0², `sdm` F² x D0, `sds` F² x D0², `mdp` F x P,
 //! `sdp` F² x P. Rows of vec(s) are column-major (i + j F).
 
+use super::wide;
 use pilco_gauss::{DMatrix, DVector, Moments};
 
 pub struct Joint {
@@ -45,6 +46,20 @@ fn rows(a: &DMatrix<f64>, idx: &[usize]) -> DMatrix<f64> {
 fn set_rows(a: &mut DMatrix<f64>, idx: &[usize], v: &DMatrix<f64>) {
     for (r, &i) in idx.iter().enumerate() {
         a.row_mut(i).copy_from(&v.row(r));
+    }
+}
+
+/// Rows `idx` of `a` as the columns of a P x |idx| matrix (P = the columns of `a`).
+fn rows_t(a: &DMatrix<f64>, idx: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(a.ncols(), idx.len(), |c, r| a[(idx[r], c)])
+}
+
+/// Rows `idx` of `a` from the columns of `vt`.
+fn set_rows_t(a: &mut DMatrix<f64>, idx: &[usize], vt: &DMatrix<f64>) {
+    for (r, &i) in idx.iter().enumerate() {
+        for (c, v) in vt.column(r).iter().enumerate() {
+            a[(i, c)] = *v;
+        }
     }
 }
 
@@ -169,35 +184,45 @@ impl JointJac {
         );
         let dcdm = &bj.dc_dm * &mdm_i + &bj.dc_ds * &sdm_ii;
         let dcds = &bj.dc_dm * &mds_i + &bj.dc_ds * &sds_ii;
-        let dcdp = if own_params {
+        // The P parameter columns in transposed layout (P x rows, [`wide`]), nalgebra's bits.
+        let dcdp_t = if own_params {
             jac.mdp.fill(0.0);
             jac.sdp.fill(0.0);
             set_rows(&mut jac.mdp, k, &bj.dm_dp);
             set_rows(&mut jac.sdp, &kk, &bj.ds_dp);
-            bj.dc_dp.clone()
+            bj.dc_dp.transpose()
         } else {
-            let (mdp_i, sdp_ii) = (rows(&jac.mdp, i), rows(&jac.sdp, &ii));
-            set_rows(&mut jac.mdp, k, &(&bj.dm_dm * &mdp_i + &bj.dm_ds * &sdp_ii));
-            set_rows(
-                &mut jac.sdp,
-                &kk,
-                &(&bj.ds_dm * &mdp_i + &bj.ds_ds * &sdp_ii),
-            );
-            &bj.dc_dm * &mdp_i + &bj.dc_ds * &sdp_ii
+            let (mdp_i_t, sdp_ii_t) = (rows_t(&jac.mdp, i), rows_t(&jac.sdp, &ii));
+            // (a1 dM/dp_i + a2 dS/dp_ii)ᵀ
+            let chain = |a1: &DMatrix<f64>, a2: &DMatrix<f64>| match (
+                wide::mul_t(a1, &mdp_i_t),
+                wide::mul_t(a2, &sdp_ii_t),
+            ) {
+                (Some(x), Some(y)) => x + y,
+                _ => (a1 * mdp_i_t.transpose() + a2 * sdp_ii_t.transpose()).transpose(),
+            };
+            set_rows_t(&mut jac.mdp, k, &chain(&bj.dm_dm, &bj.dm_ds));
+            set_rows_t(&mut jac.sdp, &kk, &chain(&bj.ds_dm, &bj.ds_ds));
+            chain(&bj.dc_dm, &bj.dc_ds)
         };
-        // vec(q) = (I_k ⊗ S_ji) vec(C): dq = (I ⊗ S_ji) dC + (Cᵀ ⊗ I_j) d vec(S_ji)
-        let ss = DMatrix::<f64>::identity(k.len(), k.len()).kronecker(sji);
-        let cc =
-            b.c.transpose()
-                .kronecker(&DMatrix::<f64>::identity(j.len(), j.len()));
-        for (mat, dc) in [
-            (&mut jac.sdm, &dcdm),
-            (&mut jac.sds, &dcds),
-            (&mut jac.sdp, &dcdp),
+        // vec(q) = (I_k ⊗ S_ji) vec(C): dq = (I ⊗ S_ji) dC + (Cᵀ ⊗ I_j) d vec(S_ji), over the
+        // Kronecker factors' non-zero terms ([`wide::dq_t`]). With the policy's own parameters
+        // d vec(S_ji)/dp is zero (S_ji does not depend on p within a step).
+        for (mat, dct, zero_ds) in [
+            (&mut jac.sdm, &dcdm.transpose(), false),
+            (&mut jac.sds, &dcds.transpose(), false),
+            (&mut jac.sdp, &dcdp_t, own_params),
         ] {
-            let v = &ss * dc + &cc * rows(mat, &ji);
-            set_rows(mat, &jk, &v);
-            set_rows(mat, &kj, &v);
+            let dst = (!zero_ds).then(|| rows_t(mat, &ji));
+            let vt = wide::dq_t(sji, &b.c, dct, dst.as_ref()).unwrap_or_else(|| {
+                let ss = DMatrix::<f64>::identity(k.len(), k.len()).kronecker(sji);
+                let cc =
+                    b.c.transpose()
+                        .kronecker(&DMatrix::<f64>::identity(j.len(), j.len()));
+                (&ss * dct.transpose() + &cc * rows(mat, &ji)).transpose()
+            });
+            set_rows_t(mat, &jk, &vt);
+            set_rows_t(mat, &kj, &vt);
         }
     }
 }

@@ -9,6 +9,7 @@ pub mod propagate;
 mod served;
 pub mod synthetic;
 pub mod value;
+pub mod wide;
 
 pub use layout::{Augmented, Layout};
 pub use models::{CostModel, Dynamics, DynamicsModel, NativeRbf, NativeSaturating, PolicyModel};
