@@ -1,7 +1,49 @@
-//! A fused multiply-add along a row, `y[a] = fma(m[a], x, y[a])` (one rounding per term), with
-//! the CPU's FMA instruction where it has one: for code that must reproduce the bits of a
-//! product that matrixmultiply fused (`pilco_core::predict::kron`). Without the instruction
-//! (x86-64 before FMA, wasm) the same values come from the software `mul_add`, slowly.
+//! Fused multiply-adds (one rounding per term) for code that must reproduce the bits of
+//! nalgebra's products: nalgebra hands products whose rows, inner dimension and columns all
+//! exceed 5 to matrixmultiply, whose kernels fuse every multiply-add on CPUs with FMA (x86-64
+//! with AVX-512 or AVX2 + FMA, aarch64) and round each product elsewhere (wasm, older x86-64).
+//! [`nalgebra_fuses`] asks nalgebra once which of the two happens here; the loops below use the
+//! CPU's FMA instruction where it has one (without it, x86-64 before FMA or wasm, the same
+//! values come from the software `mul_add`, slowly — but there nalgebra does not fuse).
+
+use nalgebra::DMatrix;
+use std::sync::OnceLock;
+
+/// nalgebra's small-matrix limit: a product goes to matrixmultiply when its rows, inner
+/// dimension and columns all exceed this (nalgebra 0.35 `gemm_uninit`, `SMALL_DIM`).
+pub const SMALL_DIM: usize = 5;
+/// matrixmultiply sums the inner dimension in blocks of 256 (its `D_KC`); beyond one block its
+/// sums are associated differently.
+pub const ONE_BLOCK: usize = 256;
+
+/// Whether nalgebra's large products (those it hands to matrixmultiply) fuse multiply and add,
+/// found once by a product whose result tells: `−1·1 + (1+2⁻³⁰)(1−2⁻³⁰)` is 0 with a rounded
+/// product and −2⁻⁶⁰ with a fused one.
+pub fn nalgebra_fuses() -> bool {
+    static FUSES: OnceLock<bool> = OnceLock::new();
+    *FUSES.get_or_init(|| {
+        let e = 2f64.powi(-30);
+        let mut a = DMatrix::<f64>::zeros(6, 6);
+        let mut b = DMatrix::<f64>::zeros(6, 6);
+        a[(0, 0)] = -1.0;
+        a[(0, 1)] = 1.0 + e;
+        b[(0, 0)] = 1.0;
+        b[(1, 0)] = 1.0 - e;
+        (&a * &b)[(0, 0)] != 0.0
+    })
+}
+
+/// How nalgebra's product of an `m` x `k` matrix with a `k` x `p` one rounds its terms: fused
+/// (true) or not. Only meaningful for k <= [`ONE_BLOCK`] when all three exceed [`SMALL_DIM`].
+pub fn product_fuses(m: usize, k: usize, p: usize) -> bool {
+    m > SMALL_DIM && k > SMALL_DIM && p > SMALL_DIM && nalgebra_fuses()
+}
+
+/// Whether a product of these sizes sums each entry as one chain over the inner index (nalgebra's
+/// own loop, or matrixmultiply within one block), which the sparse products reproduce.
+pub fn one_chain(m: usize, k: usize, p: usize) -> bool {
+    k <= ONE_BLOCK || m <= SMALL_DIM || k <= SMALL_DIM || p <= SMALL_DIM
+}
 
 /// `y[a] = fma(m[a], x, y[a])` for every a < min(len y, len m).
 pub fn fma_axpy(y: &mut [f64], m: &[f64], x: f64) {
@@ -26,6 +68,48 @@ fn fma_axpy_x86(y: &mut [f64], m: &[f64], x: f64) {
     fma_axpy_plain(y, m, x)
 }
 
+/// One term `y[a] (+)= m[a] x` of a sum along a contiguous row of products: the first term
+/// (`first`) is the rounded product, the later ones are added with a rounded product and a
+/// rounded add, or fused (`fuse`).
+#[inline]
+pub fn axpy_term(y: &mut [f64], m: &[f64], x: f64, first: bool, fuse: bool) {
+    if first {
+        for (ya, ma) in y.iter_mut().zip(m) {
+            *ya = *ma * x;
+        }
+    } else if fuse {
+        fma_axpy(y, m, x);
+    } else {
+        for (ya, ma) in y.iter_mut().zip(m) {
+            *ya += *ma * x;
+        }
+    }
+}
+
+/// One term of a column-major product along all its columns:
+/// `c[i + j m] = fma(a, b[l + j k], c[i + j m])` for every column j (c has m rows, b k rows).
+pub fn fma_row_term(c: &mut [f64], m: usize, i: usize, b: &[f64], k: usize, l: usize, a: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has FMA.
+        return unsafe { fma_row_term_x86(c, m, i, b, k, l, a) };
+    }
+    fma_row_term_plain(c, m, i, b, k, l, a)
+}
+
+#[inline(always)]
+fn fma_row_term_plain(c: &mut [f64], m: usize, i: usize, b: &[f64], k: usize, l: usize, a: f64) {
+    for (cj, bj) in c.chunks_exact_mut(m).zip(b.chunks_exact(k)) {
+        cj[i] = a.mul_add(bj[l], cj[i]);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+fn fma_row_term_x86(c: &mut [f64], m: usize, i: usize, b: &[f64], k: usize, l: usize, a: f64) {
+    fma_row_term_plain(c, m, i, b, k, l, a)
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -36,5 +120,9 @@ mod tests {
         super::fma_axpy(&mut y, &[1.0 + e, 0.5], 1.0 - e);
         assert_eq!(y[0], -(2f64.powi(-60)));
         assert_eq!(y[1], 2.0 + 0.5 * (1.0 - e));
+        // c (2 x 2) row 1 += (1+2⁻³⁰) b (2 x 2) row 0
+        let mut c = vec![0.0, -1.0, 0.0, -1.0];
+        super::fma_row_term(&mut c, 2, 1, &[1.0 - e, 7.0, 1.0 - e, 7.0], 2, 0, 1.0 + e);
+        assert_eq!(c, vec![0.0, -(2f64.powi(-60)), 0.0, -(2f64.powi(-60))]);
     }
 }

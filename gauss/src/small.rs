@@ -1,23 +1,29 @@
-//! Products of a small matrix with a wide one (the parameter Jacobians: a few rows times
-//! hundreds of parameter columns), written for speed and for the same bits as nalgebra.
+//! Products of sparse small matrices with others, with nalgebra's bits: the chain rule's
+//! structural zeros (the joint [x; u]'s Jacobians are zero in most rows; the squash's
+//! augmentation matrices and the Kronecker factors have one to four non-zeros per column).
 //!
-//! nalgebra multiplies matrices with a dimension of 5 or less column by column, each entry
-//! summed over the inner index in ascending order starting from its first product
-//! (`c_ij = (a_i0 b_0j + a_i1 b_1j) + …`). [`mul`] forms the same sums in the same order but
-//! leaves out the terms whose factor from `a`, or whose whole row of `b`, is zero — structural
-//! zeros of the chain rule (the joint [x; u]'s Jacobians are zero in most rows). Leaving out a
-//! term `a·0` or `0·b` does not change a finite sum; only an entry with no non-zero term at
-//! all is +0 where nalgebra may give −0.
+//! nalgebra sums each entry of a product over the inner index in ascending order, starting from
+//! its first product: with a rounded product and a rounded add (matrices with a dimension of 5 or
+//! less, or CPUs without FMA), or with fused multiply-adds (matrixmultiply on CPUs with FMA;
+//! [`crate::fused`] tells which). [`mul`] (A sparse) and [`mul_r`] (B sparse) form the same sums
+//! in the same order with the same rounding but leave out the terms with a zero factor. Leaving
+//! out a term `a·0` or `0·b` does not change a finite sum; only an entry with no non-zero term at
+//! all is +0 where nalgebra may give −0. Where matrixmultiply would split the inner dimension
+//! into blocks (all dimensions above 5 and more than 256 inner terms), both call nalgebra.
 
+use crate::fused;
 use nalgebra::DMatrix;
 
-/// A B for A (m x k), B (k x p). When m <= 5 or k <= 5 (or p <= 5) the same bits as `a * b`
-/// (up to the sign of a zero); beyond, where nalgebra hands over to a blocked gemm, the same
-/// sums in ascending order, equal up to rounding.
+/// A B for A (m x k), B (k x p), skipping A's zeros and B's zero rows: for A with few non-zeros
+/// (or B with zero rows) and many columns p. The same bits as `a * b` (up to the sign of a zero).
 pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let (m, k) = a.shape();
     assert_eq!(k, b.nrows(), "small::mul: inner dimensions differ");
     let p = b.ncols();
+    if !fused::one_chain(m, k, p) {
+        return a * b;
+    }
+    let fuse = fused::product_fuses(m, k, p);
     let mut c = DMatrix::zeros(m, p);
     if k == 0 || m == 0 || p == 0 {
         return c;
@@ -29,7 +35,7 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let row_nonzero = |l: usize| bs[l..].iter().step_by(k).any(|v| *v != 0.0);
     // The non-zero terms (l, i, a_il) in ascending l: each entry of a column receives its
     // terms in the order nalgebra adds them; starting from 0 instead of the first term
-    // changes only a −0.
+    // changes only a −0 (and fma(a, b, 0) is the rounded product).
     let terms: Vec<(usize, usize, f64)> = (0..k)
         .filter(|&l| (0..m).any(|i| a[(i, l)] != 0.0) && row_nonzero(l))
         .flat_map(|l| (0..m).map(move |i| (l, i)))
@@ -39,11 +45,78 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     // (column by column each entry would wait for its previous term).
     let cs = c.as_mut_slice();
     for &(l, i, ail) in &terms {
-        for (cj, bj) in cs.chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
-            cj[i] += ail * bj[l];
+        if fuse {
+            fused::fma_row_term(cs, m, i, bs, k, l, ail);
+        } else {
+            for (cj, bj) in cs.chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
+                cj[i] += ail * bj[l];
+            }
         }
     }
     c
+}
+
+/// A B for A (m x k), B (k x p), skipping B's zeros: for B with few non-zeros per column (the
+/// squash's augmentation matrices, Kronecker factors). The same bits as `a * b` (up to the sign
+/// of a zero).
+pub fn mul_r(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let (m, k) = a.shape();
+    assert_eq!(k, b.nrows(), "small::mul_r: inner dimensions differ");
+    let p = b.ncols();
+    if !fused::one_chain(m, k, p) {
+        return a * b;
+    }
+    let fuse = fused::product_fuses(m, k, p);
+    let mut c = DMatrix::zeros(m, p);
+    if m == 0 {
+        return c;
+    }
+    let (asl, bs) = (a.as_slice(), b.as_slice());
+    for (cj, bj) in c.as_mut_slice().chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
+        // column j of C: Σ_l A[:, l] b_lj over the non-zero b_lj, l ascending
+        for (l, &blj) in bj.iter().enumerate().filter(|(_, v)| **v != 0.0) {
+            let al = &asl[l * m..(l + 1) * m];
+            if fuse {
+                fused::fma_axpy(cj, al, blj);
+            } else {
+                for (ci, ai) in cj.iter_mut().zip(al) {
+                    *ci += *ai * blj;
+                }
+            }
+        }
+    }
+    c
+}
+
+/// (A B)ᵀ (P x m) for A (m x k) and `bt` = Bᵀ (P x k), skipping A's zeros and B's zero rows
+/// (Bᵀ's zero columns): the chain rule's products with wide Jacobians kept transposed, so that
+/// every term runs along a contiguous column of P. The same bits as `(a * b)ᵀ` (up to the sign
+/// of a zero).
+pub fn mul_t(a: &DMatrix<f64>, bt: &DMatrix<f64>) -> DMatrix<f64> {
+    let (m, k) = a.shape();
+    assert_eq!(k, bt.ncols(), "small::mul_t: inner dimensions differ");
+    let p = bt.nrows();
+    if !fused::one_chain(m, k, p) {
+        return (a * bt.transpose()).transpose();
+    }
+    let fuse = fused::product_fuses(m, k, p);
+    let mut out = DMatrix::zeros(p, m);
+    if p == 0 {
+        return out;
+    }
+    let bs = bt.as_slice();
+    let col = |l: usize| &bs[l * p..(l + 1) * p];
+    let live: Vec<bool> = (0..k).map(|l| col(l).iter().any(|v| *v != 0.0)).collect();
+    for (i, y) in out.as_mut_slice().chunks_exact_mut(p).enumerate() {
+        // Row i of A B: Σ_l a_il B[l, :] over the non-zero terms, l ascending (starting from 0
+        // instead of the first term changes only a −0).
+        let mut first = true;
+        for l in (0..k).filter(|&l| live[l] && a[(i, l)] != 0.0) {
+            fused::axpy_term(y, col(l), a[(i, l)], first, fuse);
+            first = false;
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -51,9 +124,16 @@ mod tests {
     use super::*;
     use crate::rng::Rng;
 
+    /// Bits, with −0 read as +0.
+    fn bits(x: &DMatrix<f64>) -> Vec<u64> {
+        x.iter().map(|v| (v + 0.0).to_bits()).collect()
+    }
+
     #[test]
     fn the_same_bits_as_nalgebra() {
         let mut rng = Rng::new(8);
+        // shapes on both sides of nalgebra's limit of 5 in every dimension (fused products
+        // where all exceed 5 on a CPU with FMA), and beyond one of matrixmultiply's blocks
         for (m, k, p) in [
             (1, 3, 302),
             (1, 9, 302),
@@ -63,6 +143,10 @@ mod tests {
             (4, 1, 9),
             (3, 9, 302),
             (9, 2, 1),
+            (6, 9, 302),
+            (12, 36, 9),
+            (36, 6, 6),
+            (7, 300, 8),
         ] {
             let mut a = DMatrix::from_fn(m, k, |_, _| rng.normal());
             let mut b = DMatrix::from_fn(k, p, |_, _| rng.normal());
@@ -70,10 +154,20 @@ mod tests {
             b.row_mut(k / 2).fill(0.0);
             a[(0, k - 1)] = 0.0;
             let want = &a * &b;
-            let got = mul(&a, &b);
-            // bits, with −0 read as +0
-            let bits = |x: &DMatrix<f64>| x.iter().map(|v| (v + 0.0).to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&got), bits(&want), "m={m} k={k} p={p}");
+            assert!(bits(&mul(&a, &b)) == bits(&want), "mul: m={m} k={k} p={p}");
+            // sparse columns of B: keep one entry in three
+            let mut bz = b.clone();
+            for (t, v) in bz.iter_mut().enumerate() {
+                if t % 3 != 0 {
+                    *v = 0.0;
+                }
+            }
+            let want = &a * &bz;
+            assert_eq!(
+                bits(&mul_r(&a, &bz)),
+                bits(&want),
+                "mul_r: m={m} k={k} p={p}"
+            );
         }
     }
 }

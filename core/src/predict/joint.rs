@@ -8,7 +8,7 @@
 //! `sdp` F² x P. Rows of vec(s) are column-major (i + j F).
 
 use super::wide;
-use pilco_gauss::{DMatrix, DVector, Moments};
+use pilco_gauss::{DMatrix, DVector, Moments, small};
 
 pub struct Joint {
     pub f: usize,
@@ -194,12 +194,8 @@ impl JointJac {
         } else {
             let (mdp_i_t, sdp_ii_t) = (rows_t(&jac.mdp, i), rows_t(&jac.sdp, &ii));
             // (a1 dM/dp_i + a2 dS/dp_ii)ᵀ
-            let chain = |a1: &DMatrix<f64>, a2: &DMatrix<f64>| match (
-                wide::mul_t(a1, &mdp_i_t),
-                wide::mul_t(a2, &sdp_ii_t),
-            ) {
-                (Some(x), Some(y)) => x + y,
-                _ => (a1 * mdp_i_t.transpose() + a2 * sdp_ii_t.transpose()).transpose(),
+            let chain = |a1: &DMatrix<f64>, a2: &DMatrix<f64>| {
+                small::mul_t(a1, &mdp_i_t) + small::mul_t(a2, &sdp_ii_t)
             };
             set_rows_t(&mut jac.mdp, k, &chain(&bj.dm_dm, &bj.dm_ds));
             set_rows_t(&mut jac.sdp, &kk, &chain(&bj.ds_dm, &bj.ds_ds));
