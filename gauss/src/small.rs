@@ -106,7 +106,14 @@ pub fn mul_t(a: &DMatrix<f64>, bt: &DMatrix<f64>) -> DMatrix<f64> {
     }
     let bs = bt.as_slice();
     let col = |l: usize| &bs[l * p..(l + 1) * p];
-    let live: Vec<bool> = (0..k).map(|l| col(l).iter().any(|v| *v != 0.0)).collect();
+    // Terms can come only from the columns of A with a non-zero whose row of B is not all zero.
+    let all_zero = |x: &[f64]| {
+        x.chunks(16)
+            .all(|c| c.iter().fold(true, |z, v| z & (*v == 0.0)))
+    };
+    let live: Vec<bool> = (0..k)
+        .map(|l| (0..m).any(|i| a[(i, l)] != 0.0) && !all_zero(col(l)))
+        .collect();
     for (i, y) in out.as_mut_slice().chunks_exact_mut(p).enumerate() {
         // Row i of A B: Σ_l a_il B[l, :] over the non-zero terms, l ascending (starting from 0
         // instead of the first term changes only a −0).
