@@ -51,14 +51,23 @@ fn set_rows(a: &mut DMatrix<f64>, idx: &[usize], v: &DMatrix<f64>) {
 
 /// Rows `idx` of `a` as the columns of a P x |idx| matrix (P = the columns of `a`).
 fn rows_t(a: &DMatrix<f64>, idx: &[usize]) -> DMatrix<f64> {
-    DMatrix::from_fn(a.ncols(), idx.len(), |c, r| a[(idx[r], c)])
+    let (n, src) = (a.nrows(), a.as_slice());
+    let mut out = DMatrix::zeros(a.ncols(), idx.len());
+    for (col, &i) in out.as_mut_slice().chunks_exact_mut(a.ncols()).zip(idx) {
+        for (c, v) in col.iter_mut().enumerate() {
+            *v = src[i + c * n];
+        }
+    }
+    out
 }
 
 /// Rows `idx` of `a` from the columns of `vt`.
 fn set_rows_t(a: &mut DMatrix<f64>, idx: &[usize], vt: &DMatrix<f64>) {
-    for (r, &i) in idx.iter().enumerate() {
-        for (c, v) in vt.column(r).iter().enumerate() {
-            a[(i, c)] = *v;
+    let (n, p) = (a.nrows(), vt.nrows());
+    let dst = a.as_mut_slice();
+    for (col, &i) in vt.as_slice().chunks_exact(p).zip(idx) {
+        for (c, v) in col.iter().enumerate() {
+            dst[i + c * n] = *v;
         }
     }
 }
@@ -186,8 +195,8 @@ impl JointJac {
         let dcds = &bj.dc_dm * &mds_i + &bj.dc_ds * &sds_ii;
         // The P parameter columns in transposed layout (P x rows, [`wide`]), nalgebra's bits.
         let dcdp_t = if own_params {
-            jac.mdp.fill(0.0);
-            jac.sdp.fill(0.0);
+            jac.mdp.as_mut_slice().fill(0.0);
+            jac.sdp.as_mut_slice().fill(0.0);
             set_rows(&mut jac.mdp, k, &bj.dm_dp);
             set_rows(&mut jac.sdp, &kk, &bj.ds_dp);
             bj.dc_dp.transpose()
@@ -195,7 +204,12 @@ impl JointJac {
             let (mdp_i_t, sdp_ii_t) = (rows_t(&jac.mdp, i), rows_t(&jac.sdp, &ii));
             // (a1 dM/dp_i + a2 dS/dp_ii)ᵀ
             let chain = |a1: &DMatrix<f64>, a2: &DMatrix<f64>| {
-                small::mul_t(a1, &mdp_i_t) + small::mul_t(a2, &sdp_ii_t)
+                let mut x = small::mul_t(a1, &mdp_i_t);
+                let y = small::mul_t(a2, &sdp_ii_t);
+                for (xe, ye) in x.as_mut_slice().iter_mut().zip(y.as_slice()) {
+                    *xe += *ye;
+                }
+                x
             };
             set_rows_t(&mut jac.mdp, k, &chain(&bj.dm_dm, &bj.dm_ds));
             set_rows_t(&mut jac.sdp, &kk, &chain(&bj.ds_dm, &bj.ds_ds));
