@@ -1,11 +1,11 @@
 //! Products of sparse small matrices with others, with nalgebra's bits: the chain rule's
-//! structural zeros (the joint [x; u]'s Jacobians are zero in most rows; the squash's
-//! augmentation matrices and the Kronecker factors have one to four non-zeros per column).
+//! structural zeros (the joint [x; u]'s Jacobians are zero in most rows, the squash's small
+//! Jacobians reach a few of them).
 //!
 //! nalgebra sums each entry of a product over the inner index in ascending order, starting from
 //! its first product: with a rounded product and a rounded add (matrices with a dimension of 5 or
 //! less, or CPUs without FMA), or with fused multiply-adds (matrixmultiply on CPUs with FMA;
-//! [`crate::fused`] tells which). [`mul`] (A sparse) and [`mul_r`] (B sparse) form the same sums
+//! [`crate::fused`] tells which). [`mul`] and [`mul_t`] (B transposed) form the same sums
 //! in the same order with the same rounding but leave out the terms with a zero factor. Leaving
 //! out a term `a·0` or `0·b` does not change a finite sum; only an entry with no non-zero term at
 //! all is +0 where nalgebra may give −0. Where matrixmultiply would split the inner dimension
@@ -21,7 +21,7 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     assert_eq!(k, b.nrows(), "small::mul: inner dimensions differ");
     let p = b.ncols();
     if !fused::one_chain(m, k, p) {
-        return a * b;
+        return nalgebra_mul(a, b);
     }
     let fuse = fused::product_fuses(m, k, p);
     let mut c = DMatrix::zeros(m, p);
@@ -44,48 +44,30 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     // Term by term along whole rows: the columns are independent, so the additions pipeline
     // (column by column each entry would wait for its previous term).
     let cs = c.as_mut_slice();
-    for &(l, i, ail) in &terms {
-        if fuse {
+    if fuse {
+        for &(l, i, ail) in &terms {
             fused::fma_row_term(cs, m, i, bs, k, l, ail);
-        } else {
-            for (cj, bj) in cs.chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
-                cj[i] += ail * bj[l];
-            }
         }
+        return c;
     }
+    add_terms(cs, m, bs, k, &terms);
     c
 }
 
-/// A B for A (m x k), B (k x p), skipping B's zeros: for B with few non-zeros per column (the
-/// squash's augmentation matrices, Kronecker factors). The same bits as `a * b` (up to the sign
-/// of a zero).
-pub fn mul_r(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
-    let (m, k) = a.shape();
-    assert_eq!(k, b.nrows(), "small::mul_r: inner dimensions differ");
-    let p = b.ncols();
-    if !fused::one_chain(m, k, p) {
-        return a * b;
-    }
-    let fuse = fused::product_fuses(m, k, p);
-    let mut c = DMatrix::zeros(m, p);
-    if m == 0 {
-        return c;
-    }
-    let (asl, bs) = (a.as_slice(), b.as_slice());
-    for (cj, bj) in c.as_mut_slice().chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
-        // column j of C: Σ_l A[:, l] b_lj over the non-zero b_lj, l ascending
-        for (l, &blj) in bj.iter().enumerate().filter(|(_, v)| **v != 0.0) {
-            let al = &asl[l * m..(l + 1) * m];
-            if fuse {
-                fused::fma_axpy(cj, al, blj);
-            } else {
-                for (ci, ai) in cj.iter_mut().zip(al) {
-                    *ci += *ai * blj;
-                }
-            }
+/// `c[i + j m] += a b[l + j k]` for every term (l, i, a) and column j, rounded.
+fn add_terms(cs: &mut [f64], m: usize, bs: &[f64], k: usize, terms: &[(usize, usize, f64)]) {
+    for &(l, i, ail) in terms {
+        for (cj, bj) in cs.chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
+            cj[i] += ail * bj[l];
         }
     }
-    c
+}
+
+/// nalgebra's own product, out of the hot path.
+#[cold]
+#[inline(never)]
+fn nalgebra_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    a * b
 }
 
 /// (A B)ᵀ (P x m) for A (m x k) and `bt` = Bᵀ (P x k), skipping A's zeros and B's zero rows
@@ -97,7 +79,7 @@ pub fn mul_t(a: &DMatrix<f64>, bt: &DMatrix<f64>) -> DMatrix<f64> {
     assert_eq!(k, bt.ncols(), "small::mul_t: inner dimensions differ");
     let p = bt.nrows();
     if !fused::one_chain(m, k, p) {
-        return (a * bt.transpose()).transpose();
+        return nalgebra_mul(a, &bt.transpose()).transpose();
     }
     let fuse = fused::product_fuses(m, k, p);
     let mut out = DMatrix::zeros(p, m);
@@ -162,19 +144,10 @@ mod tests {
             a[(0, k - 1)] = 0.0;
             let want = &a * &b;
             assert!(bits(&mul(&a, &b)) == bits(&want), "mul: m={m} k={k} p={p}");
-            // sparse columns of B: keep one entry in three
-            let mut bz = b.clone();
-            for (t, v) in bz.iter_mut().enumerate() {
-                if t % 3 != 0 {
-                    *v = 0.0;
-                }
-            }
-            let want = &a * &bz;
-            assert_eq!(
-                bits(&mul_r(&a, &bz)),
-                bits(&want),
-                "mul_r: m={m} k={k} p={p}"
-            );
+            // B transposed, with a zero column of Bᵀ and one that A never reaches
+            let want_t = (&a * &b).transpose();
+            let got_t = mul_t(&a, &b.transpose());
+            assert!(bits(&got_t) == bits(&want_t), "mul_t: m={m} k={k} p={p}");
         }
     }
 }

@@ -6,7 +6,6 @@
 
 use crate::layout::{sym_cols, vec_index};
 use crate::moments::{Jacobians, Moments};
-use crate::small;
 use nalgebra::{DMatrix, DVector};
 
 /// `y_j = e_j sin(x_{idx_j})` for x ~ N(m, v) (pilco gSin).
@@ -138,16 +137,12 @@ pub fn gsat(
         let k22 = p2.kronecker(&p2);
         let k2q = p2.kronecker(&qm);
         let mut j = Jacobians::zeros(d, ni, 0);
-        // (L G) R with the sparse augmentation matrices L, R: nalgebra's bits ([`small`]).
-        let lgr = |l: &DMatrix<f64>, g: &DMatrix<f64>, r: &DMatrix<f64>| {
-            small::mul_r(&small::mul(l, g), r)
-        };
-        j.dm_dm = lgr(&p2, &ga.dm_dm, &p);
-        j.dm_ds = lgr(&p2, &ga.dm_ds, &kpp);
-        j.ds_dm = lgr(&k22, &ga.ds_dm, &p);
-        j.ds_ds = lgr(&k22, &ga.ds_ds, &kpp);
-        j.dc_dm = lgr(&k2q, &ga.dc_dm, &p);
-        j.dc_ds = lgr(&k2q, &ga.dc_ds, &kpp);
+        j.dm_dm = &p2 * &ga.dm_dm * &p;
+        j.dm_ds = &p2 * &ga.dm_ds * &kpp;
+        j.ds_dm = &k22 * &ga.ds_dm * &p;
+        j.ds_ds = &k22 * &ga.ds_ds * &kpp;
+        j.dc_dm = &k2q * &ga.dc_dm * &p;
+        j.dc_ds = &k2q * &ga.dc_ds * &kpp;
         sym_cols(&mut j.dm_ds, d);
         sym_cols(&mut j.ds_ds, d);
         sym_cols(&mut j.dc_ds, d);
