@@ -53,6 +53,9 @@ fn set_rows(a: &mut DMatrix<f64>, idx: &[usize], v: &DMatrix<f64>) {
 fn rows_t(a: &DMatrix<f64>, idx: &[usize]) -> DMatrix<f64> {
     let (n, src) = (a.nrows(), a.as_slice());
     let mut out = DMatrix::zeros(a.ncols(), idx.len());
+    if a.ncols() == 0 {
+        return out;
+    }
     for (col, &i) in out.as_mut_slice().chunks_exact_mut(a.ncols()).zip(idx) {
         for (c, v) in col.iter_mut().enumerate() {
             *v = src[i + c * n];
@@ -64,6 +67,9 @@ fn rows_t(a: &DMatrix<f64>, idx: &[usize]) -> DMatrix<f64> {
 /// Rows `idx` of `a` from the columns of `vt`.
 fn set_rows_t(a: &mut DMatrix<f64>, idx: &[usize], vt: &DMatrix<f64>) {
     let (n, p) = (a.nrows(), vt.nrows());
+    if p == 0 {
+        return;
+    }
     let dst = a.as_mut_slice();
     for (col, &i) in vt.as_slice().chunks_exact(p).zip(idx) {
         for (c, v) in col.iter().enumerate() {
