@@ -13,16 +13,15 @@
 //! product (of the explicit matrices) adds them, ascending inner index, with the same rounding:
 //! nalgebra hands products whose rows, inner dimension and columns all exceed 5 to
 //! matrixmultiply, whose kernels fuse each multiply-add on CPUs with FMA; smaller products it
-//! sums with a rounded product and a rounded add ([`pilco_gauss::fused`] asks nalgebra once which
-//! of the two its big products do here). A term whose Kronecker entry is a structural zero adds `0·x`, which
-//! changes no finite sum, so the results are nalgebra's bits up to the sign of an exact zero
-//! (tests below).
+//! sums with a rounded product and a rounded add ([`pilco_gauss::fused`] asks nalgebra once
+//! which of the two its big products do here). A term whose Kronecker entry is a structural zero
+//! adds `0·x`, which changes no finite sum, so the results are nalgebra's bits up to the sign of
+//! an exact zero (tests below).
 //!
 //! Layouts: column-major throughout; vec(S_ji) rows `a + c|j|` (a in j, c in i), vec(q) rows
 //! `a + b|j|` (b in k), C is |i| x |k|.
 
 use pilco_gauss::DMatrix;
-
 use pilco_gauss::fused::{ONE_BLOCK, axpy_term, product_fuses as fused};
 
 /// Column r of a P-row matrix.
