@@ -50,17 +50,12 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
         }
         return c;
     }
-    add_terms(cs, m, bs, k, &terms);
-    c
-}
-
-/// `c[i + j m] += a b[l + j k]` for every term (l, i, a) and column j, rounded.
-fn add_terms(cs: &mut [f64], m: usize, bs: &[f64], k: usize, terms: &[(usize, usize, f64)]) {
-    for &(l, i, ail) in terms {
+    for &(l, i, ail) in &terms {
         for (cj, bj) in cs.chunks_exact_mut(m).zip(bs.chunks_exact(k)) {
             cj[i] += ail * bj[l];
         }
     }
+    c
 }
 
 /// nalgebra's own product, out of the hot path.
@@ -97,8 +92,8 @@ pub fn mul_t(a: &DMatrix<f64>, bt: &DMatrix<f64>) -> DMatrix<f64> {
         .map(|l| (0..m).any(|i| a[(i, l)] != 0.0) && !all_zero(col(l)))
         .collect();
     for (i, y) in out.as_mut_slice().chunks_exact_mut(p).enumerate() {
-        // Row i of A B: Σ_l a_il B[l, :] over the non-zero terms, l ascending (starting from 0
-        // instead of the first term changes only a −0).
+        // Row i of A B: Σ_l a_il B[l, :] over the non-zero terms, l ascending, starting from
+        // the first of them (a row with none stays +0 where nalgebra may give −0).
         let mut first = true;
         for l in (0..k).filter(|&l| live[l] && a[(i, l)] != 0.0) {
             fused::axpy_term(y, col(l), a[(i, l)], first, fuse);
