@@ -9,6 +9,7 @@
 //! the quasi-Newton direction nearly along a level set; the policy searches of the seed study
 //! stopped after 0-5 iterations that way.)
 
+use super::known::Known;
 use super::line_search::{LineSearchParams, more_thuente};
 
 /// Limits and tolerances.
@@ -68,7 +69,13 @@ pub struct Outcome {
     pub x: Vec<f64>,
     pub f: f64,
     pub iters: usize,
+    /// Objective values the run used; `max_evals` counts these.
     pub evals: usize,
+    /// How many of them called the objective. The others were points the line search had
+    /// already evaluated, bit for bit (its base point or an earlier trial: steps too small
+    /// to move x past them; the accepted step when it was not the last trial), answered from
+    /// memory: the objective is taken to be a function of x alone.
+    pub calls: usize,
     pub stop: Stop,
     /// How often a failed quasi-Newton step made the memory reset to steepest descent.
     pub resets: usize,
@@ -92,7 +99,7 @@ pub fn minimize(
     let mut x = x0.to_vec();
     let mut g = vec![0.0; n];
     let mut fx = f(&x, &mut g);
-    let mut evals = 1;
+    let (mut evals, mut calls) = (1, 1);
     let mut history = Vec::new();
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Outcome {
@@ -100,6 +107,7 @@ pub fn minimize(
             f: fx,
             iters: 0,
             evals,
+            calls,
             stop: Stop::NonFiniteStart,
             resets: 0,
             history,
@@ -112,6 +120,7 @@ pub fn minimize(
     let mut alpha = vec![0.0; m];
     let mut xt = vec![0.0; n];
     let mut gt = vec![0.0; n];
+    let mut known = Known::new(n);
     let mut stop = Stop::MaxIterations;
     let mut iters = 0;
     let mut resets = 0;
@@ -170,14 +179,22 @@ pub fn minimize(
             }
         }
         let mut last_step = f64::NAN;
+        known.clear();
+        known.push(&x, fx, g0, &g);
         let res = more_thuente(
             |a| {
                 for i in 0..n {
                     xt[i] = x[i] + a * d[i];
                 }
-                let v = f(&xt, &mut gt);
                 last_step = a;
-                (v, dot(&gt, &d))
+                if let Some(v) = known.find(&xt, &mut gt) {
+                    return v;
+                }
+                let v = f(&xt, &mut gt);
+                calls += 1;
+                let slope = dot(&gt, &d);
+                known.push(&xt, v, slope, &gt);
+                (v, slope)
             },
             fx,
             g0,
@@ -203,8 +220,14 @@ pub fn minimize(
             for i in 0..n {
                 xt[i] = x[i] + res.step * d[i];
             }
-            let v = f(&xt, &mut gt);
             evals += 1;
+            let v = match known.find(&xt, &mut gt) {
+                Some((v, _)) => v,
+                None => {
+                    calls += 1;
+                    f(&xt, &mut gt)
+                }
+            };
             if !v.is_finite() {
                 stop = Stop::LineSearchFailed;
                 break;
@@ -249,6 +272,7 @@ pub fn minimize(
         f: fx,
         iters,
         evals,
+        calls,
         stop,
         resets,
         history,

@@ -1,5 +1,6 @@
 //! Quasi-Newton optimisation: L-BFGS with a Moré–Thuente line search.
 
+mod known;
 pub mod lbfgs;
 pub mod line_search;
 

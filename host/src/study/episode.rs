@@ -38,7 +38,12 @@ pub struct Learned {
     pub j_start: f64,
     pub j_final: f64,
     pub opt_iters: usize,
+    /// Objective evaluations the search used (its budget, `learning.max-evals`, counts these).
     pub opt_evals: usize,
+    /// Of `opt_evals`: how many computed J (the others were points the line search had already
+    /// evaluated, bit for bit, answered from memory; absent in runs before this field).
+    #[serde(default)]
+    pub opt_calls: usize,
     pub opt_stop: String,
     /// Set when the model check failed (`learning.model-check`): the new model's J of the last
     /// episode's policy over that episode's actual cost. The episode then ran the best policy

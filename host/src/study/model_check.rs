@@ -129,6 +129,7 @@ pub(super) fn unmoved(x: &[f64]) -> Outcome {
         f: f64::NAN,
         iters: 0,
         evals: 0,
+        calls: 0,
         stop: Stop::MaxIterations,
         resets: 0,
         history: Vec::new(),

@@ -139,6 +139,7 @@ impl Study {
             j_final: pred.j,
             opt_iters: out.iters,
             opt_evals: out.evals,
+            opt_calls: out.calls,
             opt_stop: match kept {
                 Some(_) => "ModelCheck".into(),
                 None => format!("{:?}", out.stop),
