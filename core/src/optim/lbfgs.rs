@@ -8,6 +8,14 @@
 //! descent step fails too. (Stale curvature pairs from a region the iterate has left can point
 //! the quasi-Newton direction nearly along a level set; the policy searches of the seed study
 //! stopped after 0-5 iterations that way.)
+//!
+//! Noise: near a minimum the objective's rounding noise outgrows the decreases a step could
+//! bring (the seed study's J ≈ 14.7 moves by 1e-5 under steps of 1e-8, where its slope
+//! predicts 1e-14). Two rules keep the line search from sampling that noise: a trial at a
+//! point already evaluated, bit for bit, is answered from memory (`Outcome::calls` counts
+//! the real calls), and a search whose bracket could gain no more than the progress test
+//! below would count as progress (`ftol` times max(|f|, 1), to first order along the slope)
+//! stops with its best step (`LineSearchParams::negligible`).
 
 use super::known::Known;
 use super::line_search::{LineSearchParams, more_thuente};
@@ -172,6 +180,8 @@ pub fn minimize(
         }
         let mut ls = prm.line_search;
         ls.max_evals = ls.max_evals.min(budget);
+        // a gain the progress test below would call none
+        ls.negligible = ls.negligible.max(prm.ftol * fx.abs().max(1.0));
         if prm.max_step.is_finite() {
             let dmax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             if dmax > 0.0 {

@@ -13,6 +13,12 @@ pub struct LineSearchParams {
     pub stpmax: f64,
     /// Largest number of function evaluations in one search.
     pub max_evals: usize,
+    /// A decrease of f at or below this is no progress to the caller (L-BFGS: its `ftol`
+    /// times max(|f|, 1)). Once the bracket lies within steps whose first-order decrease,
+    /// `-f'(0) a`, is at most this, the search stops with its best step: at a noisy minimum
+    /// the bracket's other end is a step that raised f, and the trials between would only
+    /// sample the noise. 0: never.
+    pub negligible: f64,
 }
 
 impl Default for LineSearchParams {
@@ -24,6 +30,7 @@ impl Default for LineSearchParams {
             stpmin: 1e-20,
             stpmax: 1e20,
             max_evals: 20,
+            negligible: 0.0,
         }
     }
 }
@@ -272,6 +279,9 @@ pub fn more_thuente(
                 stmin,
                 stmax,
             );
+        }
+        if brackt && -g0 * stx.max(sty) <= prm.negligible {
+            break;
         }
         if brackt {
             if (sty - stx).abs() >= 0.66 * width1 {

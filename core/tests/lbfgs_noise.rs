@@ -1,10 +1,15 @@
-//! L-BFGS answers the trials whose values it already knows without calling the objective:
-//! a line-search step too small to move any coordinate of x (bit for bit), and the accepted
-//! step's gradient when that step was not the search's last trial. At a noisy minimum (the
-//! GP likelihood at n = 640, the policy objective at the end of a search) the line search
-//! spends most of its trials on such steps. `evals` still counts them (the budget and every
-//! result are those of a run that called the objective each time); `calls` does not.
+//! L-BFGS at a noisy minimum (the GP likelihood at n = 640, the policy objective at the end of
+//! a search), where the Moré–Thuente line search would spend most of its trials sampling the
+//! noise:
+//! - it answers the trials whose values it already knows without calling the objective: a
+//!   step too small to move x past a point already evaluated (bit for bit), and the accepted
+//!   step's gradient when that step was not the search's last trial. `evals` still counts
+//!   them (the budget and every result are those of a run that called the objective each
+//!   time); `calls` does not;
+//! - a line search whose bracket holds no gain above `negligible` (L-BFGS: its progress
+//!   test's) stops with its best step.
 
+use pilco_core::optim::line_search::{LineSearchParams, more_thuente};
 use pilco_core::optim::{LbfgsParams, Stop, minimize};
 use std::collections::HashMap;
 
@@ -102,4 +107,41 @@ fn a_smooth_run_calls_the_objective_for_every_evaluation_it_needs() {
     assert_eq!(out.calls, count);
     assert_eq!(repeats, 0);
     assert!(out.calls <= out.evals);
+}
+
+/// A line f(a) = 10 + g0 a along which a decrease is hidden by a noise of up to 1e-6 (from
+/// a's bits, never below 0 except at a = 0).
+fn noisy_line(a: f64, g0: f64) -> (f64, f64) {
+    let h = a
+        .to_bits()
+        .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        .rotate_left(17);
+    let noise = if a == 0.0 {
+        0.0
+    } else {
+        1e-6 * (0.5 + 0.5 * (h >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    (10.0 + g0 * a + noise, g0)
+}
+
+#[test]
+fn a_bracket_of_negligible_gain_ends_the_line_search() {
+    let g0 = -1e-9;
+    let plain = LineSearchParams::default();
+    let full = more_thuente(|a| noisy_line(a, g0), 10.0, g0, 1.0, &plain);
+    // without the cut the search samples the noise between 0 and its overshoot
+    assert!(full.evals > 2, "{full:?}");
+    assert_eq!(full.step, 0.0);
+    // a gain of at most 1e-9 in [0, 1] is below 1e-8: stop once the bracket is [0, 1]
+    let cut = LineSearchParams {
+        negligible: 1e-8,
+        ..plain
+    };
+    let short = more_thuente(|a| noisy_line(a, g0), 10.0, g0, 1.0, &cut);
+    assert_eq!(short.evals, 1, "{short:?}");
+    assert_eq!((short.step, short.f), (0.0, 10.0));
+    // a slope whose gain over the bracket is not negligible keeps searching
+    let g0 = -1e-7;
+    let kept = more_thuente(|a| noisy_line(a, g0), 10.0, g0, 1.0, &cut);
+    assert!(kept.evals > 1, "{kept:?}");
 }
