@@ -30,11 +30,15 @@ struct Case {
     /// Longest the message may be (bytes).
     #[serde(default)]
     max_len: Option<usize>,
+    /// The per-call time limit, if not the default 300 ms: a case that another limit must
+    /// stop (the memory cap) gets one the clock cannot reach first on a loaded machine.
+    #[serde(default)]
+    timeout_ms: Option<u64>,
 }
 
-fn sandbox() -> Sandbox {
+fn sandbox(case: &Case) -> Sandbox {
     Sandbox {
-        timeout: Duration::from_millis(300),
+        timeout: Duration::from_millis(case.timeout_ms.unwrap_or(300)),
         memory_bytes: 64 << 20,
         ..Sandbox::default()
     }
@@ -75,7 +79,7 @@ fn provoke(case: &Case) -> Result<CallError, String> {
         pilco_host::settings::from_table(&case.settings).map_err(|e| format!("settings: {e}"))?;
     let err = match case.role {
         Role::Plant => {
-            let mut p = PlantPlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
+            let mut p = PlantPlugin::new(&rt, &file, sandbox(case)).map_err(|e| e.to_string())?;
             let u = vec![0.0; p.info().control.len()];
             if case.call == "configure" {
                 let e = p.configure(&settings).expect_err("configure must fail");
@@ -100,7 +104,7 @@ fn provoke(case: &Case) -> Result<CallError, String> {
             e
         }
         Role::Policy => {
-            let mut p = PolicyPlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
+            let mut p = PolicyPlugin::new(&rt, &file, sandbox(case)).map_err(|e| e.to_string())?;
             p.configure(&pctx, &settings).map_err(|e| e.to_string())?;
             let params = p.init_params(1).map_err(|e| e.to_string())?;
             let e = match case.call.as_str() {
@@ -120,7 +124,7 @@ fn provoke(case: &Case) -> Result<CallError, String> {
             e
         }
         Role::Cost => {
-            let mut c = CostPlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
+            let mut c = CostPlugin::new(&rt, &file, sandbox(case)).map_err(|e| e.to_string())?;
             c.configure(&cctx, &settings).map_err(|e| e.to_string())?;
             let e = match case.call.as_str() {
                 "eval" => c.eval(&[1.0, 0.0]).expect_err("eval must fail"),
@@ -134,7 +138,7 @@ fn provoke(case: &Case) -> Result<CallError, String> {
             e
         }
         Role::Profile => {
-            let mut p = ProfilePlugin::new(&rt, &file, sandbox()).map_err(|e| e.to_string())?;
+            let mut p = ProfilePlugin::new(&rt, &file, sandbox(case)).map_err(|e| e.to_string())?;
             let tri = VelocityProfile {
                 points: vec![
                     Breakpoint { t: 0.0, v: 0.0 },
@@ -193,7 +197,7 @@ fn every_fixture_gives_its_expected_error_and_the_host_recovers() {
             let rt = runtime();
             let err = match rt.load(&plugin(&case.plugin)) {
                 Err(e) => e.to_string(),
-                Ok(file) => match PlantPlugin::new(&rt, &file, sandbox()) {
+                Ok(file) => match PlantPlugin::new(&rt, &file, sandbox(&case)) {
                     Err(e) if case.role == Role::Plant => e.to_string(),
                     other => panic!(
                         "{}: expected a load error, got {:?}",
