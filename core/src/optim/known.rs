@@ -2,7 +2,7 @@
 //! for bit) is answered without calling the objective. At a noisy minimum (the GP likelihood
 //! at n = 640, the policy objective at the end of a search) the Moré–Thuente search keeps
 //! trying steps next to its best one, so small that x + a d rounds to a point it has already
-//! evaluated: the line search's own base point x, or its best trial so far. The objective is
+//! evaluated: the line search's own base point x, or an earlier trial (in practice its best). The objective is
 //! taken to be a function of x alone, so the value, slope and gradient stored are the ones a
 //! new call would return.
 
