@@ -28,6 +28,7 @@
 
 extern crate self as pilco_sdk;
 
+pub mod alloc;
 pub mod bindings;
 pub mod checks;
 pub mod cost;
@@ -39,6 +40,15 @@ pub mod settings;
 pub mod testing;
 
 pub use pilco_gauss as gauss;
+
+/// Every plugin's allocator in wasm (see [`alloc`]).
+#[cfg(all(
+    feature = "cached-alloc",
+    target_arch = "wasm32",
+    not(target_feature = "atomics")
+))]
+#[global_allocator]
+static ALLOC: alloc::Cached = alloc::Cached::new();
 pub use pilco_gauss::fd;
 
 /// The shared WIT types (`pilco:plugin/types`).
