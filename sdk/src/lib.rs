@@ -40,6 +40,7 @@ pub mod settings;
 pub mod testing;
 
 pub use pilco_gauss as gauss;
+pub use pilco_gauss::fd;
 
 /// Every plugin's allocator in wasm (see [`alloc`]).
 #[cfg(all(
@@ -49,7 +50,6 @@ pub use pilco_gauss as gauss;
 ))]
 #[global_allocator]
 static ALLOC: alloc::Cached = alloc::Cached::new();
-pub use pilco_gauss::fd;
 
 /// The shared WIT types (`pilco:plugin/types`).
 pub mod types {
