@@ -1,0 +1,111 @@
+#!/usr/bin/env python3
+"""Time the default study with two builds, interleaved, and check that they learn the same
+(issue 13). On a virtual machine whose speed changes from hour to hour, only runs taken side
+by side compare: this runs A, B, A, B, ... and prints each run's wall time, user CPU and peak
+RSS (GNU time), the medians, and whether every episode file of every run equals A's first run
+with the timing fields left out.
+
+usage: tools/bench/study_ab.py [--rounds N] [--seed S] [--out DIR] [--warm-up]
+                               A_BIN:A_PLUGINS B_BIN:B_PLUGINS [-- extra pilco-host run args]
+
+A_BIN is a pilco-host binary, A_PLUGINS the folder with its double_integrator.wasm,
+rbf_policy.wasm and saturating_cost.wasm (a build's target/plugins). Both builds read the
+same compiled-component cache, so --warm-up runs each once first (one learning episode), and
+no timed run pays for compiling its plugins. Exit status 1 if the episodes differ.
+
+Example (a worktree of an older commit built into /tmp/old-target):
+  tools/bench/study_ab.py --rounds 3 --warm-up \\
+    /tmp/old-target/release/pilco-host:/tmp/old-target/plugins \\
+    target/release/pilco-host:target/plugins
+"""
+import argparse, glob, json, os, shutil, statistics, subprocess, sys
+
+# timing fields of the episode files: they differ from run to run
+TIMING = {'wall_seconds', 'rollout_seconds', 'gp_seconds', 'opt_seconds',
+          'policy_call_seconds', 'cost_call_seconds'}
+
+
+def strip(o):
+    if isinstance(o, dict):
+        return {k: strip(v) for k, v in o.items() if k not in TIMING}
+    if isinstance(o, list):
+        return [strip(v) for v in o]
+    return o
+
+
+def episodes(run_dir):
+    files = sorted(glob.glob(os.path.join(run_dir, 'episodes', 'ep-*.json')))
+    return [strip(json.load(open(f))) for f in files]
+
+
+def build(spec):
+    if ':' not in spec:
+        sys.exit(f'study_ab: {spec!r} is not BIN:PLUGINS')
+    exe, plugins = spec.split(':', 1)
+    for path in [exe] + [os.path.join(plugins, p) for p in
+                         ('double_integrator.wasm', 'rbf_policy.wasm', 'saturating_cost.wasm')]:
+        if not os.path.exists(path):
+            sys.exit(f'study_ab: {path} does not exist')
+    return exe, plugins
+
+
+def run(exe, plugins, seed, out, extra, episodes_arg=None):
+    cmd = ['/usr/bin/time', '-f', '%e %U %M', exe, 'run',
+           '--plant', os.path.join(plugins, 'double_integrator.wasm'),
+           '--policy', os.path.join(plugins, 'rbf_policy.wasm'),
+           '--cost', os.path.join(plugins, 'saturating_cost.wasm'),
+           '--seed', str(seed), '--quiet', '--out', out] + extra
+    if episodes_arg is not None:
+        cmd += ['--episodes', str(episodes_arg)]
+    shutil.rmtree(out, ignore_errors=True)
+    p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if p.returncode != 0:
+        sys.exit(f'study_ab: {" ".join(cmd)} failed:\n{p.stderr}')
+    wall, user, rss = p.stderr.strip().splitlines()[-1].split()
+    return float(wall), float(user), int(rss) / 1024
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--rounds', type=int, default=3)
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--out', default='/tmp/study_ab')
+    ap.add_argument('--warm-up', action='store_true')
+    ap.add_argument('a')
+    ap.add_argument('b')
+    ap.add_argument('extra', nargs=argparse.REMAINDER)
+    args = ap.parse_args()
+    if args.rounds < 1:
+        sys.exit('study_ab: --rounds must be at least 1')
+    extra = [x for x in args.extra if x != '--']
+    builds = {'A': build(args.a), 'B': build(args.b)}
+    os.makedirs(args.out, exist_ok=True)
+    if args.warm_up:
+        for tag, (exe, plugins) in builds.items():
+            run(exe, plugins, args.seed, os.path.join(args.out, f'warm-{tag}'), extra, 1)
+    times = {'A': [], 'B': []}
+    reference, differ = None, []
+    for r in range(1, args.rounds + 1):
+        for tag, (exe, plugins) in builds.items():
+            out = os.path.join(args.out, f'{tag}{r}')
+            wall, user, rss = run(exe, plugins, args.seed, out, extra)
+            times[tag].append((wall, user, rss))
+            print(f'{tag}{r}: {wall:.2f} s wall, {user:.2f} s user, {rss:.0f} MB peak RSS',
+                  flush=True)
+            eps = episodes(out)
+            if reference is None:
+                reference = eps
+            elif eps != reference:
+                differ.append(f'{tag}{r}')
+    for tag, t in times.items():
+        print(f'{tag} median: {statistics.median(x[0] for x in t):.2f} s wall, '
+              f'{statistics.median(x[1] for x in t):.2f} s user, '
+              f'{statistics.median(x[2] for x in t):.0f} MB')
+    if differ:
+        print(f'episodes differ from A1 in: {", ".join(differ)}')
+        sys.exit(1)
+    print(f'episodes: all {len(reference)} identical in every run (timings aside)')
+
+
+if __name__ == '__main__':
+    main()
