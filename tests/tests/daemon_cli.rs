@@ -235,9 +235,11 @@ fn calibrate_through_the_pins_writes_a_file_the_daemon_runs_as_its_car() {
     assert!((dz - 0.2).abs() < 0.03, "dead zone {dz}");
     let top = cal["measured"]["top-speed"].as_float().unwrap();
     let true_top = 8.3 * 0.9 / 10.05;
+    // the daemon's report (its runs and the fit) in the message: this check failed once in
+    // CI (0.812 against 0.743) and passed in every rerun, cause not yet found
     assert!(
         (top - true_top).abs() < 0.08 * true_top,
-        "top speed {top} vs {true_top}"
+        "top speed {top} vs {true_top}; the daemon said:\n{err}"
     );
     assert!(cal["estimates"]["brake"]["sd"].as_float().unwrap() > 0.0);
     let best = |p: &std::path::Path| {
