@@ -6,7 +6,9 @@
 //! `cargo xtask plugins && cargo build --release -p pilco-tests --example policy_calls`, then
 //! `valgrind --tool=callgrind --toggle-collect='*policy_calls::calls*'
 //! target/release/examples/policy_calls REPS [jac] [native]` (only the calls are counted, not
-//! loading and compiling the component).
+//! loading and compiling the component). To name the sandbox's functions in that profile, build
+//! with `--features pilco-host/perfmap` and run with `PILCO_PERFMAP=1`: wasmtime then writes
+//! `/tmp/perf-PID.map` (BENCHMARKS.md, issue 13, "counting a plugin call's instructions").
 
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::{DMatrix, DVector, Moments};

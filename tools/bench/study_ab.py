@@ -5,20 +5,22 @@ by side compare: this runs A, B, A, B, ... and prints each run's wall time, user
 RSS (GNU time), the medians, and whether every episode file of every run equals A's first run
 with the timing fields left out.
 
-usage: tools/bench/study_ab.py [--rounds N] [--seed S] [--out DIR] [--warm-up]
+usage: tools/bench/study_ab.py [--rounds N] [--seed S] [--out DIR] [--warm-up] [--timeout T]
                                A_BIN:A_PLUGINS B_BIN:B_PLUGINS [-- extra pilco-host run args]
 
 A_BIN is a pilco-host binary, A_PLUGINS the folder with its double_integrator.wasm,
-rbf_policy.wasm and saturating_cost.wasm (a build's target/plugins). Both builds read the
-same compiled-component cache, so --warm-up runs each once first (one learning episode), and
-no timed run pays for compiling its plugins. Exit status 1 if the episodes differ.
+rbf_policy.wasm and saturating_cost.wasm (a build's target/plugins). A build's first run of
+new plugins compiles them (kept in the compiled-component cache afterwards), so --warm-up runs
+each build once first (one learning episode) and no timed run pays for compiling. A run that
+takes longer than --timeout seconds (default 3600) is stopped and reported. Exit status 1 if
+the episodes differ.
 
 Example (a worktree of an older commit built into /tmp/old-target):
   tools/bench/study_ab.py --rounds 3 --warm-up \\
     /tmp/old-target/release/pilco-host:/tmp/old-target/plugins \\
     target/release/pilco-host:target/plugins
 """
-import argparse, glob, json, os, shutil, statistics, subprocess, sys
+import argparse, glob, json, os, shutil, signal, statistics, subprocess, sys
 
 # timing fields of the episode files: they differ from run to run
 TIMING = {'wall_seconds', 'rollout_seconds', 'gp_seconds', 'opt_seconds',
@@ -49,19 +51,33 @@ def build(spec):
     return exe, plugins
 
 
-def run(exe, plugins, seed, out, extra, episodes_arg=None):
-    cmd = ['/usr/bin/time', '-f', '%e %U %M', exe, 'run',
+TIME = '/usr/bin/time'
+
+
+def run(exe, plugins, seed, out, extra, timeout, episodes_arg=None):
+    cmd = [TIME, '-f', '%e %U %M', exe, 'run',
            '--plant', os.path.join(plugins, 'double_integrator.wasm'),
            '--policy', os.path.join(plugins, 'rbf_policy.wasm'),
            '--cost', os.path.join(plugins, 'saturating_cost.wasm'),
            '--seed', str(seed), '--quiet', '--out', out] + extra
     if episodes_arg is not None:
+        # the warm-up's one episode in place of any --episodes of the extra flags
+        cmd = [x for i, x in enumerate(cmd) if x != '--episodes' and
+               (i == 0 or cmd[i - 1] != '--episodes')]
         cmd += ['--episodes', str(episodes_arg)]
     shutil.rmtree(out, ignore_errors=True)
-    p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # its own process group: a run that times out is stopped with GNU time's child
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    try:
+        _, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        sys.exit(f'study_ab: {" ".join(cmd)} took longer than {timeout} s; stopped')
     if p.returncode != 0:
-        sys.exit(f'study_ab: {" ".join(cmd)} failed:\n{p.stderr}')
-    wall, user, rss = p.stderr.strip().splitlines()[-1].split()
+        sys.exit(f'study_ab: {" ".join(cmd)} failed:\n{err}')
+    wall, user, rss = err.strip().splitlines()[-1].split()
     return float(wall), float(user), int(rss) / 1024
 
 
@@ -71,24 +87,30 @@ def main():
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--out', default='/tmp/study_ab')
     ap.add_argument('--warm-up', action='store_true')
+    ap.add_argument('--timeout', type=float, default=3600.0)
     ap.add_argument('a')
     ap.add_argument('b')
     ap.add_argument('extra', nargs=argparse.REMAINDER)
     args = ap.parse_args()
     if args.rounds < 1:
         sys.exit('study_ab: --rounds must be at least 1')
+    if args.timeout <= 0:
+        sys.exit('study_ab: --timeout must be positive')
+    if not os.access(TIME, os.X_OK):
+        sys.exit(f'study_ab: needs GNU time at {TIME} (Debian package `time`)')
     extra = [x for x in args.extra if x != '--']
     builds = {'A': build(args.a), 'B': build(args.b)}
     os.makedirs(args.out, exist_ok=True)
     if args.warm_up:
         for tag, (exe, plugins) in builds.items():
-            run(exe, plugins, args.seed, os.path.join(args.out, f'warm-{tag}'), extra, 1)
+            run(exe, plugins, args.seed, os.path.join(args.out, f'warm-{tag}'), extra,
+                args.timeout, 1)
     times = {'A': [], 'B': []}
     reference, differ = None, []
     for r in range(1, args.rounds + 1):
         for tag, (exe, plugins) in builds.items():
             out = os.path.join(args.out, f'{tag}{r}')
-            wall, user, rss = run(exe, plugins, args.seed, out, extra)
+            wall, user, rss = run(exe, plugins, args.seed, out, extra, args.timeout)
             times[tag].append((wall, user, rss))
             print(f'{tag}{r}: {wall:.2f} s wall, {user:.2f} s user, {rss:.0f} MB peak RSS',
                   flush=True)
