@@ -4,8 +4,12 @@
 //! tests as for the `sim` backend, plus a pin that fails mid-episode. The backend knows no
 //! truth: the tests read it from the pin layer's world.
 
+use alphabot_daemon::backend::Estimator;
+use alphabot_daemon::car::Reading;
 use alphabot_daemon::pins::ENA;
-use alphabot_daemon::{CarParams, Config, SimPins, spawn_pins_sim};
+use alphabot_daemon::{
+    Backend, CarParams, Config, PinBackend, SimBackend, SimCar, SimPins, spawn_pins_sim,
+};
 use pilco_host::bindings::types::{Setting, SettingValue};
 use pilco_tests::car::{Client, bridge, one_step_then_status, short_track};
 use std::net::SocketAddr;
@@ -162,4 +166,48 @@ fn a_pin_that_fails_mid_episode_cuts_the_motors_and_ends_the_episode() {
     std::thread::sleep(Duration::from_millis(600));
     let (_, v) = truth(&pins);
     assert!(v.abs() < 1e-3, "the car came to rest: v = {v}");
+}
+
+/// Drive `b` at a constant duty in periods of 50 ms, every third one late by 30 ms (a command
+/// that came late, a stalled thread: the car drives on meanwhile), and return the largest
+/// relative error of the estimator's speed against `truth` once the car cruises.
+fn speed_error_with_late_periods(
+    b: &mut dyn Backend,
+    p: &CarParams,
+    truth: &dyn Fn(&Reading) -> f64,
+) -> f64 {
+    let (dt, duty) = (0.05, 0.5);
+    b.return_to_start(1).unwrap();
+    let mut est = Estimator::default();
+    let mut worst: f64 = 0.0;
+    for k in 0..24 {
+        if k % 3 == 2 {
+            std::thread::sleep(Duration::from_millis(30));
+        }
+        let r = b.period(duty, dt).unwrap();
+        est.update(&r, p, dt, duty);
+        let v = truth(&r);
+        if k >= 9 {
+            worst = worst.max((est.v - v).abs() / v);
+        }
+    }
+    b.stop_motors();
+    worst
+}
+
+/// The estimator's clock is the backend's: a period that overran counts its ticks over the
+/// time it really took (the calibration once read a top speed 9 % high, from one late period).
+#[test]
+fn a_period_that_overruns_does_not_read_as_a_faster_car() {
+    let p = CarParams::default();
+    let pins = SimPins::new(p.clone(), 7);
+    let mut b = PinBackend::new(pins.clone(), p.clone()).unwrap();
+    let through_pins = speed_error_with_late_periods(&mut b, &p, &|_| truth(&pins).1);
+    let mut b = SimBackend::new(SimCar::new(p.clone(), 7), true);
+    let simulated = speed_error_with_late_periods(&mut b, &p, &|r| r.truth.1);
+    eprintln!("largest speed error: through the pins {through_pins:.3}, simulated {simulated:.3}");
+    assert!(
+        through_pins < 0.06 && simulated < 0.06,
+        "speed off by {through_pins:.3} (pins), {simulated:.3} (sim) of the true speed"
+    );
 }

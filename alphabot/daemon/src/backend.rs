@@ -38,8 +38,10 @@ pub struct SimBackend {
     /// Duty the motors were last given, and when the car was last advanced (realtime).
     duty: f64,
     last: Option<Instant>,
-    /// Encoder ticks of the motion between periods, reported with the next period.
+    /// Encoder ticks of the motion between periods, and its duration (s), reported with the
+    /// next period.
     pending: [u64; 2],
+    pending_t: f64,
 }
 
 impl SimBackend {
@@ -50,6 +52,7 @@ impl SimBackend {
             duty: 0.0,
             last: None,
             pending: [0, 0],
+            pending_t: 0.0,
         }
     }
 
@@ -66,6 +69,7 @@ impl SimBackend {
                 let r = self.car.advance(self.duty, h);
                 self.pending[0] += r.ticks[0];
                 self.pending[1] += r.ticks[1];
+                self.pending_t += h;
                 left -= h;
             }
         }
@@ -87,6 +91,7 @@ impl Backend for SimBackend {
         let mut r = self.car.advance(duty, dt);
         r.ticks[0] += std::mem::take(&mut self.pending[0]);
         r.ticks[1] += std::mem::take(&mut self.pending[1]);
+        r.elapsed = Some(dt + std::mem::take(&mut self.pending_t));
         if self.realtime {
             let left = Duration::from_secs_f64(dt).saturating_sub(t0.elapsed());
             std::thread::sleep(left);
@@ -100,6 +105,7 @@ impl Backend for SimBackend {
             range: Some(self.car.wall()),
             ticks: [0, 0],
             edge_age: [None; 2],
+            elapsed: None,
             truth: (self.car.x, self.car.v),
         }
     }
@@ -131,11 +137,13 @@ impl Backend for SimBackend {
         self.car.place_at_start(seed);
         self.duty = 0.0;
         self.pending = [0, 0];
+        self.pending_t = 0.0;
         self.last = self.realtime.then(Instant::now);
         Ok(Reading {
             range: Some(self.car.wall()),
             ticks: [0, 0],
             edge_age: [None; 2],
+            elapsed: None,
             truth: (0.0, 0.0),
         })
     }
@@ -166,6 +174,8 @@ impl Estimator {
     /// ticks between the previous period's last edge and this period's last edge; without an
     /// edge this period, the speed can be at most one tick over the time since the last edge.
     /// Encoders count without direction: the sign comes from the motor model's prediction.
+    /// The estimate's clock advances by the reading's `elapsed` (the nominal `dt` without it),
+    /// the clock its edge ages are on: a period that overran does not read as a faster car.
     pub fn update(&mut self, r: &Reading, p: &CarParams, dt: f64, duty: f64) {
         let predicted = p.predict_velocity(self.v, duty, dt);
         let direction = if predicted.abs() > 1e-3 {
@@ -175,14 +185,18 @@ impl Estimator {
         } else {
             1.0
         };
-        self.t += dt;
+        let h = r
+            .elapsed
+            .filter(|h| h.is_finite() && *h > 0.0)
+            .unwrap_or(dt);
+        self.t += h;
         let tick = p.tick();
         for w in 0..2 {
             let n = r.ticks[w] as f64;
             let edge = r.edge_age[w].map(|a| self.t - a);
             self.speed[w] = match (n > 0.0, self.edge[w], edge) {
                 (true, Some(prev), Some(now)) if now - prev > 1e-4 => n * tick / (now - prev),
-                (true, _, _) => n * tick / dt,
+                (true, _, _) => n * tick / h,
                 (false, Some(prev), _) => self.speed[w].min(tick / (self.t - prev)),
                 (false, None, _) => 0.0,
             };

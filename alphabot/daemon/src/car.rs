@@ -19,6 +19,11 @@ pub struct Reading {
     /// before the wheel's first edge of the episode. Timing the edges gives a far finer speed
     /// than counting them (20 slots: one tick per period is 0.1 m/s).
     pub edge_age: [Option<f64>; 2],
+    /// Time (s) over which `ticks` were counted, by the clock of `edge_age`: from the previous
+    /// period's reading (or the return to the start) to this one. It exceeds the nominal period
+    /// when a period overran (a late command, a stalled thread); None where no ticks were
+    /// counted (a reading between periods).
+    pub elapsed: Option<f64>,
     /// Noise-free distance travelled and velocity.
     pub truth: (f64, f64),
 }
@@ -164,6 +169,7 @@ impl SimCar {
             range,
             ticks,
             edge_age: self.since_edge,
+            elapsed: Some(dt),
             truth: (self.x, self.v),
         }
     }

@@ -104,6 +104,7 @@ mod tests {
             range,
             ticks: [0, 0],
             edge_age: [None; 2],
+            elapsed: None,
             truth: (f64::NAN, f64::NAN),
         }
     }

@@ -17,8 +17,9 @@ const RANGE_LEAD: Duration = Duration::from_millis(25);
 pub struct PinBackend<P: Pins> {
     p: CarParams,
     pins: P,
-    /// Encoder counts at the last period's end.
+    /// Encoder counts at the last period's end, and when they were read (the pins' clock).
     last: [u64; 2],
+    last_read: Duration,
     /// Motors shorted (emergency stop) until a non-zero duty.
     braking: bool,
 }
@@ -33,10 +34,12 @@ impl<P: Pins> PinBackend<P> {
             pins.pwm(pin, PWM_HZ, 0.0).map_err(|e| e.to_string())?;
         }
         let last = ENCODERS.map(|pin| pins.edges(pin).count);
+        let last_read = pins.now();
         Ok(PinBackend {
             p,
             pins,
             last,
+            last_read,
             braking: false,
         })
     }
@@ -104,22 +107,26 @@ impl<P: Pins> PinBackend<P> {
         }
     }
 
-    /// Encoder ticks since the last call, and each wheel's time since its last edge.
-    fn ticks(&mut self) -> ([u64; 2], [Option<f64>; 2]) {
+    /// Encoder ticks since the last call, each wheel's time since its last edge, and the time
+    /// since the last call (s).
+    fn ticks(&mut self) -> ([u64; 2], [Option<f64>; 2], f64) {
         let now = self.pins.now();
         let e = ENCODERS.map(|pin| self.pins.edges(pin));
         let ticks = [0, 1].map(|w| e[w].count.saturating_sub(self.last[w]));
         self.last = [e[0].count, e[1].count];
+        let elapsed = now.saturating_sub(self.last_read).as_secs_f64();
+        self.last_read = now;
         let age = e.map(|e| e.last.map(|t| now.saturating_sub(t).as_secs_f64()));
-        (ticks, age)
+        (ticks, age, elapsed)
     }
 
     fn reading(&mut self, range: Option<f64>) -> Reading {
-        let (ticks, edge_age) = self.ticks();
+        let (ticks, edge_age, elapsed) = self.ticks();
         Reading {
             range,
             ticks,
             edge_age,
+            elapsed: Some(elapsed),
             truth: (f64::NAN, f64::NAN),
         }
     }
@@ -166,6 +173,7 @@ impl<P: Pins> Backend for PinBackend<P> {
             range,
             ticks: [0, 0],
             edge_age: [None; 2],
+            elapsed: None,
             truth: (f64::NAN, f64::NAN),
         }
     }
@@ -230,6 +238,7 @@ impl<P: Pins> Backend for PinBackend<P> {
             range,
             ticks: [0, 0],
             edge_age: [None; 2],
+            elapsed: None,
             truth: (f64::NAN, f64::NAN),
         })
     }
