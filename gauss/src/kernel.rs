@@ -76,14 +76,22 @@ pub(crate) struct Acc {
 }
 
 impl Acc {
-    pub(crate) fn new(n: usize, d: usize) -> Self {
+    /// Zeroed accumulators for rows of `inp`, only those its pass writes: the column sums
+    /// (`cc`, `gtnu`, `qtb`) of a non-symmetric pair only (a symmetric pair adds its columns to
+    /// the row sums), `G ν` with the reductions, `Q wb` with `qb`. The others stay empty and
+    /// [`output`] gives zeros for them.
+    pub(crate) fn new(inp: &KernelInput<'_>) -> Self {
+        let n = inp.alpha.len();
+        let d = inp.u.ncols();
+        let cols = !inp.symmetric;
+        let len = |used: bool, len: usize| if used { len } else { 0 };
         Acc {
             r: vec![0.0; n],
-            cc: vec![0.0; n],
-            gnu: vec![0.0; n * d],
-            gtnu: vec![0.0; n * d],
-            qb: vec![0.0; n],
-            qtb: vec![0.0; n],
+            cc: vec![0.0; len(cols && inp.reductions, n)],
+            gnu: vec![0.0; len(inp.reductions, n * d)],
+            gtnu: vec![0.0; len(cols && inp.reductions, n * d)],
+            qb: vec![0.0; len(inp.qb, n)],
+            qtb: vec![0.0; len(cols && inp.qb, n)],
             ikq: 0.0,
         }
     }
@@ -170,11 +178,16 @@ pub(crate) fn output(inp: &KernelInput<'_>, acc: Acc) -> KernelOutput {
     let acc_ikq = acc.ikq;
     let r = DVector::from_vec(acc.r);
     let sum = r.sum();
-    let gnu = DMatrix::from_vec(n, d, acc.gnu);
+    // Accumulators the pass did not use are empty (`Acc::new`): their sums are zero.
+    let or_zeros = |v: Vec<f64>, len: usize| if v.is_empty() { vec![0.0; len] } else { v };
+    let gnu = DMatrix::from_vec(n, d, or_zeros(acc.gnu, n * d));
     let (cc, gtnu) = if inp.symmetric {
         (r.clone(), gnu.clone())
     } else {
-        (DVector::from_vec(acc.cc), DMatrix::from_vec(n, d, acc.gtnu))
+        (
+            DVector::from_vec(or_zeros(acc.cc, n)),
+            DMatrix::from_vec(n, d, or_zeros(acc.gtnu, n * d)),
+        )
     };
     let qb = inp.qb.then(|| {
         let qb = DVector::from_vec(acc.qb);
@@ -246,7 +259,7 @@ fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
     // reproducible bit for bit). Little work runs here: a hand-off costs more than it saves.
     let run = |(p, r): (usize, std::ops::Range<usize>)| {
         let inp = &inps[p];
-        let mut acc = Acc::new(inp.alpha.len(), inp.u.ncols());
+        let mut acc = Acc::new(inp);
         block(inp, r, &mut acc);
         (p, acc)
     };
@@ -266,6 +279,6 @@ fn run_blocks(inps: &[KernelInput<'_>]) -> Vec<Acc> {
     totals
         .into_iter()
         .zip(inps)
-        .map(|(t, inp)| t.unwrap_or_else(|| Acc::new(inp.alpha.len(), inp.u.ncols())))
+        .map(|(t, inp)| t.unwrap_or_else(|| Acc::new(inp)))
         .collect()
 }

@@ -32,7 +32,7 @@ pub fn pair_kernels_serial(inps: &[KernelInput<'_>]) -> Vec<KernelOutput> {
     inps.iter()
         .map(|inp| {
             let n = inp.alpha.len();
-            let mut acc = crate::kernel::Acc::new(n, inp.u.ncols());
+            let mut acc = crate::kernel::Acc::new(inp);
             crate::kernel::block(inp, 0..n, &mut acc);
             crate::kernel::output(inp, acc)
         })

@@ -146,11 +146,11 @@ fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mu
                 nu: std::array::from_fn(|k| &col(inp.nu, k)[t0..t1]),
                 wb: &inp.wb[t0..t1],
                 ik: inp.ik.map(|mat| &mat.as_slice()[i * n + t0..i * n + t1]),
-                rcol: (inp.symmetric || inp.reductions).then_some(&mut rsrc[t0..t1]),
+                rcol: (inp.symmetric || inp.reductions).then(|| &mut rsrc[t0..t1]),
                 gcols: inp.reductions.then(|| {
                     std::array::from_fn(|_| &mut gcols.next().expect("D columns of G ν")[t0..t1])
                 }),
-                qcol: inp.qb.then_some(&mut qsrc[t0..t1]),
+                qcol: inp.qb.then(|| &mut qsrc[t0..t1]),
             };
             let mut sums = Sums::<V, D>::new();
             // Chunks in pairs (two independent chains in flight), each chunk's terms added to
@@ -284,40 +284,48 @@ mod tests {
                 reductions: true,
                 qb: true,
             };
-            let mut b = Acc::new(n, d);
-            by_dim!(rows_plain, d)(&inp, 0..n, &mut b);
-            let mut versions = vec![
-                ("detected", block as fn(&KernelInput<'_>, Rows, &mut Acc)),
-                ("separate loops", crate::kernel_loops::block),
-            ];
-            {
-                if std::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU has AVX-512F.
-                    versions.push(("avx512", |i, r, a| unsafe {
-                        by_dim!(rows_avx512, i.u.ncols())(i, r, a)
-                    }));
+            // With and without the reductions and Q wb: each writes only its accumulators.
+            for (reductions, qb) in [(true, true), (false, false), (true, false), (false, true)] {
+                let inp = KernelInput {
+                    reductions,
+                    qb,
+                    ..inp
+                };
+                let mut b = Acc::new(&inp);
+                by_dim!(rows_plain, d)(&inp, 0..n, &mut b);
+                let mut versions = vec![
+                    ("detected", block as fn(&KernelInput<'_>, Rows, &mut Acc)),
+                    ("separate loops", crate::kernel_loops::block),
+                ];
+                {
+                    if std::is_x86_feature_detected!("avx512f") {
+                        // SAFETY: the CPU has AVX-512F.
+                        versions.push(("avx512", |i, r, a| unsafe {
+                            by_dim!(rows_avx512, i.u.ncols())(i, r, a)
+                        }));
+                    }
+                    if std::is_x86_feature_detected!("avx2") {
+                        // SAFETY: the CPU has AVX2.
+                        versions.push(("avx2", |i, r, a| unsafe {
+                            by_dim!(rows_avx2, i.u.ncols())(i, r, a)
+                        }));
+                    }
                 }
-                if std::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU has AVX2.
-                    versions.push(("avx2", |i, r, a| unsafe {
-                        by_dim!(rows_avx2, i.u.ncols())(i, r, a)
-                    }));
+                let bits = |acc: &Acc| -> Vec<u64> {
+                    [&acc.r, &acc.cc, &acc.gnu, &acc.gtnu, &acc.qb, &acc.qtb]
+                        .iter()
+                        .flat_map(|x| x.iter().map(|y| y.to_bits()))
+                        .chain([acc.ikq.to_bits()])
+                        .collect()
+                };
+                for (name, f) in versions {
+                    let mut a = Acc::new(&inp);
+                    f(&inp, 0..n, &mut a);
+                    assert!(
+                        bits(&a) == bits(&b),
+                        "{name}: n={n} d={d} symmetric={symmetric} reductions={reductions} qb={qb}"
+                    );
                 }
-            }
-            let bits = |acc: &Acc| -> Vec<u64> {
-                [&acc.r, &acc.cc, &acc.gnu, &acc.gtnu, &acc.qb, &acc.qtb]
-                    .iter()
-                    .flat_map(|x| x.iter().map(|y| y.to_bits()))
-                    .chain([acc.ikq.to_bits()])
-                    .collect()
-            };
-            for (name, f) in versions {
-                let mut a = Acc::new(n, d);
-                f(&inp, 0..n, &mut a);
-                assert!(
-                    bits(&a) == bits(&b),
-                    "{name}: n={n} d={d} symmetric={symmetric}"
-                );
             }
         }
     }

@@ -151,6 +151,17 @@ fn optimised_kernel_matches_a_plain_loop() {
             &[plain.sum],
             &[sum],
         );
+        // Without the reductions: the same row sums, and zeros of the right shapes for the
+        // reductions it did not form (a non-symmetric pair's column sums, G ν, Gᵀ ν).
+        assert_eq!(plain.r, out.r, "{tag}: row sums without reductions");
+        assert_eq!(plain.gnu.shape(), (n, d), "{tag}");
+        assert_eq!(plain.gtnu.shape(), (n, d), "{tag}");
+        assert_eq!(plain.cc.len(), n, "{tag}");
+        assert!(plain.gnu.iter().chain(plain.gtnu.iter()).all(|x| *x == 0.0));
+        if !symmetric {
+            assert!(plain.cc.iter().all(|x| *x == 0.0), "{tag}: column sums");
+        }
+        assert!(plain.qb.is_none(), "{tag}");
         let _ = DVector::<f64>::zeros(0);
     }
 }
