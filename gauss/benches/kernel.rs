@@ -1,9 +1,9 @@
 //! The n² kernel of second-moment matching alone: the three output pairs of one prediction step
 //! of the study's dynamics GP (E = 2 outputs, D = 3 inputs: two symmetric pairs with the
 //! model-variance term iK, one non-symmetric pair; all reductions for the Jacobians), at
-//! n = 160, 320, 640. Criterion's throughput is visited entries (n(n+1)/2 per symmetric pair,
-//! n² otherwise) per second. Before timing it prints a checksum of the outputs' bits, so a change
-//! that must not alter results can be checked bit for bit.
+//! n = 160, 200 (FITC's inducing points), 320, 640. Criterion's throughput is visited entries
+//! (n(n+1)/2 per symmetric pair, n² otherwise) per second. Before timing it prints a checksum of
+//! the outputs' bits, so a change that must not alter results can be checked bit for bit.
 //!
 //! `cargo bench -p pilco-gauss --bench kernel` (one thread);
 //! `cargo bench -p pilco-gauss --features parallel --bench kernel` (rayon's threads).
@@ -118,7 +118,7 @@ fn checksum(outs: &[KernelOutput]) -> u64 {
 fn kernel(c: &mut Criterion) {
     let mut g = c.benchmark_group("kernel_step_d3");
     g.sample_size(20);
-    for n in [160usize, 320, 640] {
+    for n in [160usize, 200, 320, 640] {
         let pairs = step(n, 5);
         let inputs: Vec<KernelInput<'_>> = pairs.iter().map(PairData::input).collect();
         let outs: Vec<KernelOutput> = pair_kernels(&inputs);
