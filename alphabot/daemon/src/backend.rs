@@ -214,3 +214,46 @@ impl Estimator {
         };
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reading(ticks: u64, elapsed: Option<f64>) -> Reading {
+        Reading {
+            range: None,
+            ticks: [ticks; 2],
+            edge_age: [None; 2],
+            elapsed,
+            truth: (f64::NAN, f64::NAN),
+        }
+    }
+
+    /// Without edge times the speed is the ticks over the reading's `elapsed`; a reading
+    /// without a usable `elapsed` (none, NaN, zero, negative) counts over the nominal period.
+    #[test]
+    fn ticks_are_counted_over_the_time_they_took() {
+        let p = CarParams::default();
+        let (dt, n) = (0.1, 4);
+        let speed = |elapsed| {
+            let mut e = Estimator::default();
+            e.update(&reading(n, elapsed), &p, dt, 0.5);
+            (e.v, e.t)
+        };
+        let nominal = n as f64 * p.tick() / dt;
+        let (v, t) = speed(None);
+        assert!((v - nominal).abs() < 1e-12 && t == dt, "v = {v}, t = {t}");
+        for bad in [f64::NAN, 0.0, -0.1, f64::INFINITY] {
+            let (v, t) = speed(Some(bad));
+            assert!(
+                (v - nominal).abs() < 1e-12 && t == dt,
+                "elapsed {bad}: v = {v}"
+            );
+        }
+        let (v, t) = speed(Some(2.0 * dt));
+        assert!(
+            (v - nominal / 2.0).abs() < 1e-12 && t == 2.0 * dt,
+            "v = {v}, t = {t}"
+        );
+    }
+}
