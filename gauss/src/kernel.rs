@@ -6,7 +6,7 @@
 //! Inner loops run over j on contiguous columns in chunks of [`LANES`] with lane-wise
 //! accumulators, so the compiler vectorises them (including the exponential); for a == b the
 //! pair is symmetric and only j >= i is visited; with the `parallel` feature row blocks run on
-//! rayon's threads with per-thread column accumulators.
+//! rayon's threads, each block with its own accumulators, summed in block order.
 
 // The fused pass on x86-64 (AVX-512, AVX2 or plain arrays, picked at run time); the separate
 // loops elsewhere (the plugins' wasm SIMD) and with the `two-lanes` feature. All give the same

@@ -101,13 +101,7 @@ impl Backend for SimBackend {
     }
     fn sense(&mut self) -> Reading {
         self.catch_up();
-        Reading {
-            range: Some(self.car.wall()),
-            ticks: [0, 0],
-            edge_age: [None; 2],
-            elapsed: None,
-            truth: (self.car.x, self.car.v),
-        }
+        Reading::between_periods(Some(self.car.wall()), (self.car.x, self.car.v))
     }
     fn stop_motors(&mut self) {
         self.catch_up();
@@ -139,13 +133,7 @@ impl Backend for SimBackend {
         self.pending = [0, 0];
         self.pending_t = 0.0;
         self.last = self.realtime.then(Instant::now);
-        Ok(Reading {
-            range: Some(self.car.wall()),
-            ticks: [0, 0],
-            edge_age: [None; 2],
-            elapsed: None,
-            truth: (0.0, 0.0),
-        })
+        Ok(Reading::between_periods(Some(self.car.wall()), (0.0, 0.0)))
     }
     fn has_truth(&self) -> bool {
         true

@@ -28,6 +28,20 @@ pub struct Reading {
     pub truth: (f64, f64),
 }
 
+impl Reading {
+    /// A reading between periods: the range and the truth (NaN where the backend knows none),
+    /// no ticks counted.
+    pub fn between_periods(range: Option<f64>, truth: (f64, f64)) -> Self {
+        Reading {
+            range,
+            ticks: [0, 0],
+            edge_age: [None; 2],
+            elapsed: None,
+            truth,
+        }
+    }
+}
+
 /// The simulated car's state.
 #[derive(Clone, Debug)]
 pub struct SimCar {

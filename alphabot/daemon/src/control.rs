@@ -100,13 +100,7 @@ mod tests {
     use super::*;
 
     fn reading(range: Option<f64>) -> Reading {
-        Reading {
-            range,
-            ticks: [0, 0],
-            edge_age: [None; 2],
-            elapsed: None,
-            truth: (f64::NAN, f64::NAN),
-        }
+        Reading::between_periods(range, (f64::NAN, f64::NAN))
     }
 
     #[test]

@@ -169,13 +169,7 @@ impl<P: Pins> Backend for PinBackend<P> {
     }
     fn sense(&mut self) -> Reading {
         let range = self.range();
-        Reading {
-            range,
-            ticks: [0, 0],
-            edge_age: [None; 2],
-            elapsed: None,
-            truth: (f64::NAN, f64::NAN),
-        }
+        Reading::between_periods(range, (f64::NAN, f64::NAN))
     }
     fn stop_motors(&mut self) {
         self.braking = false;
@@ -234,13 +228,7 @@ impl<P: Pins> Backend for PinBackend<P> {
         self.wait_still();
         let range = self.range();
         let _ = self.ticks();
-        Ok(Reading {
-            range,
-            ticks: [0, 0],
-            edge_age: [None; 2],
-            elapsed: None,
-            truth: (f64::NAN, f64::NAN),
-        })
+        Ok(Reading::between_periods(range, (f64::NAN, f64::NAN)))
     }
     fn has_truth(&self) -> bool {
         false
