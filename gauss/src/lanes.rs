@@ -42,35 +42,31 @@ pub(crate) trait Lanes: Copy {
     fn mul(self, o: Self) -> Self;
     /// `x.clamp(lo, hi)` per lane (a NaN stays NaN).
     fn clamp(self, lo: f64, hi: f64) -> Self;
-    /// `f64::from_bits(((t.to_bits() − r.to_bits()) + 1023) << 52)` per lane: 2^n from the
-    /// rounding trick of [`crate::fastexp::exp`].
-    fn pow2_of_rounded(self, r: f64) -> Self;
+    /// [`crate::fastexp::scale_of_rounded`] per lane: 2^k · 2^(j/16) from the rounding trick
+    /// of [`crate::fastexp::exp`] (an exact table lookup and integer additions).
+    fn scale_of_rounded(self) -> Self;
 
     /// [`crate::fastexp::exp`] per lane, the same operations in the same order.
     #[inline(always)]
     fn exp(self) -> Self {
-        use crate::fastexp::{LN2_HI, LN2_LO, LOG2E, ROUND, TAYLOR as C};
+        use crate::fastexp::{INV_STEP, ROUND, STEP_HI, STEP_LO, TAYLOR as C};
         let s = Self::splat;
         let x = self.clamp(-708.0, 709.0);
-        let t = x.mul(s(LOG2E)).add(s(ROUND));
+        let t = x.mul(s(INV_STEP)).add(s(ROUND));
         let n = t.sub(s(ROUND));
-        let r = x.sub(n.mul(s(LN2_HI))).sub(n.mul(s(LN2_LO)));
+        let r = x.sub(n.mul(s(STEP_HI))).sub(n.mul(s(STEP_LO)));
         let r2 = r.mul(r);
         let r4 = r2.mul(r2);
-        let r8 = r4.mul(r4);
         // A nested fn, not a closure: a closure is compiled without the caller's target
         // features and does not inline its intrinsics (the AVX2 pass ran 6x slower so).
         #[inline(always)]
         fn lin<L: Lanes>(a: usize, r: L) -> L {
             L::splat(C[a]).add(L::splat(C[a + 1]).mul(r))
         }
-        let q0 = lin(0, r).add(lin(2, r).mul(r2));
-        let q1 = lin(4, r).add(lin(6, r).mul(r2));
-        let q2 = lin(8, r).add(lin(10, r).mul(r2));
-        let s0 = q0.add(q1.mul(r4));
-        let s1 = q2.add(lin(12, r).mul(r4));
-        let p = s0.add(s1.mul(r8));
-        p.mul(t.pow2_of_rounded(ROUND))
+        let q = r
+            .add(r2.mul(lin(2, r)))
+            .add(r4.mul(lin(4, r).add(r2.mul(lin(6, r)))));
+        s(1.0).add(q).mul(t.scale_of_rounded())
     }
 }
 
@@ -112,8 +108,8 @@ impl<V: Lanes> Lanes for Two<V> {
         Two(self.0.clamp(lo, hi), self.1.clamp(lo, hi))
     }
     #[inline(always)]
-    fn pow2_of_rounded(self, r: f64) -> Self {
-        Two(self.0.pow2_of_rounded(r), self.1.pow2_of_rounded(r))
+    fn scale_of_rounded(self) -> Self {
+        Two(self.0.scale_of_rounded(), self.1.scale_of_rounded())
     }
 }
 
@@ -153,18 +149,52 @@ impl Lanes for Plain {
         Plain(self.0.map(|x| x.clamp(lo, hi)))
     }
     #[inline(always)]
-    fn pow2_of_rounded(self, r: f64) -> Self {
-        Plain(self.0.map(|t| {
-            let ni = (t.to_bits() as i64).wrapping_sub(r.to_bits() as i64);
-            f64::from_bits(((ni + 1023) as u64) << 52)
-        }))
+    fn scale_of_rounded(self) -> Self {
+        Plain(self.0.map(crate::fastexp::scale_of_rounded))
     }
+}
+
+/// [`crate::fastexp::exp`] of every entry of xs, in place, W lanes at a time with the widest
+/// version the CPU has ([`crate::kernel_pass::version`]): the scalar function's bits.
+pub(crate) fn exp_slice(xs: &mut [f64]) {
+    use crate::kernel_pass::{Version, version};
+    match version() {
+        // SAFETY: the CPU has AVX-512F.
+        Version::Avx512 => unsafe { exp_slice_avx512(xs) },
+        // SAFETY: the CPU has AVX2.
+        Version::Avx2 => unsafe { exp_slice_avx2(xs) },
+        Version::Plain => xs.iter_mut().for_each(|x| *x = crate::fastexp::exp(*x)),
+    }
+}
+
+#[inline(always)]
+fn exp_slice_of<V: Lanes>(xs: &mut [f64]) {
+    let mut chunks = xs.chunks_exact_mut(V::W);
+    for c in &mut chunks {
+        V::load(c).exp().store(c);
+    }
+    let rest = chunks.into_remainder();
+    if !rest.is_empty() {
+        let len = rest.len();
+        V::load_part(rest, len).exp().store_part(rest, len);
+    }
+}
+
+#[target_feature(enable = "avx512f")]
+fn exp_slice_avx512(xs: &mut [f64]) {
+    exp_slice_of::<Two<Avx512>>(xs)
+}
+
+#[target_feature(enable = "avx2")]
+fn exp_slice_avx2(xs: &mut [f64]) {
+    exp_slice_of::<Avx2>(xs)
 }
 
 pub(crate) use x86::{Avx2, Avx512};
 
 mod x86 {
     use super::Lanes;
+    use crate::fastexp::{MANTISSA, ROUND_BIAS};
     use std::arch::x86_64::*;
 
     /// One zmm register (AVX-512F/DQ).
@@ -218,14 +248,17 @@ mod x86 {
             }
         }
         #[inline(always)]
-        fn pow2_of_rounded(self, r: f64) -> Self {
+        fn scale_of_rounded(self) -> Self {
             unsafe {
-                let ni = _mm512_sub_epi64(
-                    _mm512_castpd_si512(self.0),
-                    _mm512_set1_epi64(r.to_bits() as i64),
-                );
-                let e = _mm512_add_epi64(ni, _mm512_set1_epi64(1023));
-                Avx512(_mm512_castsi512_pd(_mm512_slli_epi64::<52>(e)))
+                // b = n + 1023·16; the permutation reads the table entry from b's low 4 bits
+                // (bit 3 picks the second half).
+                let b =
+                    _mm512_sub_epi64(_mm512_castpd_si512(self.0), _mm512_set1_epi64(ROUND_BIAS));
+                let lo = _mm512_loadu_epi64(MANTISSA.as_ptr() as *const i64);
+                let hi = _mm512_loadu_epi64(MANTISSA[8..].as_ptr() as *const i64);
+                let m = _mm512_permutex2var_epi64(lo, b, hi);
+                let e = _mm512_slli_epi64::<52>(_mm512_srli_epi64::<4>(b));
+                Avx512(_mm512_castsi512_pd(_mm512_add_epi64(m, e)))
             }
         }
     }
@@ -281,20 +314,111 @@ mod x86 {
             }
         }
         #[inline(always)]
-        fn pow2_of_rounded(self, r: f64) -> Self {
+        fn scale_of_rounded(self) -> Self {
             unsafe {
-                let (rb, b) = (
-                    _mm256_set1_epi64x(r.to_bits() as i64),
-                    _mm256_set1_epi64x(1023),
-                );
+                let (rb, low) = (_mm256_set1_epi64x(ROUND_BIAS), _mm256_set1_epi64x(15));
+                let table = MANTISSA.as_ptr() as *const i64;
                 // Written out, not as a closure (which would lack the avx2 feature).
-                let e0 = _mm256_add_epi64(_mm256_sub_epi64(_mm256_castpd_si256(self.0), rb), b);
-                let e1 = _mm256_add_epi64(_mm256_sub_epi64(_mm256_castpd_si256(self.1), rb), b);
+                let b0 = _mm256_sub_epi64(_mm256_castpd_si256(self.0), rb);
+                let b1 = _mm256_sub_epi64(_mm256_castpd_si256(self.1), rb);
+                let m0 = _mm256_i64gather_epi64::<8>(table, _mm256_and_si256(b0, low));
+                let m1 = _mm256_i64gather_epi64::<8>(table, _mm256_and_si256(b1, low));
+                let e0 = _mm256_slli_epi64::<52>(_mm256_srli_epi64::<4>(b0));
+                let e1 = _mm256_slli_epi64::<52>(_mm256_srli_epi64::<4>(b1));
                 Avx2(
-                    _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e0)),
-                    _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e1)),
+                    _mm256_castsi256_pd(_mm256_add_epi64(m0, e0)),
+                    _mm256_castsi256_pd(_mm256_add_epi64(m1, e1)),
                 )
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Arguments across the whole range, the clamp's edges and beyond, and NaN.
+    fn arguments() -> Vec<f64> {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            -708.0,
+            709.0,
+            -1000.0,
+            1000.0,
+            f64::NAN,
+            1e-300,
+            -1e-300,
+        ];
+        let mut x = -710.0;
+        while x < 710.0 {
+            xs.push(x);
+            x += 0.013_7;
+        }
+        // Points around the table's steps k·ln2/16, where the rounding picks the entry.
+        for k in -200..200 {
+            let c = k as f64 * std::f64::consts::LN_2 / 16.0;
+            xs.extend([c, c.next_up(), c.next_down(), c + 0.021_6, c - 0.021_6]);
+        }
+        while xs.len() % 16 != 0 {
+            xs.push(0.5);
+        }
+        xs
+    }
+
+    fn each<V: Lanes>(xs: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; xs.len()];
+        for (x, o) in xs.chunks(V::W).zip(out.chunks_mut(V::W)) {
+            V::load(x).exp().store(o);
+        }
+        out
+    }
+
+    #[target_feature(enable = "avx512f")]
+    fn each_avx512(xs: &[f64]) -> Vec<f64> {
+        each::<Two<Avx512>>(xs)
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn each_avx2(xs: &[f64]) -> Vec<f64> {
+        each::<Two<Avx2>>(xs)
+    }
+
+    /// Every version of the vector exp gives the scalar exp's bits, edges and NaN included.
+    #[test]
+    fn every_version_of_exp_has_the_scalar_bits() {
+        let xs = arguments();
+        let scalar: Vec<u64> = xs
+            .iter()
+            .map(|x| crate::fastexp::exp(*x).to_bits())
+            .collect();
+        let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<u64>>();
+        let nan = |b: &u64| f64::from_bits(*b).is_nan();
+        let same = |name: &str, v: Vec<u64>| {
+            for (i, (a, b)) in scalar.iter().zip(&v).enumerate() {
+                assert!(
+                    a == b || (nan(a) && nan(b)),
+                    "{name} at x = {}: {a:x} vs {b:x}",
+                    xs[i]
+                );
+            }
+        };
+        same("plain", bits(each::<Plain>(&xs)));
+        same("two plain", bits(each::<Two<Plain>>(&xs)));
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F.
+            same("avx512", bits(unsafe { each_avx512(&xs) }));
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            same("avx2", bits(unsafe { each_avx2(&xs) }));
+        }
+        // The slice version, with every length of remainder (`same` compares the first len).
+        for len in [0, 1, 7, 8, 9, 15, 16, 17, 31, xs.len() - 1] {
+            let mut v = xs[..len].to_vec();
+            exp_slice(&mut v);
+            same(&format!("slice of {len}"), bits(v));
         }
     }
 }

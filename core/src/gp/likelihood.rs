@@ -5,7 +5,7 @@
 
 use super::linalg::{LltWork, LowerCols};
 use super::train::{Curb, curb_terms};
-use pilco_gauss::{DMatrix, DVector, GaussError};
+use pilco_gauss::{DMatrix, DVector, GaussError, fastexp};
 
 /// Negative log marginal likelihood of one output (plus curbs if given) and its gradient
 /// with respect to `lh` (written to `grad` if given).
@@ -74,7 +74,8 @@ pub fn nlml_in(
 /// The lower triangle (i >= j) of K_f = sf² exp(−½ Σ_k (x_ik − x_jk)² / l_k²) (n x n,
 /// column-major), column by column (contiguous), into `kf`; the strict upper triangle is not
 /// written. Each entry's sum runs over k in order; the loops run over i innermost, so they
-/// vectorise (the exp is libm's, entry by entry).
+/// vectorise, and so does the exp ([`fastexp::exp_in_place`], about 2 ulp; it gives the same
+/// bits on every CPU).
 fn kernel_lower(kf: &mut [f64], x: &DMatrix<f64>, il2: &[f64], sf2: f64) {
     let n = x.nrows();
     let xs = x.as_slice();
@@ -91,9 +92,9 @@ fn kernel_lower(kf: &mut [f64], x: &DMatrix<f64>, il2: &[f64], sf2: f64) {
                 *qi += t * t * il;
             }
         }
-        for qi in q.iter_mut() {
-            *qi = sf2 * (-0.5 * *qi).exp();
-        }
+        q.iter_mut().for_each(|qi| *qi *= -0.5);
+        fastexp::exp_in_place(q);
+        q.iter_mut().for_each(|qi| *qi *= sf2);
     }
 }
 
