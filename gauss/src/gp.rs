@@ -5,6 +5,7 @@
 //! output a, exactly as in pilco-matlab.
 
 use crate::error::{GaussError, check_finite};
+use crate::math;
 use nalgebra::{Cholesky, DMatrix, Dyn};
 
 /// Training data, hyper-parameters and the cached solves a prediction needs.
@@ -36,15 +37,15 @@ pub fn kernel_matrix(
     col: usize,
 ) -> DMatrix<f64> {
     let d = a.ncols();
-    let il2: Vec<f64> = (0..d).map(|k| (-2.0 * hyp[(k, col)]).exp()).collect();
-    let sf2 = (2.0 * hyp[(d, col)]).exp();
+    let il2: Vec<f64> = (0..d).map(|k| math::exp(-2.0 * hyp[(k, col)])).collect();
+    let sf2 = math::exp(2.0 * hyp[(d, col)]);
     DMatrix::from_fn(a.nrows(), b.nrows(), |i, j| {
         let mut q = 0.0;
         for k in 0..d {
             let diff = a[(i, k)] - b[(j, k)];
             q += diff * diff * il2[k];
         }
-        sf2 * (-0.5 * q).exp()
+        sf2 * math::exp(-0.5 * q)
     })
 }
 
@@ -115,8 +116,8 @@ impl GpSet {
         let (mut iks, mut ks, mut jitters) = (Vec::new(), Vec::new(), Vec::new());
         for a in 0..e {
             let k = kernel_matrix(&inputs, &inputs, &hyp, a);
-            let sn2 = (2.0 * hyp[(d + 1, a)]).exp();
-            let sf2 = (2.0 * hyp[(d, a)]).exp();
+            let sn2 = math::exp(2.0 * hyp[(d + 1, a)]);
+            let sf2 = math::exp(2.0 * hyp[(d, a)]);
             let mut kn = k.clone();
             for i in 0..n {
                 kn[(i, i)] += sn2;
@@ -156,15 +157,15 @@ impl GpSet {
     /// Squared length-scales of output `a`, length D.
     pub fn lambda(&self, a: usize) -> Vec<f64> {
         (0..self.d())
-            .map(|k| (2.0 * self.hyp[(k, a)]).exp())
+            .map(|k| math::exp(2.0 * self.hyp[(k, a)]))
             .collect()
     }
     /// Signal variance sf² of output `a`.
     pub fn sf2(&self, a: usize) -> f64 {
-        (2.0 * self.hyp[(self.d(), a)]).exp()
+        math::exp(2.0 * self.hyp[(self.d(), a)])
     }
     /// Noise variance sn² of output `a`.
     pub fn sn2(&self, a: usize) -> f64 {
-        (2.0 * self.hyp[(self.d() + 1, a)]).exp()
+        math::exp(2.0 * self.hyp[(self.d() + 1, a)])
     }
 }

@@ -20,6 +20,7 @@ use crate::fastexp;
 use crate::gp::GpSet;
 use crate::gp_params::ParamJacobians;
 use crate::layout::{sym_cols, vec_index};
+use crate::math;
 use crate::moments::{Jacobians, Moments};
 use nalgebra::{DMatrix, DVector};
 
@@ -104,7 +105,7 @@ pub(crate) fn first_moments(
     let d = gp.d();
     let n = gp.n();
     let lambda = gp.lambda(a);
-    let il: Vec<f64> = (0..d).map(|k| (-gp.hyp[(k, a)]).exp()).collect();
+    let il: Vec<f64> = (0..d).map(|k| math::exp(-gp.hyp[(k, a)])).collect();
     let bmat = DMatrix::from_fn(d, d, |i, j| {
         il[i] * s[(i, j)] * il[j] + if i == j { 1.0 } else { 0.0 }
     });

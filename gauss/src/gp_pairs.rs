@@ -5,6 +5,7 @@
 use crate::error::GaussError;
 use crate::gp::GpSet;
 use crate::gp_moments::{MomentOptions, Pair, PairStats};
+use crate::math;
 use nalgebra::DMatrix;
 
 /// A pair's geometry and the inputs of its kernel, before the kernel runs.
@@ -32,8 +33,8 @@ fn pair_setup<'a>(
 ) -> Result<PairSetup<'a>, GaussError> {
     let d = gp.d();
     let n = gp.n();
-    let ia: Vec<f64> = (0..d).map(|k| (-2.0 * gp.hyp[(k, a)]).exp()).collect();
-    let ib: Vec<f64> = (0..d).map(|k| (-2.0 * gp.hyp[(k, b)]).exp()).collect();
+    let ia: Vec<f64> = (0..d).map(|k| math::exp(-2.0 * gp.hyp[(k, a)])).collect();
+    let ib: Vec<f64> = (0..d).map(|k| math::exp(-2.0 * gp.hyp[(k, b)])).collect();
     let rmat = DMatrix::from_fn(d, d, |i, j| {
         s[(i, j)] * (ia[j] + ib[j]) + if i == j { 1.0 } else { 0.0 }
     });
@@ -54,12 +55,12 @@ fn pair_setup<'a>(
     let omega = crate::layout::symmetrize(&(&rinv * s));
     let zeta = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ia[k]);
     let xi = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ib[k]);
-    let hdet = -0.25 * det_r.ln();
+    let hdet = -0.25 * math::ln(det_r);
     // log of the kernel's scale per centre i: ln sf² + hdet + Σ_k (−½ ν_ik² w_k + ½ (zΩ)_ik z_ik),
     // summed over k in order, all i at once (column-major slices: no index checks, and the
     // loop over i vectorises); zΩ for α is u itself.
     let logk = |w: &[f64], z: &DMatrix<f64>, zo: &DMatrix<f64>, sf2: f64| -> Vec<f64> {
-        let mut e = vec![sf2.ln() + hdet; n];
+        let mut e = vec![math::ln(sf2) + hdet; n];
         for (k, &wk) in w.iter().enumerate() {
             let (nk, zk, zok) = (nu.column(k), z.column(k), zo.column(k));
             let (nk, zk, zok) = (nk.as_slice(), zk.as_slice(), zok.as_slice());

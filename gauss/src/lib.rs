@@ -46,6 +46,7 @@ mod lanes;
 pub mod layout;
 pub mod linear;
 pub mod loss_sat;
+pub mod math;
 pub mod moments;
 pub mod rbf;
 pub mod rng;

@@ -4,6 +4,7 @@
 //! `1 − exp(−|x − x_target|² / (2σ_c²))`.
 
 use crate::layout::{sym_cols, vec_index};
+use crate::math;
 use crate::moments::{Jacobians, Moments};
 use nalgebra::{DMatrix, DVector};
 
@@ -25,13 +26,13 @@ pub fn loss_sat(
     let dz = m - z;
     let det1 = (&eye + &sw).determinant();
     // L in [-1, 0] as in lossSat, shifted to [0, 1] at the end.
-    let l = -(-(dz.dot(&(&ispw * &dz))) / 2.0).exp() / det1.sqrt();
+    let l = -math::exp(-(dz.dot(&(&ispw * &dz))) / 2.0) / det1.sqrt();
     let i2spw = w
         * (&eye + &sw * 2.0)
             .try_inverse()
             .unwrap_or_else(|| DMatrix::identity(d, d));
     let det2 = (&eye + &sw * 2.0).determinant();
-    let r2 = (-(dz.dot(&(&i2spw * &dz)))).exp() / det2.sqrt();
+    let r2 = math::exp(-(dz.dot(&(&i2spw * &dz)))) / det2.sqrt();
     let mut var = r2 - l * l;
     if var < 1e-12 {
         var = 0.0;
@@ -78,5 +79,5 @@ pub fn loss_sat(
 /// The cost of one state.
 pub fn cost_sat(x: &DVector<f64>, z: &DVector<f64>, w: &DMatrix<f64>) -> f64 {
     let dz = x - z;
-    1.0 - (-(dz.dot(&(w * &dz))) / 2.0).exp()
+    1.0 - math::exp(-(dz.dot(&(w * &dz))) / 2.0)
 }

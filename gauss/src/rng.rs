@@ -1,5 +1,8 @@
 //! A small deterministic random number generator (SplitMix64 seeding xoshiro256**), shared by
-//! the host and the plugins so that a seed means the same draws everywhere.
+//! the host and the plugins so that a seed means the same draws everywhere (its normals use
+//! [`crate::math`], not the platform's libm, for the same reason).
+
+use crate::math;
 
 /// xoshiro256** generator.
 #[derive(Clone, Debug)]
@@ -66,9 +69,9 @@ impl Rng {
         }
         let u1 = 1.0 - self.uniform();
         let u2 = self.uniform();
-        let r = (-2.0 * u1.ln()).sqrt();
+        let r = (-2.0 * math::ln(u1)).sqrt();
         let th = std::f64::consts::TAU * u2;
-        self.spare = Some(r * th.sin());
-        r * th.cos()
+        self.spare = Some(r * math::sin(th));
+        r * math::cos(th)
     }
 }

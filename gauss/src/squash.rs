@@ -5,6 +5,7 @@
 //! S (I x I), C = inv(s) cov[x, y] (D x I) and the usual Jacobians (no parameters).
 
 use crate::layout::{sym_cols, vec_index};
+use crate::math;
 use crate::moments::{Jacobians, Moments};
 use nalgebra::{DMatrix, DVector};
 
@@ -21,26 +22,28 @@ pub fn gsin(
     let mi: Vec<f64> = idx.iter().map(|&k| m[k]).collect();
     let vi = DMatrix::from_fn(ni, ni, |a, b| v[(idx[a], idx[b])]);
     let vii: Vec<f64> = (0..ni).map(|a| vi[(a, a)]).collect();
-    let mean = DVector::from_fn(ni, |a, _| e[a] * (-vii[a] / 2.0).exp() * mi[a].sin());
+    let mean = DVector::from_fn(ni, |a, _| {
+        e[a] * math::exp(-vii[a] / 2.0) * math::sin(mi[a])
+    });
     let lq = DMatrix::from_fn(ni, ni, |a, b| -(vii[a] + vii[b]) / 2.0);
-    let q = lq.map(f64::exp);
+    let q = lq.map(math::exp);
     let cov = DMatrix::from_fn(ni, ni, |a, b| {
-        let t1 = ((lq[(a, b)] + vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] - mi[b]).cos();
-        let t2 = ((lq[(a, b)] - vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] + mi[b]).cos();
+        let t1 = (math::exp(lq[(a, b)] + vi[(a, b)]) - q[(a, b)]) * math::cos(mi[a] - mi[b]);
+        let t2 = (math::exp(lq[(a, b)] - vi[(a, b)]) - q[(a, b)]) * math::cos(mi[a] + mi[b]);
         e[a] * e[b] * (t1 - t2) / 2.0
     });
     let mut c = DMatrix::zeros(d, ni);
     for a in 0..ni {
-        c[(idx[a], a)] = e[a] * (-vii[a] / 2.0).exp() * mi[a].cos();
+        c[(idx[a], a)] = e[a] * math::exp(-vii[a] / 2.0) * math::cos(mi[a]);
     }
     let jac = want_jac.then(|| {
         let mut j = Jacobians::zeros(d, ni, 0);
         j.dm_dm = c.transpose();
         let u1 = DMatrix::from_fn(ni, ni, |a, b| {
-            -((lq[(a, b)] + vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] - mi[b]).sin()
+            -(math::exp(lq[(a, b)] + vi[(a, b)]) - q[(a, b)]) * math::sin(mi[a] - mi[b])
         });
         let u2 = DMatrix::from_fn(ni, ni, |a, b| {
-            ((lq[(a, b)] - vi[(a, b)]).exp() - q[(a, b)]) * (mi[a] + mi[b]).sin()
+            (math::exp(lq[(a, b)] - vi[(a, b)]) - q[(a, b)]) * math::sin(mi[a] + mi[b])
         });
         for jj in 0..ni {
             let u = |k: usize| if k == jj { 0.5 } else { 0.0 };
@@ -51,17 +54,17 @@ pub fn gsin(
                 }
             }
             let (ij, ej) = (idx[jj], e[jj]);
-            j.ds_ds[(vec_index(jj, jj, ni), vec_index(ij, ij, d))] = (-vii[jj]).exp()
-                * (1.0 + (2.0 * (-vii[jj]).exp() - 1.0) * (2.0 * mi[jj]).cos())
+            j.ds_ds[(vec_index(jj, jj, ni), vec_index(ij, ij, d))] = math::exp(-vii[jj])
+                * (1.0 + (2.0 * math::exp(-vii[jj]) - 1.0) * math::cos(2.0 * mi[jj]))
                 * ej
                 * ej
                 / 2.0;
             for k in (0..ni).filter(|&k| k != jj) {
                 let ik = idx[k];
                 let row = vec_index(jj, k, ni);
-                j.ds_ds[(row, vec_index(ij, ik, d))] = ((lq[(jj, k)] + vi[(jj, k)]).exp()
-                    * (mi[jj] - mi[k]).cos()
-                    + (lq[(jj, k)] - vi[(jj, k)]).exp() * (mi[jj] + mi[k]).cos())
+                j.ds_ds[(row, vec_index(ij, ik, d))] = (math::exp(lq[(jj, k)] + vi[(jj, k)])
+                    * math::cos(mi[jj] - mi[k])
+                    + math::exp(lq[(jj, k)] - vi[(jj, k)]) * math::cos(mi[jj] + mi[k]))
                     * ej
                     * e[k]
                     / 2.0;
@@ -158,5 +161,5 @@ pub fn gsat(
 
 /// The squash itself, `e (9 sin x + sin 3x) / 8`, for a deterministic x.
 pub fn sat(x: f64, e: f64) -> f64 {
-    e * (9.0 * x.sin() + (3.0 * x).sin()) / 8.0
+    e * (9.0 * math::sin(x) + math::sin(3.0 * x)) / 8.0
 }

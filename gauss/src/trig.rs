@@ -16,6 +16,7 @@
 //! angle) get the total derivative; covariance derivatives are symmetric-split.
 
 use crate::layout::vec_index;
+use crate::math;
 use crate::moments::{Jacobians, Moments};
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::FRAC_PI_2;
@@ -37,11 +38,11 @@ pub fn gtrig(
     let sc: Vec<f64> = e.iter().flat_map(|&x| [x, x]).collect();
     let va = |a: usize, b: usize| v[(k[a], k[b])];
     let mean = DVector::from_fn(n, |a, _| {
-        sc[a] * (-va(a, a) / 2.0).exp() * (m[k[a]] + ph[a]).sin()
+        sc[a] * math::exp(-va(a, a) / 2.0) * math::sin(m[k[a]] + ph[a])
     });
     let mut c = DMatrix::zeros(d, n);
     for a in 0..n {
-        c[(k[a], a)] = sc[a] * (-va(a, a) / 2.0).exp() * (m[k[a]] + ph[a]).cos();
+        c[(k[a], a)] = sc[a] * math::exp(-va(a, a) / 2.0) * math::cos(m[k[a]] + ph[a]);
     }
     // per pair: A, B, the two angles and their partials
     struct Pair {
@@ -54,9 +55,9 @@ pub fn gtrig(
     }
     let pair = |a: usize, b: usize| {
         let lq = -(va(a, a) + va(b, b)) / 2.0;
-        let q = lq.exp();
-        let ea = (lq + va(a, b)).exp();
-        let eb = (lq - va(a, b)).exp();
+        let q = math::exp(lq);
+        let ea = math::exp(lq + va(a, b));
+        let eb = math::exp(lq - va(a, b));
         Pair {
             ea,
             eb,
@@ -68,7 +69,7 @@ pub fn gtrig(
     };
     let cov = DMatrix::from_fn(n, n, |a, b| {
         let p = pair(a, b);
-        sc[a] * sc[b] * (p.a_ * p.delta.cos() - p.b_ * p.sigma.cos()) / 2.0
+        sc[a] * sc[b] * (p.a_ * math::cos(p.delta) - p.b_ * math::cos(p.sigma)) / 2.0
     });
     let jac = want_jac.then(|| {
         let mut j = Jacobians::zeros(d, n, 0);
@@ -86,13 +87,13 @@ pub fn gtrig(
                 let f = sc[a] * sc[b] / 2.0;
                 let row = vec_index(a, b, n);
                 // ∂S/∂m_a and ∂S/∂m_b
-                let (sd, ss) = (p.delta.sin(), p.sigma.sin());
+                let (sd, ss) = (math::sin(p.delta), math::sin(p.sigma));
                 j.ds_dm[(row, ka)] += f * (-p.a_ * sd + p.b_ * ss);
                 j.ds_dm[(row, kb)] += f * (p.a_ * sd + p.b_ * ss);
                 // ∂S/∂v_aa = ∂S/∂v_bb = −S/2 (A and B both scale with q); ∂S/∂v_ab below
                 j.ds_ds[(row, vec_index(ka, ka, d))] += -cov[(a, b)] / 2.0;
                 j.ds_ds[(row, vec_index(kb, kb, d))] += -cov[(a, b)] / 2.0;
-                let cross = f * (p.ea * p.delta.cos() + p.eb * p.sigma.cos());
+                let cross = f * (p.ea * math::cos(p.delta) + p.eb * math::cos(p.sigma));
                 j.ds_ds[(row, vec_index(ka, kb, d))] += cross / 2.0;
                 j.ds_ds[(row, vec_index(kb, ka, d))] += cross / 2.0;
             }
@@ -111,8 +112,8 @@ pub fn gtrig(
 pub fn augment(x: &[f64], idx: &[usize]) -> Vec<f64> {
     let mut out = x.to_vec();
     for &i in idx {
-        out.push(x[i].sin());
-        out.push(x[i].cos());
+        out.push(math::sin(x[i]));
+        out.push(math::cos(x[i]));
     }
     out
 }
