@@ -442,13 +442,16 @@ fn a_flat_warm_up_search_is_widened_until_it_learns() {
 }
 
 /// A stalled warm-up search is restarted from random policies: with restarts only on a stall
-/// (`restart-always = false`), seed 35's first learned policy stops short at 4.3 m and creeps
-/// (the warm-up search of learning episode 2 from it stalls after a few iterations); a restart
-/// from a random policy wins by predicted J and the car reaches the region in episode 2. With
-/// `restarts = 0` it does not.
+/// (`restart-always = false`), seed 104's first learned policy does not reach the region (it
+/// ends at rest 0.39 m past the target, cost 28.9) and the warm-up search of learning episode 2
+/// from it stalls; a restart from a random policy wins by predicted J and the car reaches the
+/// region in episode 2. With `restarts = 0` it does not (cost 28.7). (Until the kernel's exp
+/// changed its last bits, seed 35 was this case; the seed is found with `pilco-host sweep
+/// --seeds 1..160 --set learning.restart-always=false --episodes 2` and the episode files'
+/// `warmup_restarts`.)
 #[test]
 fn a_stalled_warm_up_search_restarts_from_random_policies() {
-    let base = "seed = 35\nlearning-episodes = 2\n[learning]\nrestart-always = false\n";
+    let base = "seed = 104\nlearning-episodes = 2\n[learning]\nrestart-always = false\n";
     let (restarted, off) = with_and_without("restarts", base, "restarts");
     for out in [&restarted, &off] {
         let first = read(&out.join("episodes/ep-001.json"));
