@@ -5,17 +5,17 @@
 //! with no FMA, so every version (AVX-512, AVX2, plain arrays, this scalar one, wasm) gives
 //! the same bits.
 //!
-//! The method (as fdlibm's and musl's `exp`, with their 16-entry table): x = (16k + j)·ln2/16
-//! + r with the integer n = 16k + j nearest to 16x/ln2 and |r| ≤ ln2/32 ≈ 0.0217; then
-//! exp(x) = 2^k · 2^(j/16) · exp(r), exp(r) by its Taylor polynomial of degree 7 (the first
-//! term left out is r⁸/8! ≤ 1.2e-18, relative), and 2^k · 2^(j/16) formed exactly by adding
-//! k to the exponent bits of the table entry 2^(j/16).
+//! The method (as fdlibm's and musl's `exp`, with their 16-entry table): write x as
+//! (16k + j)·ln2/16 plus r, with the integer n = 16k + j nearest to 16x/ln2, so |r| ≤ ln2/32
+//! ≈ 0.0217; then exp(x) = 2^k · 2^(j/16) · exp(r), exp(r) by its Taylor polynomial of degree 7
+//! (the first term left out is r⁸/8! ≤ 1.2e-18, relative), and 2^k · 2^(j/16) formed exactly
+//! by adding k to the exponent bits of the table entry 2^(j/16).
 
 /// 16/ln2.
 pub(crate) const INV_STEP: f64 = 23.083_120_654_223_414;
 /// ln2/16 in two parts: the high part has 32 significant bits, so n·STEP_HI is exact for
 /// |n| < 2^21 (here |n| ≤ 16 366).
-pub(crate) const STEP_HI: f64 = 6.931_471_803_691_238_2e-1 / 16.0;
+pub(crate) const STEP_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000) / 16.0;
 pub(crate) const STEP_LO: f64 = 1.908_214_929_270_587_7e-10 / 16.0;
 /// 1.5 * 2^52: adding it rounds to the nearest integer and leaves that integer in the low bits.
 pub(crate) const ROUND: f64 = 6_755_399_441_055_744.0;
