@@ -22,7 +22,7 @@ pub(crate) const ROUND: f64 = 6_755_399_441_055_744.0;
 /// The bits of [`ROUND`] less 1023·16: t's bits minus this are n + 1023·16, which is ≥ 0 on the
 /// clamped range, so its low 4 bits are j and the rest is k + 1023 (the biased exponent of 2^k).
 pub(crate) const ROUND_BIAS: i64 = ROUND.to_bits() as i64 - 1023 * 16;
-/// The mantissa bits of 2^(j/16), j = 0..16 (each correctly rounded; the exponent field, 1023
+/// The mantissa bits of 2^(j/16), j = 0, …, 15 (each correctly rounded; the exponent field, 1023
 /// for all of them, is left out so that adding (k + 1023) << 52 gives 2^k · 2^(j/16)).
 pub(crate) const MANTISSA: [u64; 16] = [
     0x0000_0000_0000_0000,
@@ -42,7 +42,7 @@ pub(crate) const MANTISSA: [u64; 16] = [
     0x000d_5818_dcfb_a487,
     0x000e_a4af_a2a4_90da,
 ];
-/// 1/k!, k = 0..8.
+/// 1/k!, k = 0, …, 7.
 pub(crate) const TAYLOR: [f64; 8] = [
     1.0,
     1.0,
@@ -110,8 +110,8 @@ mod tests {
     }
 
     /// The table's entries are 2^(j/16) to within an ulp of the library's exp2, and k is
-    /// added to their exponents: exp(k·ln2) is libm's to about 2 ulp out to both ends of the
-    /// range (the entries j = 0 and 15 with k from −1022 to 1022).
+    /// added to their exponents: exp(x) is libm's to about 2 ulp at x = k·ln2 (j = 0) and just
+    /// below it (j = 15, the next lower k) for k from −1021 to 1022, and normal near −708.
     #[test]
     fn the_table_is_two_to_the_sixteenths() {
         for (j, m) in MANTISSA.iter().enumerate() {
