@@ -65,32 +65,43 @@ pub fn concat_squash(
         let qq = con.c.transpose().kronecker(&DMatrix::<f64>::identity(d, d));
         let qdm = &ss * &cj.dc_dm;
         let qds = &ss * &cj.dc_ds + &qq;
-        let qdp = small::mul(&ss, &cj.dc_dp);
-        let mut sdp = DMatrix::zeros(f * f, p);
-        let mut mdp = DMatrix::zeros(f, p);
+        // The wide (parameter) Jacobians run transposed (P x rows): each row is a contiguous
+        // column, and the joint's rows are the controller's, q's or zero, so the joint's
+        // (f + f²) x P stack is never built. The same sums as the untransposed products.
+        let (mpt, spt, cpt) = (
+            cj.dm_dp.transpose(),
+            cj.ds_dp.transpose(),
+            cj.dc_dp.transpose(),
+        );
+        let cp_rows: Vec<Option<&[f64]>> = (0..d * e).map(|k| Some(col(&cpt, k))).collect();
+        let qdp_t = small::mul_rows(&ss, &cp_rows, p);
+        let mdp_rows: Vec<Option<&[f64]>> =
+            (0..f).map(|r| (r >= d).then(|| col(&mpt, r - d))).collect();
+        let mut sdp_rows: Vec<Option<&[f64]>> = vec![None; f * f];
         for a in 0..e {
-            mdp.row_mut(d + a).copy_from(&cj.dm_dp.row(a));
             for b in 0..e {
-                sdp.row_mut(vec_index(d + a, d + b, f))
-                    .copy_from(&cj.ds_dp.row(vec_index(a, b, e)));
+                sdp_rows[vec_index(d + a, d + b, f)] = Some(col(&spt, vec_index(a, b, e)));
             }
         }
-        for col in 0..e {
+        for col_e in 0..e {
             for row in 0..d {
-                let k = vec_index(row, col, d);
-                for (ij, ji) in [(vec_index(row, d + col, f), vec_index(d + col, row, f))] {
-                    sdm.row_mut(ij).copy_from(&qdm.row(k));
-                    sdm.row_mut(ji).copy_from(&qdm.row(k));
-                    sds.row_mut(ij).copy_from(&qds.row(k));
-                    sds.row_mut(ji).copy_from(&qds.row(k));
-                    sdp.row_mut(ij).copy_from(&qdp.row(k));
-                    sdp.row_mut(ji).copy_from(&qdp.row(k));
-                }
+                let k = vec_index(row, col_e, d);
+                let (ij, ji) = (vec_index(row, d + col_e, f), vec_index(d + col_e, row, f));
+                sdm.row_mut(ij).copy_from(&qdm.row(k));
+                sdm.row_mut(ji).copy_from(&qdm.row(k));
+                sds.row_mut(ij).copy_from(&qds.row(k));
+                sds.row_mut(ji).copy_from(&qds.row(k));
+                sdp_rows[ij] = Some(col(&qdp_t, k));
+                sdp_rows[ji] = Some(col(&qdp_t, k));
             }
         }
+        // A dR (transposed) from the joint's rows: A_m dM + A_s dS
+        let chain = |am: &DMatrix<f64>, as_: &DMatrix<f64>| {
+            small::mul_rows(am, &mdp_rows, p) + small::mul_rows(as_, &sdp_rows, p)
+        };
         let rdm = &sa.dc_dm * &mdm + &sa.dc_ds * &sdm;
         let rds = &sa.dc_dm * &mds + &sa.dc_ds * &sds;
-        let rdp = small::mul(&sa.dc_dm, &mdp) + small::mul(&sa.dc_ds, &sdp);
+        let rdp_t = chain(&sa.dc_dm, &sa.dc_ds);
         // C = [I Q] R: dC = (I_E ⊗ [I Q]) dR + (R(j,:)ᵀ ⊗ I_D) dQ
         let rr = sat
             .c
@@ -98,16 +109,19 @@ pub fn concat_squash(
             .transpose()
             .kronecker(&DMatrix::<f64>::identity(d, d));
         let qq2 = DMatrix::<f64>::identity(e, e).kronecker(&iq);
+        let rdp_rows: Vec<Option<&[f64]>> =
+            (0..rdp_t.ncols()).map(|k| Some(col(&rdp_t, k))).collect();
+        let dc_dp_t = small::mul_rows(&qq2, &rdp_rows, p) + small::mul_rows(&rr, &cp_rows, p);
         let mut j = Jacobians {
             dm_dm: &sa.dm_dm * &mdm + &sa.dm_ds * &sdm,
             dm_ds: &sa.dm_dm * &mds + &sa.dm_ds * &sds,
             ds_dm: &sa.ds_dm * &mdm + &sa.ds_ds * &sdm,
             ds_ds: &sa.ds_dm * &mds + &sa.ds_ds * &sds,
-            dm_dp: small::mul(&sa.dm_dm, &mdp) + small::mul(&sa.dm_ds, &sdp),
-            ds_dp: small::mul(&sa.ds_dm, &mdp) + small::mul(&sa.ds_ds, &sdp),
+            dm_dp: chain(&sa.dm_dm, &sa.dm_ds).transpose(),
+            ds_dp: chain(&sa.ds_dm, &sa.ds_ds).transpose(),
             dc_dm: &qq2 * rdm + &rr * &cj.dc_dm,
             dc_ds: &qq2 * rds + &rr * &cj.dc_ds,
-            dc_dp: small::mul(&qq2, &rdp) + small::mul(&rr, &cj.dc_dp),
+            dc_dp: dc_dp_t.transpose(),
         };
         sym_cols(&mut j.dm_ds, d);
         sym_cols(&mut j.ds_ds, d);
@@ -122,4 +136,10 @@ pub fn concat_squash(
         c,
         jac,
     }
+}
+
+/// Column `k` of a P-row matrix (row k of the Jacobian it holds transposed).
+fn col(t: &DMatrix<f64>, k: usize) -> &[f64] {
+    let p = t.nrows();
+    &t.as_slice()[k * p..(k + 1) * p]
 }

@@ -103,6 +103,44 @@ pub fn mul_t(a: &DMatrix<f64>, bt: &DMatrix<f64>) -> DMatrix<f64> {
     out
 }
 
+/// (A B)ᵀ (P x m) for A (m x k) and B (k x P) given by its rows, each a contiguous slice of P
+/// entries or `None` for a row of zeros: the chain rule's products whose wide factor is a
+/// stack of rows of other Jacobians (kept transposed, so every row is a contiguous column)
+/// and zeros, without building the stack. The same bits as `(mul(a, b))ᵀ`, −0 included: each
+/// entry starts from +0 and adds its terms in ascending l as [`mul`] does.
+pub fn mul_rows(a: &DMatrix<f64>, rows: &[Option<&[f64]>], p: usize) -> DMatrix<f64> {
+    let (m, k) = a.shape();
+    assert_eq!(k, rows.len(), "small::mul_rows: inner dimensions differ");
+    assert!(
+        rows.iter().flatten().all(|r| r.len() == p),
+        "small::mul_rows: a row of B is not P long"
+    );
+    if !fused::one_chain(m, k, p) {
+        let b = DMatrix::from_fn(k, p, |l, j| rows[l].map_or(0.0, |r| r[j]));
+        return nalgebra_mul(a, &b).transpose();
+    }
+    let fuse = fused::product_fuses(m, k, p);
+    let mut out = DMatrix::zeros(p, m);
+    if p == 0 {
+        return out;
+    }
+    // As in `mul`: a row of B counts when it has a non-zero entry (−0 counts as zero).
+    let live: Vec<Option<&[f64]>> = rows
+        .iter()
+        .map(|r| r.filter(|r| r.iter().any(|v| *v != 0.0)))
+        .collect();
+    for (i, y) in out.as_mut_slice().chunks_exact_mut(p).enumerate() {
+        for (l, row) in live.iter().enumerate() {
+            if let Some(row) = row
+                && a[(i, l)] != 0.0
+            {
+                fused::axpy_term(y, row, a[(i, l)], false, fuse);
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,6 +181,15 @@ mod tests {
             let want_t = (&a * &b).transpose();
             let got_t = mul_t(&a, &b.transpose());
             assert!(bits(&got_t) == bits(&want_t), "mul_t: m={m} k={k} p={p}");
+            // B by its rows, the zero row as None; −0 included, the bits of `mul`
+            let rows: Vec<Vec<f64>> = (0..k).map(|l| b.row(l).iter().copied().collect()).collect();
+            let refs: Vec<Option<&[f64]>> = (0..k)
+                .map(|l| (l != k / 2).then_some(&rows[l][..]))
+                .collect();
+            let got_r = mul_rows(&a, &refs, p);
+            let want_r = mul(&a, &b).transpose();
+            let raw = |x: &DMatrix<f64>| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert!(raw(&got_r) == raw(&want_r), "mul_rows: m={m} k={k} p={p}");
         }
     }
 }
