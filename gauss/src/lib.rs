@@ -50,6 +50,7 @@ pub mod math;
 pub mod moments;
 pub mod rbf;
 pub mod rng;
+pub mod select;
 pub mod small;
 pub mod squash;
 pub mod trig;

@@ -7,7 +7,10 @@
 use crate::layout::{sym_cols, vec_index};
 use crate::math;
 use crate::moments::{Jacobians, Moments};
+use crate::select::Select;
 use nalgebra::{DMatrix, DVector};
+use std::cell::RefCell;
+use std::rc::Rc;
 
 /// `y_j = e_j sin(x_{idx_j})` for x ~ N(m, v) (pilco gSin).
 pub fn gsin(
@@ -85,6 +88,63 @@ pub fn gsin(
     }
 }
 
+/// gSat's selection matrices for d inputs and ni squashed entries: P = [I; 3I] (2d x d) takes
+/// x to [x; 3x], P2 = [I I] (ni x 2ni) adds the two sines, Q = [I 3I] (d x 2d) the cross
+/// covariances; and the Kronecker products the Jacobians need. Built once per (d, ni) and
+/// thread (the policy's squash has the same shape at every call).
+struct SatMats {
+    p: Select,
+    pt: Select,
+    p2: Select,
+    p2t: Select,
+    qm: Select,
+    kpp: Select,
+    k22: Select,
+    k2q: Select,
+}
+
+impl SatMats {
+    fn build(d: usize, ni: usize) -> Self {
+        let three = |r: usize, c: usize| match () {
+            _ if r == c => 1.0,
+            _ if r == c + d => 3.0,
+            _ => 0.0,
+        };
+        let p = Select::new(DMatrix::from_fn(2 * d, d, three));
+        let qm = Select::new(DMatrix::from_fn(d, 2 * d, |r, c| three(c, r)));
+        let p2 = Select::new(DMatrix::from_fn(ni, 2 * ni, |r, c| {
+            if c == r || c == r + ni { 1.0 } else { 0.0 }
+        }));
+        SatMats {
+            pt: p.transpose(),
+            p2t: p2.transpose(),
+            kpp: p.kron(&p),
+            k22: p2.kron(&p2),
+            k2q: p2.kron(&qm),
+            p,
+            p2,
+            qm,
+        }
+    }
+
+    fn get(d: usize, ni: usize) -> Rc<SatMats> {
+        thread_local! {
+            static LAST: RefCell<Option<(usize, usize, Rc<SatMats>)>> = const { RefCell::new(None) };
+        }
+        LAST.with(|last| {
+            let mut last = last.borrow_mut();
+            match &*last {
+                Some((ld, lni, sm)) if (*ld, *lni) == (d, ni) => sm.clone(),
+                _ => {
+                    let sm = Rc::new(SatMats::build(d, ni));
+                    *last = Some((d, ni, sm.clone()));
+                    sm
+                }
+            }
+        })
+    }
+}
+
 /// `y_j = e_j (9 sin x_{idx_j} + sin 3x_{idx_j}) / 8` for x ~ N(m, v) (pilco gSat).
 pub fn gsat(
     m: &DVector<f64>,
@@ -95,18 +155,11 @@ pub fn gsat(
 ) -> Moments {
     let d = m.len();
     let ni = idx.len();
-    // Augment x to [x; 3x] and squash both copies with gSin.
-    let p = DMatrix::from_fn(2 * d, d, |r, c| {
-        if r == c {
-            1.0
-        } else if r == c + d {
-            3.0
-        } else {
-            0.0
-        }
-    });
-    let ma = &p * m;
-    let va = crate::layout::symmetrize(&(&p * v * p.transpose()));
+    // Augment x to [x; 3x] and squash both copies with gSin. The moments' products are small
+    // and stay dense; the Jacobians' (with the Kronecker products) go by the non-zeros.
+    let sm = SatMats::get(d, ni);
+    let ma = sm.p.dense() * m;
+    let va = crate::layout::symmetrize(&(sm.p.dense() * v * sm.pt.dense()));
     let idx2: Vec<usize> = idx
         .iter()
         .copied()
@@ -118,34 +171,27 @@ pub fn gsat(
         .chain(e.iter().map(|x| x / 8.0))
         .collect();
     let g = gsin(&ma, &va, &idx2, &e2, want_jac);
-    let p2 = DMatrix::from_fn(
-        ni,
-        2 * ni,
-        |r, c| if c == r || c == r + ni { 1.0 } else { 0.0 },
-    );
-    let qm = DMatrix::from_fn(d, 2 * d, |r, c| {
-        if c == r {
-            1.0
-        } else if c == r + d {
-            3.0
-        } else {
-            0.0
-        }
-    });
-    let mean = &p2 * &g.m;
-    let cov = crate::layout::symmetrize(&(&p2 * &g.s * p2.transpose()));
-    let c = &qm * &g.c * p2.transpose();
+    let SatMats {
+        p,
+        p2,
+        p2t,
+        qm,
+        kpp,
+        k22,
+        k2q,
+        ..
+    } = &*sm;
+    let mean = p2.dense() * &g.m;
+    let cov = crate::layout::symmetrize(&(p2.dense() * &g.s * p2t.dense()));
+    let c = qm.dense() * &g.c * p2t.dense();
     let jac = g.jac.map(|ga| {
-        let kpp = p.kronecker(&p);
-        let k22 = p2.kronecker(&p2);
-        let k2q = p2.kronecker(&qm);
         let mut j = Jacobians::zeros(d, ni, 0);
-        j.dm_dm = &p2 * &ga.dm_dm * &p;
-        j.dm_ds = &p2 * &ga.dm_ds * &kpp;
-        j.ds_dm = &k22 * &ga.ds_dm * &p;
-        j.ds_ds = &k22 * &ga.ds_ds * &kpp;
-        j.dc_dm = &k2q * &ga.dc_dm * &p;
-        j.dc_ds = &k2q * &ga.dc_ds * &kpp;
+        j.dm_dm = p.right(&p2.left(&ga.dm_dm));
+        j.dm_ds = kpp.right(&p2.left(&ga.dm_ds));
+        j.ds_dm = p.right(&k22.left(&ga.ds_dm));
+        j.ds_ds = kpp.right(&k22.left(&ga.ds_ds));
+        j.dc_dm = p.right(&k2q.left(&ga.dc_dm));
+        j.dc_ds = kpp.right(&k2q.left(&ga.dc_ds));
         sym_cols(&mut j.dm_ds, d);
         sym_cols(&mut j.ds_ds, d);
         sym_cols(&mut j.dc_ds, d);
