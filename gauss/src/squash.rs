@@ -91,7 +91,7 @@ pub fn gsin(
 /// gSat's selection matrices for d inputs and ni squashed entries: P = [I; 3I] (2d x d) takes
 /// x to [x; 3x], P2 = [I I] (ni x 2ni) adds the two sines, Q = [I 3I] (d x 2d) the cross
 /// covariances; and the Kronecker products the Jacobians need. Built once per (d, ni) and
-/// thread (the policy's squash has the same shape at every call).
+/// thread (the policy's squash has the same shape at every call) for the small squashes.
 struct SatMats {
     p: Select,
     pt: Select,
@@ -127,7 +127,16 @@ impl SatMats {
         }
     }
 
+    /// Largest P ⊗ P kept between calls ((2d)² x d² entries: up to d = 11). A larger squash
+    /// builds its matrices at each call, as before, so the memory it holds stays transient.
+    const KEEP: usize = 1 << 16;
+
     fn get(d: usize, ni: usize) -> Rc<SatMats> {
+        if d.checked_pow(4)
+            .is_none_or(|d4| d4.saturating_mul(4) > Self::KEEP)
+        {
+            return Rc::new(SatMats::build(d, ni));
+        }
         thread_local! {
             static LAST: RefCell<Option<(usize, usize, Rc<SatMats>)>> = const { RefCell::new(None) };
         }
@@ -208,4 +217,76 @@ pub fn gsat(
 /// The squash itself, `e (9 sin x + sin 3x) / 8`, for a deterministic x.
 pub fn sat(x: f64, e: f64) -> f64 {
     e * (9.0 * math::sin(x) + math::sin(3.0 * x)) / 8.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    fn raw(x: &DMatrix<f64>) -> Vec<u64> {
+        x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    /// gSat as it was written with nalgebra's dense products: the bits `select` must keep.
+    fn dense_gsat_jac(m: &DVector<f64>, v: &DMatrix<f64>, idx: &[usize], e: &[f64]) -> Jacobians {
+        let (d, ni) = (m.len(), idx.len());
+        let sm = SatMats::build(d, ni);
+        let (p, p2, qm) = (sm.p.dense(), sm.p2.dense(), sm.qm.dense());
+        let va = crate::layout::symmetrize(&(p * v * p.transpose()));
+        let idx2: Vec<usize> = idx
+            .iter()
+            .copied()
+            .chain(idx.iter().map(|k| k + d))
+            .collect();
+        let e2: Vec<f64> = e
+            .iter()
+            .map(|x| 9.0 * x / 8.0)
+            .chain(e.iter().map(|x| x / 8.0))
+            .collect();
+        let ga = gsin(&(p * m), &va, &idx2, &e2, true).jac.unwrap();
+        let (kpp, k22, k2q) = (p.kronecker(p), p2.kronecker(p2), p2.kronecker(qm));
+        let mut j = Jacobians::zeros(d, ni, 0);
+        j.dm_dm = p2 * &ga.dm_dm * p;
+        j.dm_ds = p2 * &ga.dm_ds * &kpp;
+        j.ds_dm = &k22 * &ga.ds_dm * p;
+        j.ds_ds = &k22 * &ga.ds_ds * &kpp;
+        j.dc_dm = &k2q * &ga.dc_dm * p;
+        j.dc_ds = &k2q * &ga.dc_ds * &kpp;
+        sym_cols(&mut j.dm_ds, d);
+        sym_cols(&mut j.ds_ds, d);
+        sym_cols(&mut j.dc_ds, d);
+        j
+    }
+
+    #[test]
+    fn the_jacobians_have_the_dense_products_bits_for_every_shape_in_turn() {
+        let mut rng = Rng::new(77);
+        // shapes in turn, and back, so the kept matrices are the ones of the shape at hand;
+        // d = 12 is above the size kept between calls
+        for (d, idx) in [
+            (3, vec![2]),
+            (5, vec![1, 4]),
+            (3, vec![2]),
+            (12, vec![0, 7]),
+            (2, vec![1]),
+        ] {
+            let m = DVector::from_fn(d, |_, _| rng.normal());
+            let a = DMatrix::from_fn(d, d, |_, _| 0.4 * rng.normal());
+            let v = &a * a.transpose() + DMatrix::identity(d, d) * 0.05;
+            let e: Vec<f64> = idx.iter().map(|_| 1.0 + rng.uniform()).collect();
+            let got = gsat(&m, &v, &idx, &e, true).jac.unwrap();
+            let want = dense_gsat_jac(&m, &v, &idx, &e);
+            for (g, w, what) in [
+                (&got.dm_dm, &want.dm_dm, "dm_dm"),
+                (&got.dm_ds, &want.dm_ds, "dm_ds"),
+                (&got.ds_dm, &want.ds_dm, "ds_dm"),
+                (&got.ds_ds, &want.ds_ds, "ds_ds"),
+                (&got.dc_dm, &want.dc_dm, "dc_dm"),
+                (&got.dc_ds, &want.dc_ds, "dc_ds"),
+            ] {
+                assert_eq!(raw(g), raw(w), "{what}, d = {d}, idx = {idx:?}");
+            }
+        }
+    }
 }
