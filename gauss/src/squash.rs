@@ -154,6 +154,22 @@ impl SatMats {
     }
 }
 
+/// gSat's two sines of [x; 3x] (2d entries): the entries `idx` of x and of 3x, with the
+/// amplitudes 9e/8 and e/8.
+fn sines(idx: &[usize], e: &[f64], d: usize) -> (Vec<usize>, Vec<f64>) {
+    let idx2 = idx
+        .iter()
+        .copied()
+        .chain(idx.iter().map(|k| k + d))
+        .collect();
+    let e2 = e
+        .iter()
+        .map(|x| 9.0 * x / 8.0)
+        .chain(e.iter().map(|x| x / 8.0))
+        .collect();
+    (idx2, e2)
+}
+
 /// `y_j = e_j (9 sin x_{idx_j} + sin 3x_{idx_j}) / 8` for x ~ N(m, v) (pilco gSat).
 pub fn gsat(
     m: &DVector<f64>,
@@ -169,16 +185,7 @@ pub fn gsat(
     let sm = SatMats::get(d, ni);
     let ma = sm.p.dense() * m;
     let va = crate::layout::symmetrize(&(sm.p.dense() * v * sm.pt.dense()));
-    let idx2: Vec<usize> = idx
-        .iter()
-        .copied()
-        .chain(idx.iter().map(|k| k + d))
-        .collect();
-    let e2: Vec<f64> = e
-        .iter()
-        .map(|x| 9.0 * x / 8.0)
-        .chain(e.iter().map(|x| x / 8.0))
-        .collect();
+    let (idx2, e2) = sines(idx, e, d);
     let g = gsin(&ma, &va, &idx2, &e2, want_jac);
     let SatMats {
         p,
@@ -234,16 +241,7 @@ mod tests {
         let sm = SatMats::build(d, ni);
         let (p, p2, qm) = (sm.p.dense(), sm.p2.dense(), sm.qm.dense());
         let va = crate::layout::symmetrize(&(p * v * p.transpose()));
-        let idx2: Vec<usize> = idx
-            .iter()
-            .copied()
-            .chain(idx.iter().map(|k| k + d))
-            .collect();
-        let e2: Vec<f64> = e
-            .iter()
-            .map(|x| 9.0 * x / 8.0)
-            .chain(e.iter().map(|x| x / 8.0))
-            .collect();
+        let (idx2, e2) = sines(idx, e, d);
         let ga = gsin(&(p * m), &va, &idx2, &e2, true).jac.unwrap();
         let (kpp, k22, k2q) = (p.kronecker(p), p2.kronecker(p2), p2.kronecker(qm));
         let mut j = Jacobians::zeros(d, ni, 0);
