@@ -19,7 +19,7 @@ use crate::concat::concat_squash;
 use crate::error::{GaussError, check_len};
 use crate::gp::GpSet;
 use crate::gp_moments::{MomentOptions, gp_moments};
-use crate::moments::{Jacobians, Moments};
+use crate::moments::Moments;
 use crate::squash::sat;
 use nalgebra::{DMatrix, DVector};
 
@@ -212,11 +212,16 @@ impl Prepared {
         if let (Some(j), Some(pj)) = (mo.jac.as_mut(), pj) {
             let (d, e, np) = (ctrl.d, ctrl.e, ctrl.n_params());
             let [_, oi, ot] = ctrl.offsets();
-            let mut full = Jacobians::zeros(d, e, np);
+            // the parameter Jacobians only (the fixed log sf and log sn columns stay 0)
+            let (mut dm_dp, mut ds_dp, mut dc_dp) = (
+                DMatrix::zeros(e, np),
+                DMatrix::zeros(e * e, np),
+                DMatrix::zeros(d * e, np),
+            );
             for (dst, h, i, t) in [
-                (&mut full.dm_dp, &pj.dm_dh, &pj.dm_di, &pj.dm_dt),
-                (&mut full.ds_dp, &pj.ds_dh, &pj.ds_di, &pj.ds_dt),
-                (&mut full.dc_dp, &pj.dc_dh, &pj.dc_di, &pj.dc_dt),
+                (&mut dm_dp, &pj.dm_dh, &pj.dm_di, &pj.dm_dt),
+                (&mut ds_dp, &pj.ds_dh, &pj.ds_di, &pj.ds_dt),
+                (&mut dc_dp, &pj.dc_dh, &pj.dc_di, &pj.dc_dt),
             ] {
                 // Length-scales: column a(D+2)+k of the GP's hyp Jacobian.
                 for a in 0..e {
@@ -228,9 +233,9 @@ impl Prepared {
                 dst.columns_mut(oi, ot - oi).copy_from(i);
                 dst.columns_mut(ot, np - ot).copy_from(t);
             }
-            j.dm_dp = full.dm_dp;
-            j.ds_dp = full.ds_dp;
-            j.dc_dp = full.dc_dp;
+            j.dm_dp = dm_dp;
+            j.ds_dp = ds_dp;
+            j.dc_dp = dc_dp;
         }
         Ok(mo)
     }

@@ -201,13 +201,17 @@ pub fn gsat(
     let cov = crate::layout::symmetrize(&(p2.dense() * &g.s * p2t.dense()));
     let c = qm.dense() * &g.c * p2t.dense();
     let jac = g.jac.map(|ga| {
-        let mut j = Jacobians::zeros(d, ni, 0);
-        j.dm_dm = p.right(&p2.left(&ga.dm_dm));
-        j.dm_ds = kpp.right(&p2.left(&ga.dm_ds));
-        j.ds_dm = p.right(&k22.left(&ga.ds_dm));
-        j.ds_ds = kpp.right(&k22.left(&ga.ds_ds));
-        j.dc_dm = p.right(&k2q.left(&ga.dc_dm));
-        j.dc_ds = kpp.right(&k2q.left(&ga.dc_ds));
+        let mut j = Jacobians {
+            dm_dm: p.right(&p2.left(&ga.dm_dm)),
+            dm_ds: kpp.right(&p2.left(&ga.dm_ds)),
+            ds_dm: p.right(&k22.left(&ga.ds_dm)),
+            ds_ds: kpp.right(&k22.left(&ga.ds_ds)),
+            dc_dm: p.right(&k2q.left(&ga.dc_dm)),
+            dc_ds: kpp.right(&k2q.left(&ga.dc_ds)),
+            dm_dp: DMatrix::zeros(ni, 0),
+            ds_dp: DMatrix::zeros(ni * ni, 0),
+            dc_dp: DMatrix::zeros(d * ni, 0),
+        };
         sym_cols(&mut j.dm_ds, d);
         sym_cols(&mut j.ds_ds, d);
         sym_cols(&mut j.dc_ds, d);
