@@ -4,7 +4,7 @@
 //! The chain rule runs through both steps, including the controller's parameters (the products
 //! with the wide parameter Jacobians skip their structural zeros: [`crate::small`]).
 
-use crate::layout::{sym_cols, vec_index};
+use crate::layout::{column as col, sym_cols, vec_index};
 use crate::moments::{Jacobians, Moments};
 use crate::small;
 use crate::squash::gsat;
@@ -136,10 +136,4 @@ pub fn concat_squash(
         c,
         jac,
     }
-}
-
-/// Column `k` of a P-row matrix (row k of the Jacobian it holds transposed).
-fn col(t: &DMatrix<f64>, k: usize) -> &[f64] {
-    let p = t.nrows();
-    &t.as_slice()[k * p..(k + 1) * p]
 }

@@ -6,6 +6,7 @@
 
 use crate::fastexp;
 use crate::kernel::{Acc, KernelInput, LANES, RowSums, TILE};
+use crate::layout::column;
 
 #[inline(always)]
 fn sum(x: &[f64]) -> f64 {
@@ -101,12 +102,8 @@ pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
 pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &mut Acc) {
     let n = inp.alpha.len();
     let d = inp.u.ncols();
-    let xi: Vec<&[f64]> = (0..d)
-        .map(|k| &inp.xi.as_slice()[k * n..(k + 1) * n])
-        .collect();
-    let nu: Vec<&[f64]> = (0..d)
-        .map(|k| &inp.nu.as_slice()[k * n..(k + 1) * n])
-        .collect();
+    let xi: Vec<&[f64]> = (0..d).map(|k| column(inp.xi, k)).collect();
+    let nu: Vec<&[f64]> = (0..d).map(|k| column(inp.nu, k)).collect();
     let mut qbuf = [0.0f64; TILE];
     let mut gbuf = [0.0f64; TILE];
     for i in rows {

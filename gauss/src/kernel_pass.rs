@@ -13,6 +13,7 @@ use crate::kernel::{Acc, KernelInput, LANES, RowSums, TILE};
 use crate::kernel_loops::{axpy, dot};
 use crate::kernel_tile::{Sums, Tile, lanes};
 use crate::lanes::{Avx2, Avx512, Lanes, Plain, Two};
+use crate::layout::column as col;
 
 type Rows = std::ops::Range<usize>;
 
@@ -92,13 +93,6 @@ fn rows_plain<const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) 
 #[inline(always)]
 fn hsum(acc: &[f64; LANES], rest: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + rest.iter().sum::<f64>()
-}
-
-/// Column k of an n x D column-major matrix.
-#[inline(always)]
-fn col(m: &nalgebra::DMatrix<f64>, k: usize) -> &[f64] {
-    let n = m.nrows();
-    &m.as_slice()[k * n..(k + 1) * n]
 }
 
 /// The rows of the pair with the first D input dimensions fused into the pass.

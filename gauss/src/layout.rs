@@ -4,6 +4,13 @@
 use crate::error::{GaussError, check_finite};
 use nalgebra::{DMatrix, DVector};
 
+/// Column k of a column-major matrix as a slice (a column's rows are contiguous).
+#[inline(always)]
+pub fn column(m: &DMatrix<f64>, k: usize) -> &[f64] {
+    let n = m.nrows();
+    &m.as_slice()[k * n..(k + 1) * n]
+}
+
 /// 0-based position of entry (i, j) of a matrix with `rows` rows in its column-major vector.
 #[inline]
 pub fn vec_index(i: usize, j: usize, rows: usize) -> usize {

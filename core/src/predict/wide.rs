@@ -23,11 +23,7 @@
 
 use pilco_gauss::DMatrix;
 use pilco_gauss::fused::{ONE_BLOCK, axpy_term, product_fuses as fused};
-
-/// Column r of a P-row matrix.
-fn col(m: &DMatrix<f64>, r: usize) -> &[f64] {
-    &m.as_slice()[r * m.nrows()..(r + 1) * m.nrows()]
-}
+use pilco_gauss::layout::column as col;
 
 /// `(I_k ⊗ S_ji) dC + (Cᵀ ⊗ I_j) dS`, transposed (P x |k||j|), from `dct` = dCᵀ (P x |k||i|) and
 /// `dst` = dSᵀ, the rows of d vec(S_ji) (P x |i||j|; None: they are all zero, as for the
