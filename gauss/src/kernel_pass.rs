@@ -11,27 +11,56 @@
 
 use crate::kernel::{Acc, KernelInput, LANES, RowSums, TILE};
 use crate::kernel_loops::{axpy, dot};
-use crate::kernel_tile::{Sums, Tile, lanes};
+use crate::kernel_tile::{Sums, Tile, TileParts, flags, lanes};
 use crate::lanes::{Avx2, Avx512, Lanes, Plain, Two};
 use crate::layout::column as col;
 
 type Rows = std::ops::Range<usize>;
 
-/// The pass for the input dimension d: D = d fused for d <= 8, D = 8 beyond.
+/// The pass for the input dimension d: D = d fused for d <= 8, D = 8 beyond; for the terms F
+/// ([`flags`]).
 macro_rules! by_dim {
-    ($f:ident, $d:expr) => {
+    ($f:ident, $d:expr, $F:expr) => {
         match $d {
-            0 => $f::<0>,
-            1 => $f::<1>,
-            2 => $f::<2>,
-            3 => $f::<3>,
-            4 => $f::<4>,
-            5 => $f::<5>,
-            6 => $f::<6>,
-            7 => $f::<7>,
-            _ => $f::<8>,
+            0 => $f::<0, { $F }>,
+            1 => $f::<1, { $F }>,
+            2 => $f::<2, { $F }>,
+            3 => $f::<3, { $F }>,
+            4 => $f::<4, { $F }>,
+            5 => $f::<5, { $F }>,
+            6 => $f::<6, { $F }>,
+            7 => $f::<7, { $F }>,
+            _ => $f::<8, { $F }>,
         }
     };
+}
+
+/// The pass for the input dimension d and the input's terms f: instantiated for the
+/// combinations the Jacobians need (the dynamics GP's pairs with and without iK, the policy's
+/// with Q β), read at run time ([`flags::DYN`]) for the others.
+macro_rules! by_terms {
+    ($f:ident, $d:expr, $terms:expr) => {
+        match $terms {
+            JAC_IK => by_dim!($f, $d, JAC_IK),
+            JAC => by_dim!($f, $d, JAC),
+            JAC_QB => by_dim!($f, $d, JAC_QB),
+            _ => by_dim!($f, $d, flags::DYN),
+        }
+    };
+}
+
+const JAC_IK: u8 = flags::IK | flags::RC | flags::RED;
+const JAC: u8 = flags::RC | flags::RED;
+const JAC_QB: u8 = flags::RC | flags::RED | flags::QB;
+
+/// The terms ([`flags`]) the pass of `inp` forms.
+fn terms(inp: &KernelInput<'_>) -> u8 {
+    flags::of(
+        inp.ik.is_some(),
+        inp.symmetric || inp.reductions,
+        inp.reductions,
+        inp.qb,
+    )
 }
 
 /// The widest version this CPU runs, or a narrower one named by the environment variable
@@ -66,27 +95,29 @@ pub(crate) fn version() -> Version {
 /// ([`version`]); every version forms the same sums in the same order (the same bits).
 pub(crate) fn block(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
     let d = inp.u.ncols();
+    let t = terms(inp);
     match version() {
         // SAFETY: the CPU has AVX-512F.
-        Version::Avx512 => unsafe { by_dim!(rows_avx512, d)(inp, rows, acc) },
+        Version::Avx512 => unsafe { by_terms!(rows_avx512, d, t)(inp, rows, acc) },
         // SAFETY: the CPU has AVX2.
-        Version::Avx2 => unsafe { by_dim!(rows_avx2, d)(inp, rows, acc) },
-        Version::Plain => by_dim!(rows_plain, d)(inp, rows, acc),
+        Version::Avx2 => unsafe { by_terms!(rows_avx2, d, t)(inp, rows, acc) },
+        // The portable version reads the terms at run time (one instantiation per D).
+        Version::Plain => by_dim!(rows_plain, d, flags::DYN)(inp, rows, acc),
     }
 }
 
 #[target_feature(enable = "avx512f")]
-fn rows_avx512<const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
-    rows_of::<Avx512, D>(inp, rows, acc)
+fn rows_avx512<const D: usize, const F: u8>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    rows_of::<Avx512, D, F>(inp, rows, acc)
 }
 
 #[target_feature(enable = "avx2")]
-fn rows_avx2<const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
-    rows_of::<Avx2, D>(inp, rows, acc)
+fn rows_avx2<const D: usize, const F: u8>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    rows_of::<Avx2, D, F>(inp, rows, acc)
 }
 
-fn rows_plain<const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
-    rows_of::<Plain, D>(inp, rows, acc)
+fn rows_plain<const D: usize, const F: u8>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+    rows_of::<Plain, D, F>(inp, rows, acc)
 }
 
 /// Horizontal sum of lane accumulators plus the remainder's terms (lanes first).
@@ -95,9 +126,14 @@ fn hsum(acc: &[f64; LANES], rest: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + rest.iter().sum::<f64>()
 }
 
-/// The rows of the pair with the first D input dimensions fused into the pass.
+/// The rows of the pair with the first D input dimensions fused into the pass, forming the
+/// terms F ([`flags`]).
 #[inline(always)]
-fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mut Acc) {
+fn rows_of<V: Lanes, const D: usize, const F: u8>(
+    inp: &KernelInput<'_>,
+    rows: Rows,
+    acc: &mut Acc,
+) {
     let n = inp.alpha.len();
     let d = inp.u.ncols();
     let dd = D.min(d);
@@ -127,7 +163,7 @@ fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mu
                 (&mut acc.gtnu, &mut acc.cc, &mut acc.qtb)
             };
             let mut gcols = gsrc.chunks_exact_mut(n.max(1));
-            let mut tile = Tile::<D> {
+            let mut tile = Tile::<D>::new::<F>(TileParts {
                 ai,
                 wai,
                 ui: std::array::from_fn(|k| if k < d { inp.u[(i, k)] } else { 0.0 }),
@@ -145,19 +181,21 @@ fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mu
                     std::array::from_fn(|_| &mut gcols.next().expect("D columns of G ν")[t0..t1])
                 }),
                 qcol: inp.qb.then(|| &mut qsrc[t0..t1]),
-            };
+            });
+            let rt = tile.runtime();
             let mut sums = Sums::<V, D>::new();
             // Chunks in pairs (two independent chains in flight), each chunk's terms added to
             // the lane accumulators in column order.
             let mut c = 0;
             while V::PAIRS && c + 2 * LANES <= full {
-                let [a, b] = tile.cols::<Two<V>, true>(c, 2 * LANES).split();
+                // SAFETY: c + 2 LANES ≤ full ≤ the tile's width.
+                let [a, b] = unsafe { tile.cols::<Two<V>, true, F>(c, 2 * LANES) }.split();
                 if c == 0 && diag_tile {
                     diag = (lanes(a.g)[0], lanes(a.q)[0]);
                     diag_ikq = lanes(a.ik)[0];
                 }
-                sums.absorb(&a, inp);
-                sums.absorb(&b, inp);
+                sums.absorb::<F>(&a, rt);
+                sums.absorb::<F>(&b, rt);
                 if d > D {
                     a.g.store(&mut gbuf[c..c + LANES]);
                     b.g.store(&mut gbuf[c + LANES..c + 2 * LANES]);
@@ -165,12 +203,13 @@ fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mu
                 c += 2 * LANES;
             }
             while c < full {
-                let a = tile.cols::<V, true>(c, LANES);
+                // SAFETY: c + LANES ≤ full ≤ the tile's width.
+                let a = unsafe { tile.cols::<V, true, F>(c, LANES) };
                 if c == 0 && diag_tile {
                     diag = (lanes(a.g)[0], lanes(a.q)[0]);
                     diag_ikq = lanes(a.ik)[0];
                 }
-                sums.absorb(&a, inp);
+                sums.absorb::<F>(&a, rt);
                 if d > D {
                     a.g.store(&mut gbuf[c..c + LANES]);
                 }
@@ -180,7 +219,8 @@ fn rows_of<V: Lanes, const D: usize>(inp: &KernelInput<'_>, rows: Rows, acc: &mu
             let (mut rest_g, mut rest_ik, mut rest_qb) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
             let mut rest_gnu = [[0.0f64; LANES]; D];
             if nr > 0 {
-                let t = tile.cols::<V, false>(full, nr);
+                // SAFETY: a partial chunk (its loads are checked).
+                let t = unsafe { tile.cols::<V, false, F>(full, nr) };
                 (rest_g, rest_ik, rest_qb) = (lanes(t.g), lanes(t.ik), lanes(t.qb));
                 for k in 0..D {
                     rest_gnu[k] = lanes(t.gnu[k]);
@@ -286,7 +326,7 @@ mod tests {
                     ..inp
                 };
                 let mut b = Acc::new(&inp);
-                by_dim!(rows_plain, d)(&inp, 0..n, &mut b);
+                by_dim!(rows_plain, d, flags::DYN)(&inp, 0..n, &mut b);
                 let mut versions = vec![
                     ("detected", block as fn(&KernelInput<'_>, Rows, &mut Acc)),
                     ("separate loops", crate::kernel_loops::block),
@@ -295,13 +335,13 @@ mod tests {
                     if std::is_x86_feature_detected!("avx512f") {
                         // SAFETY: the CPU has AVX-512F.
                         versions.push(("avx512", |i, r, a| unsafe {
-                            by_dim!(rows_avx512, i.u.ncols())(i, r, a)
+                            by_terms!(rows_avx512, i.u.ncols(), terms(i))(i, r, a)
                         }));
                     }
                     if std::is_x86_feature_detected!("avx2") {
                         // SAFETY: the CPU has AVX2.
                         versions.push(("avx2", |i, r, a| unsafe {
-                            by_dim!(rows_avx2, i.u.ncols())(i, r, a)
+                            by_terms!(rows_avx2, i.u.ncols(), terms(i))(i, r, a)
                         }));
                     }
                 }

@@ -18,8 +18,8 @@
 //! tests of every block and by plugin authors.
 
 // The only unsafe code is the run-time CPU dispatch on x86-64: the n² kernel's SIMD (the
-// intrinsics of `lanes`, the dispatch in `kernel_pass`) and `fused`'s FMA (each allowed there,
-// with its safety argument).
+// intrinsics of `lanes`, the dispatch in `kernel_pass`, the chunk's loads in `kernel_tile`
+// after its checks) and `fused`'s FMA (each allowed there, with its safety argument).
 #![deny(unsafe_code)]
 
 pub mod concat;
@@ -39,6 +39,7 @@ pub mod kernel_offload;
 #[allow(unsafe_code)]
 mod kernel_pass;
 #[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
 mod kernel_tile;
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]

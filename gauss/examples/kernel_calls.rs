@@ -1,0 +1,41 @@
+//! One prediction step's kernel (the `kernel` bench's inputs: the study's dynamics GP, D = 3,
+//! all reductions) on the calling thread, repeated: prints the outputs' checksum and the time
+//! per step. For counting instructions per visited entry, which this VM's timings are too noisy
+//! to compare: `cargo build --release -p pilco-gauss --example kernel_calls`, then
+//! `valgrind --tool=callgrind --toggle-collect='*kernel_pass*' target/release/examples/kernel_calls N REPS [PAIRS]`
+//! (instructions divided by REPS times the entries printed).
+
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use pilco_gauss::kernel::KernelInput;
+use pilco_gauss::kernel_offload::pair_kernels_serial;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(200);
+    let reps: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(10);
+    // The pairs to run (all three by default; `0`, `1`, `2` for one: (0,0), (1,0), (1,1)).
+    let pick: Vec<usize> = args.get(3).map_or(vec![0, 1, 2], |a| {
+        a.split(',').filter_map(|p| p.parse().ok()).collect()
+    });
+    let mut pairs = common::step(n, 5);
+    let mut k = 0;
+    pairs.retain(|_| {
+        k += 1;
+        pick.contains(&(k - 1))
+    });
+    let inputs: Vec<KernelInput<'_>> = pairs.iter().map(|p| p.input()).collect();
+    let entries: u64 = pairs.iter().map(|p| p.entries()).sum();
+    let mut sum = 0;
+    let t = Instant::now();
+    for _ in 0..reps {
+        sum = common::checksum(&pair_kernels_serial(&inputs));
+    }
+    let per = t.elapsed().as_secs_f64() / reps as f64;
+    println!(
+        "kernel n = {n}: checksum {sum:016x}, {entries} entries per step, {:.1} µs per step",
+        per * 1e6
+    );
+}
