@@ -12,14 +12,35 @@ use pilco_gauss::kernel::KernelInput;
 use pilco_gauss::kernel_offload::pair_kernels_serial;
 use std::time::Instant;
 
+/// Argument `i` parsed, `default` when absent; a bad one ends the program with its name.
+fn arg<T: std::str::FromStr>(args: &[String], i: usize, name: &str, default: T) -> T {
+    match args.get(i) {
+        None => default,
+        Some(a) => a.parse().unwrap_or_else(|_| {
+            eprintln!("kernel_calls: {name} must be a non-negative integer, not {a:?}");
+            std::process::exit(2)
+        }),
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(200);
-    let reps: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(10);
+    let n: usize = arg(&args, 1, "N (training inputs)", 200);
+    let reps: usize = arg(&args, 2, "REPS", 10);
     // The pairs to run (all three by default; `0`, `1`, `2` for one: (0,0), (1,0), (1,1)).
-    let pick: Vec<usize> = args.get(3).map_or(vec![0, 1, 2], |a| {
-        a.split(',').filter_map(|p| p.parse().ok()).collect()
-    });
+    let pick: Vec<usize> = match args.get(3) {
+        None => vec![0, 1, 2],
+        Some(a) => a
+            .split(',')
+            .map(|p| match p.parse::<usize>() {
+                Ok(k) if k < 3 => k,
+                _ => {
+                    eprintln!("kernel_calls: PAIRS are 0, 1 or 2, comma-separated, not {a:?}");
+                    std::process::exit(2)
+                }
+            })
+            .collect(),
+    };
     let mut pairs = common::step(n, 5);
     let mut k = 0;
     pairs.retain(|_| {

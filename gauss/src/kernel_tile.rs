@@ -25,11 +25,8 @@ pub(crate) mod flags {
 
     /// The bits of the terms present.
     #[inline(always)]
-    pub(crate) fn of(ik: bool, rc: bool, red: bool, qb: bool) -> u8 {
-        [(ik, IK), (rc, RC), (red, RED), (qb, QB)]
-            .iter()
-            .filter(|(on, _)| *on)
-            .fold(0, |f, (_, b)| f | b)
+    pub(crate) const fn of(ik: bool, rc: bool, red: bool, qb: bool) -> u8 {
+        (ik as u8 * IK) | (rc as u8 * RC) | (red as u8 * RED) | (qb as u8 * QB)
     }
 
     /// Whether the pass instantiated for F forms the term `bit`, given the input's `runtime` bits.
