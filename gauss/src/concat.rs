@@ -6,6 +6,7 @@
 
 use crate::layout::{column as col, sym_cols, vec_index};
 use crate::moments::{Jacobians, Moments};
+use crate::portable::mul;
 use crate::small;
 use crate::squash::gsat;
 use nalgebra::{DMatrix, DVector};
@@ -28,7 +29,7 @@ pub fn concat_squash(
     mj.rows_mut(d, e).copy_from(&con.m);
     sj.view_mut((0, 0), (d, d)).copy_from(s);
     sj.view_mut((d, d), (e, e)).copy_from(&con.s);
-    let q = s * &con.c;
+    let q = mul(s, &con.c);
     sj.view_mut((0, d), (d, e)).copy_from(&q);
     sj.view_mut((d, 0), (e, d)).copy_from(&q.transpose());
     let jidx: Vec<usize> = (d..f).collect();
@@ -37,7 +38,7 @@ pub fn concat_squash(
     let mut iq = DMatrix::zeros(d, f);
     iq.view_mut((0, 0), (d, d)).fill_with_identity();
     iq.view_mut((0, d), (d, e)).copy_from(&con.c);
-    let c = &iq * &sat.c;
+    let c = mul(&iq, &sat.c);
     let jac = if want_jac {
         let cj = con
             .jac
@@ -63,8 +64,8 @@ pub fn concat_squash(
         // cross block q = s Q: dq = (I_E ⊗ s) dQ (+ (Qᵀ ⊗ I_D) ds)
         let ss = DMatrix::<f64>::identity(e, e).kronecker(s);
         let qq = con.c.transpose().kronecker(&DMatrix::<f64>::identity(d, d));
-        let qdm = &ss * &cj.dc_dm;
-        let qds = &ss * &cj.dc_ds + &qq;
+        let qdm = mul(&ss, &cj.dc_dm);
+        let qds = mul(&ss, &cj.dc_ds) + &qq;
         // The wide (parameter) Jacobians run transposed (P x rows): each row is a contiguous
         // column, and the joint's rows are the controller's, q's or zero, so the joint's
         // (f + f²) x P stack is never built. The same sums as the untransposed products.
@@ -99,8 +100,8 @@ pub fn concat_squash(
         let chain = |am: &DMatrix<f64>, as_: &DMatrix<f64>| {
             small::mul_rows(am, &mdp_rows, p) + small::mul_rows(as_, &sdp_rows, p)
         };
-        let rdm = &sa.dc_dm * &mdm + &sa.dc_ds * &sdm;
-        let rds = &sa.dc_dm * &mds + &sa.dc_ds * &sds;
+        let rdm = mul(&sa.dc_dm, &mdm) + mul(&sa.dc_ds, &sdm);
+        let rds = mul(&sa.dc_dm, &mds) + mul(&sa.dc_ds, &sds);
         let rdp_t = chain(&sa.dc_dm, &sa.dc_ds);
         // C = [I Q] R: dC = (I_E ⊗ [I Q]) dR + (R(j,:)ᵀ ⊗ I_D) dQ
         let rr = sat
@@ -113,14 +114,14 @@ pub fn concat_squash(
             (0..rdp_t.ncols()).map(|k| Some(col(&rdp_t, k))).collect();
         let dc_dp_t = small::mul_rows(&qq2, &rdp_rows, p) + small::mul_rows(&rr, &cp_rows, p);
         let mut j = Jacobians {
-            dm_dm: &sa.dm_dm * &mdm + &sa.dm_ds * &sdm,
-            dm_ds: &sa.dm_dm * &mds + &sa.dm_ds * &sds,
-            ds_dm: &sa.ds_dm * &mdm + &sa.ds_ds * &sdm,
-            ds_ds: &sa.ds_dm * &mds + &sa.ds_ds * &sds,
+            dm_dm: mul(&sa.dm_dm, &mdm) + mul(&sa.dm_ds, &sdm),
+            dm_ds: mul(&sa.dm_dm, &mds) + mul(&sa.dm_ds, &sds),
+            ds_dm: mul(&sa.ds_dm, &mdm) + mul(&sa.ds_ds, &sdm),
+            ds_ds: mul(&sa.ds_dm, &mds) + mul(&sa.ds_ds, &sds),
             dm_dp: chain(&sa.dm_dm, &sa.dm_ds).transpose(),
             ds_dp: chain(&sa.ds_dm, &sa.ds_ds).transpose(),
-            dc_dm: &qq2 * rdm + &rr * &cj.dc_dm,
-            dc_ds: &qq2 * rds + &rr * &cj.dc_ds,
+            dc_dm: mul(&qq2, &rdm) + mul(&rr, &cj.dc_dm),
+            dc_ds: mul(&qq2, &rds) + mul(&rr, &cj.dc_ds),
             dc_dp: dc_dp_t.transpose(),
         };
         sym_cols(&mut j.dm_ds, d);

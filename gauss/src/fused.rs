@@ -35,8 +35,13 @@ pub fn nalgebra_fuses() -> bool {
 
 /// How nalgebra's product of an `m` x `k` matrix with a `k` x `p` one rounds its terms: fused
 /// (true) or not. Only meaningful for k <= [`ONE_BLOCK`] when all three exceed [`SMALL_DIM`].
+/// Inside [`crate::portable::as_plugin`] the answer is a plugin's: never fused.
 pub fn product_fuses(m: usize, k: usize, p: usize) -> bool {
-    m > SMALL_DIM && k > SMALL_DIM && p > SMALL_DIM && nalgebra_fuses()
+    m > SMALL_DIM
+        && k > SMALL_DIM
+        && p > SMALL_DIM
+        && nalgebra_fuses()
+        && !crate::portable::active()
 }
 
 /// Whether a product of these sizes sums each entry as one chain over the inner index (nalgebra's

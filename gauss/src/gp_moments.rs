@@ -22,6 +22,7 @@ use crate::gp_params::ParamJacobians;
 use crate::layout::{sym_cols, vec_index};
 use crate::math;
 use crate::moments::{Jacobians, Moments};
+use crate::portable::mul;
 use nalgebra::{DMatrix, DVector};
 
 /// What to compute.
@@ -118,7 +119,7 @@ pub(crate) fn first_moments(
     let det_b: f64 = chol.l().diagonal().iter().map(|x| x * x).product();
     let binv = chol.inverse();
     let ir = DMatrix::from_fn(d, d, |i, j| il[i] * binv[(i, j)] * il[j]);
-    let t = nu * &ir;
+    let t = mul(nu, &ir);
     let c = gp.sf2(a) / det_b.sqrt();
     let mut q = DVector::zeros(n);
     for i in 0..n {
@@ -234,7 +235,7 @@ pub(crate) fn pair_input_derivs(
             + ia[k] * ngn[(k, l)] * ib[l]
             + ib[k] * ngn[(l, k)] * ia[l]
     });
-    let mut ds = (&rt * &zz * &p.rinv) * 0.5;
+    let mut ds = mul(&mul(&rt, &zz), &p.rinv) * 0.5;
     let rp = DMatrix::from_fn(d, d, |k, l| rt[(k, l)] * (ia[l] + ib[l]));
     ds -= crate::layout::symmetrize(&rp) * (0.5 * st.sum);
     (dm, ds, zz)

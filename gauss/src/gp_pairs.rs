@@ -6,6 +6,7 @@ use crate::error::GaussError;
 use crate::gp::GpSet;
 use crate::gp_moments::{MomentOptions, Pair, PairStats};
 use crate::math;
+use crate::portable::mul;
 use nalgebra::DMatrix;
 
 /// A pair's geometry and the inputs of its kernel, before the kernel runs.
@@ -52,7 +53,7 @@ fn pair_setup<'a>(
             what: "R = s (Λa⁻¹ + Λb⁻¹) + I".into(),
             detail: format!("outputs ({a},{b}) singular"),
         })?;
-    let omega = crate::layout::symmetrize(&(&rinv * s));
+    let omega = crate::layout::symmetrize(&mul(&rinv, s));
     let zeta = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ia[k]);
     let xi = DMatrix::from_fn(n, d, |i, k| nu[(i, k)] * ib[k]);
     let hdet = -0.25 * math::ln(det_r);
@@ -70,9 +71,9 @@ fn pair_setup<'a>(
         }
         e
     };
-    let u = &zeta * &omega;
+    let u = mul(&zeta, &omega);
     let alpha = logk(&ia, &zeta, &u, gp.sf2(a));
-    let gamma = logk(&ib, &xi, &(&xi * &omega), gp.sf2(b));
+    let gamma = logk(&ib, &xi, &mul(&xi, &omega), gp.sf2(b));
     let ik = if opt.model_variance && a == b {
         Some(gp.ik.get(a).ok_or_else(|| GaussError::Invalid {
             what: "GP set".into(),

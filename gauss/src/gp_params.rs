@@ -11,6 +11,7 @@ use crate::error::GaussError;
 use crate::gp::GpSet;
 use crate::gp_moments::{First, Pair, pair_input_derivs, weighted_gram};
 use crate::layout::vec_index;
+use crate::portable::mul;
 use nalgebra::DMatrix;
 
 /// Jacobians with respect to the GP's training data and hyper-parameters. Rows as in
@@ -117,8 +118,8 @@ fn pair_partials(gp: &GpSet, nu: &DMatrix<f64>, pr: &Pair) -> Result<Partials, G
     let right = DMatrix::from_fn(n, d, |i, k| {
         st.gtnu[(i, k)] * ia[k] + st.cc[i] * nu[(i, k)] * ib[k]
     });
-    let lo = &left * om;
-    let ro = &right * om;
+    let lo = mul(&left, om);
+    let ro = mul(&right, om);
     for i in 0..n {
         for k in 0..d {
             p.gx[(i, k)] = -st.r[i] * nu[(i, k)] * ia[k] + lo[(i, k)] * ia[k]
@@ -127,15 +128,15 @@ fn pair_partials(gp: &GpSet, nu: &DMatrix<f64>, pr: &Pair) -> Result<Partials, G
         }
     }
     let (_, _, zz) = pair_input_derivs(pr, nu);
-    let ozo = om * &zz * om;
+    let ozo = mul(&mul(om, &zz), om);
     let nr = weighted_gram(nu, &st.r);
     let nc = weighted_gram(nu, &st.cc);
     let ngn = nu.tr_mul(&st.gnu);
     // Σ G z ν_iᵀ = A Nr + B NGNᵀ ;  Σ G z ν_jᵀ = A NGN + B Nc
     let za = DMatrix::from_fn(d, d, |k, l| ia[k] * nr[(k, l)] + ib[k] * ngn[(l, k)]);
     let zb = DMatrix::from_fn(d, d, |k, l| ia[k] * ngn[(k, l)] + ib[k] * nc[(k, l)]);
-    let oza = om * za;
-    let ozb = om * zb;
+    let oza = mul(om, &za);
+    let ozb = mul(om, &zb);
     for k in 0..d {
         let common = -0.5 * ozo[(k, k)] - 0.5 * om[(k, k)] * st.sum;
         let da = -0.5 * nr[(k, k)] + oza[(k, k)] + common;
@@ -179,7 +180,7 @@ fn chain_all(
             continue;
         }
         let g = DMatrix::from_fn(n, used.len(), |i, c| parts[used[c]].gb[(i, a)]);
-        let w = &gp.ik[a] * g; // n x |used|
+        let w = mul(&gp.ik[a], &g); // n x |used|
         let beta = gp.beta.column(a);
         let ka = &gp.k[a];
         // K [β, β∘X_1 .. β∘X_D]
@@ -190,7 +191,7 @@ fn chain_all(
                 beta[i] * x[(i, c - 1)]
             }
         });
-        let kb = ka * bx;
+        let kb = mul(ka, &bx);
         // K [w, w∘X_1 .. w∘X_D] for every used output
         let wx = DMatrix::from_fn(n, used.len() * (d + 1), |i, c| {
             let (o, k) = (c / (d + 1), c % (d + 1));
@@ -200,7 +201,7 @@ fn chain_all(
                 w[(i, o)] * x[(i, k - 1)]
             }
         });
-        let kw = ka * wx;
+        let kw = mul(ka, &wx);
         let lambda = gp.lambda(a);
         let sn2 = gp.sn2(a);
         for (c, &o) in used.iter().enumerate() {

@@ -160,7 +160,9 @@ pub fn pair_kernels(inps: &[KernelInput<'_>]) -> Vec<KernelOutput> {
         return out;
     }
     #[cfg(feature = "parallel")]
-    {
+    if crate::portable::active() {
+        crate::kernel_offload::pair_kernels_serial(inps)
+    } else {
         inps.iter()
             .zip(run_blocks(inps))
             .map(|(inp, acc)| output(inp, acc))

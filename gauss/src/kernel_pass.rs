@@ -297,6 +297,7 @@ mod tests {
             (77, 2, false),
             (41, 10, true),
             (300, 6, false),
+            (40, 6, true),
         ] {
             let m = |r: usize, c: usize, rng: &mut Rng| {
                 DMatrix::from_fn(r, c, |_, _| 0.3 * rng.normal())
@@ -318,11 +319,18 @@ mod tests {
                 reductions: true,
                 qb: true,
             };
-            // With and without the reductions and Q wb: each writes only its accumulators.
-            for (reductions, qb) in [(true, true), (false, false), (true, false), (false, true)] {
+            // With and without the reductions, Q wb and (symmetric pairs) iK: each writes only
+            // its accumulators, and each combination the Jacobians use has its own instance.
+            let combos = [(true, true), (false, false), (true, false), (false, true)];
+            let with_ik: &[bool] = if symmetric { &[true, false] } else { &[false] };
+            for ((reductions, qb), &use_ik) in combos
+                .into_iter()
+                .flat_map(|c| with_ik.iter().map(move |i| (c, i)))
+            {
                 let inp = KernelInput {
                     reductions,
                     qb,
+                    ik: if use_ik { inp.ik } else { None },
                     ..inp
                 };
                 let mut b = Acc::new(&inp);
@@ -357,7 +365,7 @@ mod tests {
                     f(&inp, 0..n, &mut a);
                     assert!(
                         bits(&a) == bits(&b),
-                        "{name}: n={n} d={d} symmetric={symmetric} reductions={reductions} qb={qb}"
+                        "{name}: n={n} d={d} symmetric={symmetric} reductions={reductions} qb={qb} ik={use_ik}"
                     );
                 }
             }

@@ -49,6 +49,7 @@ pub mod linear;
 pub mod loss_sat;
 pub mod math;
 pub mod moments;
+pub mod portable;
 pub mod rbf;
 pub mod rng;
 pub mod select;

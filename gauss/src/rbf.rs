@@ -240,13 +240,18 @@ impl Prepared {
         Ok(mo)
     }
 
-    /// Squashed controller moments (pilco `conCat(@congp, @gSat)`).
+    /// Squashed controller moments (pilco `conCat(@congp, @gSat)`). An installed offload
+    /// (`kernel_offload::set_rbf_offload`: a plugin's host) is tried first.
     pub fn moments(
         &self,
         m: &DVector<f64>,
         s: &DMatrix<f64>,
         want_jac: bool,
     ) -> Result<Moments, GaussError> {
+        if let Some(mo) = crate::kernel_offload::rbf_offload().and_then(|f| f(self, m, s, want_jac))
+        {
+            return Ok(mo);
+        }
         let con = self.congp(m, s, want_jac)?;
         Ok(concat_squash(&con, m, s, &self.ctrl.umax, want_jac))
     }

@@ -79,7 +79,7 @@ impl Select {
         let (k, p) = x.shape();
         let xs = x.as_slice();
         if !sparse_bits(self.rows, k, p) || !xs.iter().all(|v| v.is_finite()) {
-            return &self.dense * x;
+            return crate::portable::mul(&self.dense, x);
         }
         let mut out = DMatrix::zeros(self.rows, p);
         for (xj, oj) in xs
@@ -104,7 +104,7 @@ impl Select {
         let (m, k) = x.shape();
         let xs = x.as_slice();
         if !sparse_bits(m, k, self.cols) || !xs.iter().all(|v| v.is_finite()) {
-            return x * &self.dense;
+            return crate::portable::mul(x, &self.dense);
         }
         let neg: Vec<bool> = (0..m)
             .map(|i| (0..k).all(|l| xs[i + l * m].is_sign_negative()))

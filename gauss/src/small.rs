@@ -58,11 +58,12 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     c
 }
 
-/// nalgebra's own product, out of the hot path.
+/// nalgebra's own product (a plugin's, inside [`crate::portable::as_plugin`]), out of the hot
+/// path.
 #[cold]
 #[inline(never)]
 fn nalgebra_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
-    a * b
+    crate::portable::mul(a, b)
 }
 
 /// (A B)ᵀ (P x m) for A (m x k) and `bt` = Bᵀ (P x k), skipping A's zeros and B's zero rows

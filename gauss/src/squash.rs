@@ -7,6 +7,7 @@
 use crate::layout::{sym_cols, vec_index};
 use crate::math;
 use crate::moments::{Jacobians, Moments};
+use crate::portable::mul;
 use crate::select::Select;
 use nalgebra::{DMatrix, DVector};
 use std::cell::RefCell;
@@ -184,7 +185,7 @@ pub fn gsat(
     // and stay dense; the Jacobians' (with the Kronecker products) go by the non-zeros.
     let sm = SatMats::get(d, ni);
     let ma = sm.p.dense() * m;
-    let va = crate::layout::symmetrize(&(sm.p.dense() * v * sm.pt.dense()));
+    let va = crate::layout::symmetrize(&mul(&mul(sm.p.dense(), v), sm.pt.dense()));
     let (idx2, e2) = sines(idx, e, d);
     let g = gsin(&ma, &va, &idx2, &e2, want_jac);
     let SatMats {
@@ -198,8 +199,8 @@ pub fn gsat(
         ..
     } = &*sm;
     let mean = p2.dense() * &g.m;
-    let cov = crate::layout::symmetrize(&(p2.dense() * &g.s * p2t.dense()));
-    let c = qm.dense() * &g.c * p2t.dense();
+    let cov = crate::layout::symmetrize(&mul(&mul(p2.dense(), &g.s), p2t.dense()));
+    let c = mul(&mul(qm.dense(), &g.c), p2t.dense());
     let jac = g.jac.map(|ga| {
         let mut j = Jacobians {
             dm_dm: p.right(&p2.left(&ga.dm_dm)),

@@ -9,6 +9,9 @@
 //! loading and compiling the component). To name the sandbox's functions in that profile, build
 //! with `--features pilco-host/perfmap` and run with `PILCO_PERFMAP=1`: wasmtime then writes
 //! `/tmp/perf-PID.map` (BENCHMARKS.md, issue 13, "counting a plugin call's instructions").
+//!
+//! `plugin=PATH` runs another build of the policy component (e.g. an older one, for A/B runs
+//! with the same host); `host-kernels=off` lets the plugin compute everything itself.
 
 use pilco_gauss::rbf::RbfController;
 use pilco_gauss::{DMatrix, DVector, Moments};
@@ -61,11 +64,19 @@ fn main() {
     };
     let jac = args.iter().any(|a| a == "jac");
     let native = args.iter().any(|a| a == "native");
+    let host_kernels = !args.iter().any(|a| a == "host-kernels=off");
+    let path = args
+        .iter()
+        .find_map(|a| a.strip_prefix("plugin="))
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| pilco_tests::plugin("rbf_policy"));
     let rt = Arc::new(Runtime::new(None).unwrap_or_else(|e| fail(&e)));
-    let file = rt
-        .load(&pilco_tests::plugin("rbf_policy"))
-        .unwrap_or_else(|e| fail(&e));
-    let mut pol = PolicyPlugin::new(&rt, &file, Sandbox::default()).unwrap_or_else(|e| fail(&e));
+    let file = rt.load(&path).unwrap_or_else(|e| fail(&e));
+    let sandbox = Sandbox {
+        host_kernels,
+        ..Sandbox::default()
+    };
+    let mut pol = PolicyPlugin::new(&rt, &file, sandbox).unwrap_or_else(|e| fail(&e));
     pol.configure(&pilco_tests::policy_context(), &[])
         .unwrap_or_else(|e| fail(&e));
     let p = pol.init_params(3).unwrap_or_else(|e| fail(&e));

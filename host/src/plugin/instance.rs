@@ -97,9 +97,14 @@ impl<G: RoleGuest> Slot<G> {
         })
     }
 
-    /// Calls of the host's kernels by the current instance (`pilco:plugin/kernels`).
+    /// Calls of the host's n² kernels by the current instance (`pilco:plugin/kernels`).
     pub fn kernel_calls(&self) -> u64 {
         self.store.data().kernel_calls
+    }
+
+    /// Calls of the host's RBF moments by the current instance (`rbf-moments`).
+    pub fn rbf_calls(&self) -> u64 {
+        self.store.data().rbf_calls
     }
 
     /// The plugin's name.

@@ -7,7 +7,7 @@
 //! host function off. A refusal is an `Err` the plugin sees (the SDK then computes the kernel
 //! itself); nothing here traps or panics on what a plugin sends.
 
-use crate::bindings::kernels::{Host, PairInput, PairOutput};
+use crate::bindings::kernels::{Host, PairInput, PairOutput, RbfNetwork, RbfOutput};
 use crate::plugin::runtime::HostState;
 use pilco_gauss::DMatrix;
 use pilco_gauss::kernel::KernelInput;
@@ -136,6 +136,20 @@ impl Host for HostState {
         }
         self.kernel_calls += 1;
         pair_kernels(pairs)
+    }
+
+    fn rbf_moments(
+        &mut self,
+        net: RbfNetwork,
+        m: Vec<f64>,
+        s: Vec<f64>,
+        want_jacobians: bool,
+    ) -> Result<RbfOutput, String> {
+        if !self.host_kernels {
+            return Err("the host's kernels are off for this plugin (host-kernels = false)".into());
+        }
+        self.rbf_calls += 1;
+        crate::plugin::kernels_rbf::rbf_moments(net, m, s, want_jacobians)
     }
 }
 

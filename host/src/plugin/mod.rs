@@ -6,6 +6,7 @@ pub mod error;
 pub mod file;
 pub mod instance;
 pub mod kernels;
+pub mod kernels_rbf;
 pub mod models;
 pub mod pipe;
 pub mod plant;

@@ -235,9 +235,14 @@ impl<G: RoleGuest> Plugin<G> {
     pub fn traps(&self) -> u64 {
         self.slot.traps
     }
-    /// Calls of the host's kernels (`pilco:plugin/kernels`) by the current instance.
+    /// Calls of the host's n² kernels (`pilco:plugin/kernels`) by the current instance.
     pub fn kernel_calls(&self) -> u64 {
         self.slot.kernel_calls()
+    }
+    /// Calls of the host's RBF moments (`pilco:plugin/kernels` `rbf-moments`) by the current
+    /// instance.
+    pub fn rbf_calls(&self) -> u64 {
+        self.slot.rbf_calls()
     }
     /// (number of calls, seconds spent in them) so far.
     pub fn call_stats(&self) -> (u64, f64) {

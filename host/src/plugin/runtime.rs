@@ -148,8 +148,11 @@ pub struct HostState {
     pub limiter: Limiter,
     pub stdout: TailPipe,
     pub stderr: TailPipe,
-    /// Calls of the host's kernels (`pilco:plugin/kernels`) made by this instance.
+    /// Calls of the host's n² kernels (`pilco:plugin/kernels` `pair-kernels`) made by this
+    /// instance.
     pub kernel_calls: u64,
+    /// Calls of the host's RBF moments (`rbf-moments`) made by this instance.
+    pub rbf_calls: u64,
     /// Whether the host's kernels serve this instance ([`Sandbox::host_kernels`]).
     pub host_kernels: bool,
 }
@@ -362,6 +365,7 @@ impl Runtime {
             stdout,
             stderr,
             kernel_calls: 0,
+            rbf_calls: 0,
             host_kernels: sandbox.host_kernels,
         };
         let mut store = Store::new(&self.engine, state);

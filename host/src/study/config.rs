@@ -155,8 +155,9 @@ pub struct SandboxConfig {
     pub network: Vec<String>,
     /// Pass the plugin's stderr through (debugging).
     pub inherit_stderr: bool,
-    /// Let the plugin hand its n² kernels to the host's native code (`pilco:plugin/kernels`);
-    /// false keeps every computation in the sandbox (the same results, slower).
+    /// Let the plugin hand its n² kernels and RBF moments to the host's native code
+    /// (`pilco:plugin/kernels`); false keeps every computation in the sandbox (the same
+    /// results, slower).
     pub host_kernels: bool,
 }
 
