@@ -17,9 +17,31 @@ use pilco_gauss::rbf::{Parametrization, Prepared, RbfController};
 use pilco_gauss::{DMatrix, DVector, Moments};
 
 /// Largest state dimension D (the Jacobians with respect to s have D² columns).
-pub const MAX_D: u32 = 32;
+pub const MAX_D: u32 = 16;
 /// Most controls E.
-pub const MAX_E: u32 = 8;
+pub const MAX_E: u32 = 4;
+/// Most multiply-adds the Jacobians of one call may take besides the n² kernel (estimated by
+/// [`work`]; 2^25: tens of milliseconds on a slow core, `time_the_largest_calls`).
+pub const MAX_CHAIN: u64 = 1 << 25;
+
+/// The work of one call's Jacobians besides the n² kernel, in multiply-adds (the largest
+/// products, from their shapes): the squash's chain rule carries the joint's (D+E)² entries
+/// through its (D+E) E x (D+E)² Jacobian, for the D² entries of s and for all P parameters
+/// (as a dense product once (D+E)² exceeds 256, the sparse one's limit); with pseudo-targets,
+/// each of the E + E² + DE outputs' partials goes through (K + sn² I)⁻¹ and K (n_b² each, for
+/// the weights and their D products with the inputs) per control.
+fn work(d: u64, e: u64, nb: u64, pseudo: bool) -> u64 {
+    let f = d + e;
+    let p = if pseudo { (d + 2) * e } else { d * e } + nb * d + nb * e;
+    let through_s = f * e * f * f * d * d;
+    let through_p = p * f * e * f * f;
+    let through_k = if pseudo {
+        e * nb * nb * (e + e * e + d * e) * (d + 2)
+    } else {
+        0
+    };
+    through_s + through_p + through_k
+}
 
 /// `what` has `len` entries, all finite.
 fn field(what: &str, v: &[f64], len: usize) -> Result<(), String> {
@@ -70,6 +92,14 @@ fn prepared(net: RbfNetwork, want: bool) -> Result<Prepared, String> {
         return Err(format!(
             "{entries} n² entries (n_b = {nb}, E = {e}) is above the host's limit of {MAX_ENTRIES} per call"
         ));
+    }
+    if want {
+        let w = work(d as u64, e as u64, nb as u64, net.pseudo_targets);
+        if w > MAX_CHAIN {
+            return Err(format!(
+                "the Jacobians of this network (D = {d}, E = {e}, n_b = {nb}) take about {w} multiply-adds, above the host's limit of {MAX_CHAIN} per call"
+            ));
+        }
     }
     field("net.umax", &net.umax, e)?;
     field("net.hyp", &net.hyp, (d + 2) * e)?;
@@ -155,121 +185,5 @@ fn output(mo: Moments) -> RbfOutput {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use pilco_gauss::rng::Rng;
-
-    /// A weights network with D = 2, E = 1 and `nb` centres, and an input N(m, s).
-    fn call(nb: usize) -> (RbfNetwork, Vec<f64>, Vec<f64>) {
-        let mut rng = Rng::new(4);
-        let mut v = |len: usize| (0..len).map(|_| rng.normal()).collect::<Vec<f64>>();
-        let net = RbfNetwork {
-            d: 2,
-            e: 1,
-            pseudo_targets: false,
-            umax: vec![4.0],
-            hyp: vec![0.1, -0.2, 0.0, pilco_gauss::rbf::LOG_SN],
-            inputs: v(nb * 2),
-            beta: v(nb),
-            ik: Vec::new(),
-            k: Vec::new(),
-        };
-        (net, vec![0.3, -0.1], vec![0.05, 0.01, 0.01, 0.08])
-    }
-
-    fn refused(edit: impl FnOnce(&mut RbfNetwork, &mut Vec<f64>, &mut Vec<f64>)) -> String {
-        let (mut net, mut m, mut s) = call(5);
-        edit(&mut net, &mut m, &mut s);
-        match rbf_moments(net, m, s, true) {
-            Ok(_) => panic!("accepted"),
-            Err(e) => e,
-        }
-    }
-
-    #[test]
-    fn answers_with_the_moments_the_sdk_computes_as_a_plugin() {
-        let (net, m, s) = call(30);
-        let prep = prepared(net.clone(), true).unwrap();
-        let want = pilco_gauss::portable::as_plugin(|| {
-            prep.moments(
-                &DVector::from_vec(m.clone()),
-                &DMatrix::from_vec(2, 2, s.clone()),
-                true,
-            )
-        })
-        .unwrap();
-        let got = rbf_moments(net, m, s, true).unwrap();
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&got.m), bits(want.m.as_slice()));
-        assert_eq!(bits(&got.s), bits(want.s.as_slice()));
-        let (gj, wj) = (got.jacobians.unwrap(), want.jac.unwrap());
-        assert_eq!(bits(&gj.dc_dp), bits(wj.dc_dp.as_slice()));
-        assert_eq!(gj.dm_dp.len(), 2 + 30 * 2 + 30);
-    }
-
-    #[test]
-    fn refuses_what_it_cannot_run_and_names_the_field() {
-        assert_eq!(refused(|n, _, _| n.d = 0), "net.d is 0, expected 1..=32");
-        assert_eq!(refused(|n, _, _| n.d = 33), "net.d is 33, expected 1..=32");
-        assert_eq!(refused(|n, _, _| n.e = 9), "net.e is 9, expected 1..=8");
-        assert_eq!(
-            refused(|n, _, _| n.inputs.push(1.0)),
-            "net.inputs has 11 entries, expected n_b x D = n_b x 2 with n_b >= 1"
-        );
-        assert_eq!(
-            refused(|n, _, _| n.inputs.clear()),
-            "net.inputs has 0 entries, expected n_b x D = n_b x 2 with n_b >= 1"
-        );
-        assert_eq!(
-            refused(|n, _, _| n.beta.pop().map(drop).unwrap()),
-            "net.beta has 4 entries, expected 5"
-        );
-        assert_eq!(
-            refused(|n, _, _| n.umax = vec![1.0, 2.0]),
-            "net.umax has 2 entries, expected 1"
-        );
-        assert_eq!(
-            refused(|n, _, _| n.hyp[1] = f64::NAN),
-            "net.hyp[1] is NaN, expected a finite number"
-        );
-        assert_eq!(
-            refused(|n, _, _| n.inputs[7] = f64::INFINITY),
-            "net.inputs[7] is inf, expected a finite number"
-        );
-        assert_eq!(
-            refused(|n, _, _| n.ik = vec![vec![0.0; 25]]),
-            "net.ik is given, but only pseudo-targets with Jacobians use it"
-        );
-        assert_eq!(
-            refused(|n, _, _| n.pseudo_targets = true),
-            "net.ik has 0 matrices, expected 1 (one per control)"
-        );
-        assert_eq!(
-            refused(|n, _, _| {
-                n.pseudo_targets = true;
-                n.ik = vec![vec![0.0; 25]];
-                n.k = vec![vec![0.0; 24]];
-            }),
-            "net.k[0] has 24 entries, expected 25"
-        );
-        assert_eq!(
-            refused(|_, m, _| m.push(0.0)),
-            "m has 3 entries, expected 2"
-        );
-        assert_eq!(
-            refused(|_, _, s| s[3] = f64::NEG_INFINITY),
-            "s[3] is -inf, expected a finite number"
-        );
-        // an input covariance that is not positive definite: the computation's own error
-        let e = refused(|_, _, s| *s = vec![-1.0, 0.0, 0.0, -1.0]);
-        assert!(e.contains("not positive definite"), "{e}");
-        // the limit, checked before anything is shaped
-        let (mut net, m, s) = call(2049);
-        net.hyp.push(0.0);
-        let e = rbf_moments(net, m, s, false).unwrap_err();
-        assert_eq!(
-            e,
-            "4198401 n² entries (n_b = 2049, E = 1) is above the host's limit of 4194304 per call"
-        );
-    }
-}
+#[path = "kernels_rbf_tests.rs"]
+mod tests;
