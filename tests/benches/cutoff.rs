@@ -131,5 +131,19 @@ fn main() {
             recover.push(t1.elapsed().as_secs_f64() * 1e3);
         }
         report("busy in the host's kernels", &mut over, &mut recover);
+        // the same with whole RBF networks (`rbf-moments`), each about as large as the host
+        // accepts
+        pol.configure(&ctx, &[text("mode", "rbf-flood")]).unwrap();
+        let (mut over, mut recover) = (Vec::new(), Vec::new());
+        for _ in 0..TRIALS {
+            let t0 = Instant::now();
+            pol.moments(&[0.0], &[0.0, 0.0], &[0.1, 0.0, 0.0, 0.1], false)
+                .expect_err("cut off");
+            over.push((t0.elapsed().as_secs_f64() - LIMIT.as_secs_f64()) * 1e3);
+            let t1 = Instant::now();
+            pol.act(&[0.0], &[0.0, 0.0]).unwrap();
+            recover.push(t1.elapsed().as_secs_f64() * 1e3);
+        }
+        report("busy in the host's RBF moments", &mut over, &mut recover);
     }
 }

@@ -177,6 +177,13 @@ fn the_grids_find_faults_off_the_default_inputs() {
             vec!["is 0e0 without the Jacobians but 1e-9 with them"],
         ),
         (
+            Role::Policy,
+            "policy",
+            "host-dependent",
+            "moments.same-without-host-kernels[0]",
+            vec!["is 1e-9 with the host's kernels but 0e0 without them"],
+        ),
+        (
             Role::Cost,
             "cost",
             "above-range-far",

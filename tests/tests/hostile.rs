@@ -6,7 +6,7 @@
 //! works.
 
 use pilco_host::bindings::types::{Setting, SettingValue};
-use pilco_host::plugin::{Cause, PlantPlugin, Sandbox};
+use pilco_host::plugin::{Cause, PlantPlugin, PolicyPlugin, Sandbox};
 use pilco_tests::{plugin, runtime};
 use std::time::{Duration, Instant};
 
@@ -168,4 +168,32 @@ fn the_host_gives_reset_the_time_the_plant_declares() {
             && err.contains("reset-limit-ms = 1700"),
         "{err}"
     );
+}
+
+#[test]
+fn a_policy_flooding_the_hosts_rbf_moments_is_cut_off() {
+    // Each `rbf-moments` call is bounded by the host's limits (tens of milliseconds); the
+    // epoch deadline strikes when one returns, so the call ends within its limit and one more.
+    let rt = runtime();
+    let file = rt.load(&plugin("hostile")).unwrap();
+    let limit = Duration::from_millis(1000);
+    let sb = Sandbox {
+        timeout: limit,
+        ..Sandbox::default()
+    };
+    let mut pol = PolicyPlugin::new(&rt, &file, sb).unwrap();
+    pol.configure(&pilco_tests::policy_context(), &[text("mode", "rbf-flood")])
+        .unwrap();
+    let t0 = Instant::now();
+    let e = pol
+        .moments(&[0.0], &[0.0, 0.0], &[0.1, 0.0, 0.0, 0.1], false)
+        .expect_err("the flood must be cut off");
+    let took = t0.elapsed();
+    assert!(matches!(e.cause, Cause::Timeout { .. }), "{e}");
+    assert!(
+        took >= limit && took <= limit.mul_f64(1.5),
+        "cut off after {took:?} with a limit of {limit:?}"
+    );
+    // a fresh instance, configured as before, answers
+    pol.act(&[0.0], &[0.0, 0.0]).unwrap();
 }

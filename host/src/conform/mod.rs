@@ -8,6 +8,7 @@ mod names;
 mod plant;
 mod policy;
 mod profile;
+mod same_bits;
 
 use crate::bindings::types::{PluginError as WitError, Setting, SettingSpec, SettingValue};
 use crate::plugin::{CallError, Cause, LoadError, PluginFile, Role, Runtime, Sandbox};

@@ -1,6 +1,7 @@
 //! Conformance suite of the `policy` interface.
 
 use super::names::{Wrt, column, entry, moment_row};
+use super::same_bits::{flat, same_values, same_with_host_kernels};
 use super::{Check, Suite, expect_guest_error, mc, settings_checks};
 use crate::conform::cases::{Cases, Context, GaussianCase, Numerics};
 use crate::plugin::{LoadError, PluginFile, PolicyPlugin, Runtime, Sandbox};
@@ -8,38 +9,6 @@ use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, Moments, fd};
 use std::cell::RefCell;
 use std::sync::Arc;
-
-/// M, S and C with Jacobians (`with`) and without (`without`) are the same bits: the host
-/// forms a prediction's moments from the call without and takes the Jacobians from a second
-/// instance beside it.
-fn same_values(with: &Moments, without: &Moments) -> Result<String, String> {
-    let (a, b) = (flat(without), flat(with));
-    if a.len() != b.len() {
-        return Err(format!(
-            "(M, S, C) has {} entries without the Jacobians but {} with them",
-            a.len(),
-            b.len()
-        ));
-    }
-    match (0..a.len()).find(|&k| a[k].to_bits() != b[k].to_bits()) {
-        None => Ok("M, S and C are the same bits with and without the Jacobians".into()),
-        Some(k) => Err(format!(
-            "entry {k} of vec([M; S; C]) is {:e} without the Jacobians but {:e} with them: the \
-             moments must not depend on want-jacobians (the host then computes the Jacobians \
-             with the moments, on one thread)",
-            a[k], b[k]
-        )),
-    }
-}
-
-/// vec([M; S; C]) of policy moments.
-fn flat(mo: &Moments) -> Vec<f64> {
-    mo.m.iter()
-        .chain(mo.s.iter())
-        .chain(mo.c.iter())
-        .copied()
-        .collect()
-}
 
 /// Stack three Jacobian blocks (M, S, C rows) into one matrix.
 fn stack(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> DMatrix<f64> {
@@ -199,6 +168,17 @@ pub fn suite(
     if !configured {
         return Ok(s.checks);
     }
+    // A second instance that computes everything in the sandbox, for the kernels' contract.
+    let mut inside = if sandbox.host_kernels {
+        let sb = Sandbox {
+            host_kernels: false,
+            ..sandbox.clone()
+        };
+        let mut q = PolicyPlugin::new(rt, file, sb)?;
+        q.configure(&ctx, &cs).ok().map(|_| q)
+    } else {
+        None
+    };
     let np = p.param_count();
     let info_blocks = p.info().params.clone();
     let params = match p.init_params(cases.seed) {
@@ -294,6 +274,14 @@ pub fn suite(
                 .map_err(|e| e.to_string())?;
             same_values(&mo, &v)
         });
+        if let Some(q) = inside.as_mut() {
+            s.check(&format!("moments.same-without-host-kernels[{k}]"), || {
+                let v = q
+                    .moments(&params, &g.mean, &g.cov, true)
+                    .map_err(|e| format!("without the host's kernels: {e}"))?;
+                same_with_host_kernels(&mo, &v, p.kernel_calls() + p.rbf_calls())
+            });
+        }
         s.check(&format!("moments.monte-carlo[{k}]"), || {
             monte_carlo(g, &mo, &pc.numerics, &mut rng, |x| {
                 p.act(&params, x).map_err(|e| e.to_string())
