@@ -31,14 +31,24 @@ const FLOPS_PER_ENTRY: f64 = 51.0;
 /// Timed repetitions of the kernel (the best is reported).
 const REPS: usize = 30;
 
+/// A line on stdout; a closed pipe (`| head`) ends the bench quietly instead of panicking.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        if writeln!(std::io::stdout(), $($t)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 fn main() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let Some((width, one)) = peak(1) else {
-        println!("floor: the peak is measured on x86-64 with AVX2 only");
+        say!("floor: the peak is measured on x86-64 with AVX2 only");
         return;
     };
     let all = peak(cores).map_or(one, |p| p.1);
-    println!(
+    say!(
         "peak without FMA ({width}, mul and add chains): {one:.1} GFLOP/s on one core, {all:.1} on {cores}"
     );
     for n in [200usize, 640] {
@@ -62,7 +72,7 @@ fn main() {
                 .fold(f64::INFINITY, f64::min);
             let rate = entries as f64 / best;
             let gflops = rate * FLOPS_PER_ENTRY / 1e9;
-            println!(
+            say!(
                 "kernel n = {n} ({name}): {:.1} µs per step, {:.0} M entries/s, {gflops:.1} GFLOP/s = {:.0} % of the peak; at the peak {:.1} µs",
                 best * 1e6,
                 rate / 1e6,

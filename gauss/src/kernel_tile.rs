@@ -288,3 +288,76 @@ impl<'a, const D: usize> Tile<'a, D> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The checks the unchecked loads rely on: a tile whose slices are not all as wide as γ,
+    //! or a pass instantiated for other terms than the tile has, is refused before any load.
+    use super::*;
+
+    /// A tile of width 8 with every term, one slice `short` shortened (by name).
+    fn parts<'a>(
+        cols: &'a [f64],
+        short: &'a [f64],
+        acc: &'a mut [Vec<f64>; 4],
+        which: &str,
+    ) -> TileParts<'a, 2> {
+        let pick = |name: &str| if name == which { short } else { cols };
+        let [r, g0, g1, q] = acc;
+        TileParts {
+            ai: 0.1,
+            wai: 1.0,
+            ui: [0.2, 0.3],
+            nui: [1.0, 1.0],
+            extra: vec![(0.1, pick("extra"))],
+            gamma: cols,
+            xi: [pick("xi"), cols],
+            nu: [cols, pick("nu")],
+            wb: pick("wb"),
+            ik: Some(pick("ik")),
+            rcol: Some(r.as_mut_slice()),
+            gcols: Some([g0.as_mut_slice(), g1.as_mut_slice()]),
+            qcol: Some(q.as_mut_slice()),
+        }
+    }
+
+    fn refused(f: impl FnOnce() + std::panic::UnwindSafe) -> String {
+        let e = std::panic::catch_unwind(f).expect_err("the tile must be refused");
+        e.downcast_ref::<String>().cloned().unwrap_or_default()
+    }
+
+    const ALL: u8 = flags::IK | flags::RC | flags::RED | flags::QB;
+
+    #[test]
+    fn a_tile_with_a_short_slice_is_refused() {
+        let (cols, short) = (vec![0.5; 8], vec![0.5; 7]);
+        let mut acc = [vec![0.0; 8], vec![0.0; 8], vec![0.0; 8], vec![0.0; 8]];
+        // the whole tile as it should be
+        let _ = Tile::new::<ALL>(parts(&cols, &short, &mut acc, "none"));
+        for which in ["xi", "nu", "wb", "ik", "extra"] {
+            let msg = refused(|| {
+                let mut acc = [vec![0.0; 8], vec![0.0; 8], vec![0.0; 8], vec![0.0; 8]];
+                let _ = Tile::new::<ALL>(parts(&cols, &short, &mut acc, which));
+            });
+            assert_eq!(msg, "a kernel tile's columns are not all 8 long", "{which}");
+        }
+        // an accumulator too short
+        let msg = refused(|| {
+            let mut acc = [vec![0.0; 8], vec![0.0; 8], vec![0.0; 7], vec![0.0; 8]];
+            let _ = Tile::new::<ALL>(parts(&cols, &short, &mut acc, "none"));
+        });
+        assert_eq!(msg, "a kernel tile's columns are not all 8 long");
+    }
+
+    #[test]
+    fn a_pass_for_other_terms_is_refused_and_dyn_takes_any() {
+        let (cols, short) = (vec![0.5; 8], vec![0.5; 8]);
+        let msg = refused(|| {
+            let mut acc = [vec![0.0; 8], vec![0.0; 8], vec![0.0; 8], vec![0.0; 8]];
+            let _ = Tile::new::<{ flags::RC | flags::RED }>(parts(&cols, &short, &mut acc, "-"));
+        });
+        assert_eq!(msg, "a kernel pass for terms 0x6 run on 0xf");
+        let mut acc = [vec![0.0; 8], vec![0.0; 8], vec![0.0; 8], vec![0.0; 8]];
+        let _ = Tile::new::<{ flags::DYN }>(parts(&cols, &short, &mut acc, "-"));
+    }
+}
