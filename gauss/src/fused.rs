@@ -22,15 +22,22 @@ pub const ONE_BLOCK: usize = 256;
 pub fn nalgebra_fuses() -> bool {
     static FUSES: OnceLock<bool> = OnceLock::new();
     *FUSES.get_or_init(|| {
-        let e = 2f64.powi(-30);
-        let mut a = DMatrix::<f64>::zeros(6, 6);
-        let mut b = DMatrix::<f64>::zeros(6, 6);
-        a[(0, 0)] = -1.0;
-        a[(0, 1)] = 1.0 + e;
-        b[(0, 0)] = 1.0;
-        b[(1, 0)] = 1.0 - e;
+        let (a, b) = probe();
         (&a * &b)[(0, 0)] != 0.0
     })
+}
+
+/// Two 6 x 6 matrices whose product's entry (0, 0) is `−1·1 + (1+2⁻³⁰)(1−2⁻³⁰)`: 0 when each
+/// product is rounded, −2⁻⁶⁰ when they are fused.
+pub fn probe() -> (DMatrix<f64>, DMatrix<f64>) {
+    let e = 2f64.powi(-30);
+    let mut a = DMatrix::<f64>::zeros(6, 6);
+    let mut b = DMatrix::<f64>::zeros(6, 6);
+    a[(0, 0)] = -1.0;
+    a[(0, 1)] = 1.0 + e;
+    b[(0, 0)] = 1.0;
+    b[(1, 0)] = 1.0 - e;
+    (a, b)
 }
 
 /// How nalgebra's product of an `m` x `k` matrix with a `k` x `p` one rounds its terms: fused

@@ -111,13 +111,7 @@ mod tests {
     #[test]
     fn large_products_round_every_term_inside_the_scope() {
         // row 0 of A times column 0 of B: −1·1 + (1+2⁻³⁰)(1−2⁻³⁰) is 0 rounded, −2⁻⁶⁰ fused
-        let e = 2f64.powi(-30);
-        let mut a = DMatrix::<f64>::zeros(6, 6);
-        let mut b = DMatrix::<f64>::zeros(6, 6);
-        a[(0, 0)] = -1.0;
-        a[(0, 1)] = 1.0 + e;
-        b[(0, 0)] = 1.0;
-        b[(1, 0)] = 1.0 - e;
+        let (a, b) = crate::fused::probe();
         assert_eq!(as_plugin(|| mul(&a, &b))[(0, 0)], 0.0);
         let outside = mul(&a, &b)[(0, 0)];
         assert_eq!(outside == 0.0, !nalgebra_fuses());

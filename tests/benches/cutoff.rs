@@ -108,18 +108,21 @@ fn main() {
         &[text("mode", "socket"), text("address", &addr.to_string())],
         vec![addr],
     );
-    // busy in the host's kernels: the hostile policy calls them without end, each call as
-    // large as the host accepts (the epoch deadline strikes when a call returns)
-    {
-        let file = rt.load(&plugin("hostile")).unwrap();
-        let sb = Sandbox {
-            timeout: LIMIT,
-            ..Sandbox::default()
-        };
-        let mut pol = PolicyPlugin::new(&rt, &file, sb).unwrap();
-        let ctx = pilco_tests::policy_context();
-        pol.configure(&ctx, &[text("mode", "kernel-flood")])
-            .unwrap();
+    // busy in the host's numerics: the hostile policy calls them without end, each call about
+    // as large as the host accepts (the epoch deadline strikes when a call returns): the n²
+    // kernels, then whole RBF networks (`rbf-moments`)
+    let file = rt.load(&plugin("hostile")).unwrap();
+    let sb = Sandbox {
+        timeout: LIMIT,
+        ..Sandbox::default()
+    };
+    let mut pol = PolicyPlugin::new(&rt, &file, sb).unwrap();
+    let ctx = pilco_tests::policy_context();
+    for (mode, what) in [
+        ("kernel-flood", "busy in the host's kernels"),
+        ("rbf-flood", "busy in the host's RBF moments"),
+    ] {
+        pol.configure(&ctx, &[text("mode", mode)]).unwrap();
         let (mut over, mut recover) = (Vec::new(), Vec::new());
         for _ in 0..TRIALS {
             let t0 = Instant::now();
@@ -130,20 +133,6 @@ fn main() {
             pol.act(&[0.0], &[0.0, 0.0]).unwrap();
             recover.push(t1.elapsed().as_secs_f64() * 1e3);
         }
-        report("busy in the host's kernels", &mut over, &mut recover);
-        // the same with whole RBF networks (`rbf-moments`), each about as large as the host
-        // accepts
-        pol.configure(&ctx, &[text("mode", "rbf-flood")]).unwrap();
-        let (mut over, mut recover) = (Vec::new(), Vec::new());
-        for _ in 0..TRIALS {
-            let t0 = Instant::now();
-            pol.moments(&[0.0], &[0.0, 0.0], &[0.1, 0.0, 0.0, 0.1], false)
-                .expect_err("cut off");
-            over.push((t0.elapsed().as_secs_f64() - LIMIT.as_secs_f64()) * 1e3);
-            let t1 = Instant::now();
-            pol.act(&[0.0], &[0.0, 0.0]).unwrap();
-            recover.push(t1.elapsed().as_secs_f64() * 1e3);
-        }
-        report("busy in the host's RBF moments", &mut over, &mut recover);
+        report(what, &mut over, &mut recover);
     }
 }
