@@ -15,7 +15,8 @@
 //! hyper-parameters, for RBF policies), [`squash`] (gSin/gSat), [`linear`] (conlin),
 //! [`concat`] (conCat: controller then squash), [`loss_sat`] (lossSat), [`rbf`] (the squashed RBF
 //! controller in pilco's parameter layout), and [`fd`], a finite-difference checker used by the
-//! tests of every block and by plugin authors.
+//! tests of every block and by plugin authors. [`portable::as_plugin`] runs the blocks natively
+//! with the bits they have inside a plugin (wasm32), for the host's `pilco:plugin/kernels`.
 
 // The only unsafe code is the run-time CPU dispatch on x86-64: the n² kernel's SIMD (the
 // intrinsics of `lanes`, the dispatch in `kernel_pass`, the chunk's loads in `kernel_tile`
