@@ -48,10 +48,12 @@ fn field(what: &str, v: &[f64], len: usize) -> Result<(), String> {
     if v.len() != len {
         return Err(format!("{what} has {} entries, expected {len}", v.len()));
     }
-    match v.iter().position(|x| !x.is_finite()) {
-        Some(i) => Err(format!("{what}[{i}] is {}, expected a finite number", v[i])),
-        None => Ok(()),
+    // one branch-free pass (it vectorises); the position only for the message
+    if v.iter().fold(true, |ok, x| ok & x.is_finite()) {
+        return Ok(());
     }
+    let i = v.iter().position(|x| !x.is_finite()).unwrap_or(0);
+    Err(format!("{what}[{i}] is {}, expected a finite number", v[i]))
 }
 
 /// Per-control n_b x n_b matrices: E of them, or none.
