@@ -35,6 +35,21 @@ pub struct Jacobians {
 }
 
 impl Jacobians {
+    /// The nine blocks by name, in the order of `policy-jacobians` (`wit/policy.wit`).
+    pub fn named(&self) -> [(&'static str, &DMatrix<f64>); 9] {
+        [
+            ("dm_dm", &self.dm_dm),
+            ("ds_dm", &self.ds_dm),
+            ("dc_dm", &self.dc_dm),
+            ("dm_ds", &self.dm_ds),
+            ("ds_ds", &self.ds_ds),
+            ("dc_ds", &self.dc_ds),
+            ("dm_dp", &self.dm_dp),
+            ("ds_dp", &self.ds_dp),
+            ("dc_dp", &self.dc_dp),
+        ]
+    }
+
     /// All-zero Jacobians for input dimension `d`, output dimension `e`, `p` parameters.
     pub fn zeros(d: usize, e: usize, p: usize) -> Self {
         Jacobians {

@@ -26,17 +26,7 @@ fn named_bits(mo: &Moments) -> Vec<(&'static str, Vec<u64>)> {
     .map(|(n, v)| (n, v.to_vec()))
     .collect::<Vec<_>>();
     if let Some(j) = &mo.jac {
-        for (n, m) in [
-            ("dm_dm", &j.dm_dm),
-            ("ds_dm", &j.ds_dm),
-            ("dc_dm", &j.dc_dm),
-            ("dm_ds", &j.dm_ds),
-            ("ds_ds", &j.ds_ds),
-            ("dc_ds", &j.dc_ds),
-            ("dm_dp", &j.dm_dp),
-            ("ds_dp", &j.ds_dp),
-            ("dc_dp", &j.dc_dp),
-        ] {
+        for (n, m) in j.named() {
             all.push((n, m.as_slice().to_vec()));
         }
     }

@@ -31,10 +31,7 @@ pub(super) fn same_values(with: &Moments, without: &Moments) -> Result<String, S
 fn all_numbers(mo: &Moments) -> Vec<f64> {
     let mut v = flat(mo);
     if let Some(j) = &mo.jac {
-        for x in [
-            &j.dm_dm, &j.ds_dm, &j.dc_dm, &j.dm_ds, &j.ds_ds, &j.dc_ds, &j.dm_dp, &j.ds_dp,
-            &j.dc_dp,
-        ] {
+        for (_, x) in j.named() {
             v.extend_from_slice(x.as_slice());
         }
     }
