@@ -22,6 +22,7 @@ use crate::gp_params::ParamJacobians;
 use crate::layout::{sym_cols, vec_index};
 use crate::math;
 use crate::moments::{Jacobians, Moments};
+use crate::ordered::tr_mul_ordered;
 use crate::portable::mul;
 use nalgebra::{DMatrix, DVector};
 
@@ -241,14 +242,28 @@ pub(crate) fn pair_input_derivs(
     (dm, ds, zz)
 }
 
-/// νᵀ diag(w) ν, D x D.
+/// νᵀ diag(w) ν, D x D: entry (k, l) is `Σ_i (w_i ν_ik) ν_il`, summed over i in order from
+/// −0 (as `Iterator::sum` would), eight sums side by side ([`tr_mul_ordered`]).
 pub(crate) fn weighted_gram(nu: &DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
-    let d = nu.ncols();
-    DMatrix::from_fn(d, d, |k, l| {
-        (0..nu.nrows())
-            .map(|i| w[i] * nu[(i, k)] * nu[(i, l)])
-            .sum()
-    })
+    let (n, d) = nu.shape();
+    let mut wnu = Vec::with_capacity(n * d);
+    for col in nu.column_iter() {
+        wnu.extend(col.iter().zip(w.iter()).map(|(&v, &wi)| wi * v));
+    }
+    DMatrix::from_vec(d, d, tr_mul_ordered(&wnu, nu.as_slice(), n, d, d, -0.0))
+}
+
+/// `Σ_i ((βq_i t_i,dd) t_ik) t_il` for every (dd, k, l), each summed over i in order from +0:
+/// the third moments of dV/ds, D³ entries, (dd, k, l) at `l·D² + dd·D + k`.
+fn third_moments(t: &DMatrix<f64>, bq: &DVector<f64>) -> Vec<f64> {
+    let (n, d) = t.shape();
+    let mut w = Vec::with_capacity(n * d * d);
+    for dd in 0..d {
+        for k in 0..d {
+            w.extend((0..n).map(|i| bq[i] * t[(i, dd)] * t[(i, k)]));
+        }
+    }
+    tr_mul_ordered(&w, t.as_slice(), n, d * d, d, 0.0)
 }
 
 fn input_jacobians(
@@ -277,13 +292,11 @@ fn input_jacobians(
             }
         }
         // dV_d/ds_kl = ½ Σ βq t_d t_k t_l − ½V_d iR_kl − ½ iR_dk V_l − ½ iR_dl V_k.
+        let third = third_moments(&f.t, &f.bq);
         for dd in 0..d {
             for k in 0..d {
                 for l in 0..d {
-                    let mut s3 = 0.0;
-                    for i in 0..f.t.nrows() {
-                        s3 += f.bq[i] * f.t[(i, dd)] * f.t[(i, k)] * f.t[(i, l)];
-                    }
+                    let s3 = third[l * d * d + dd * d + k];
                     j.dc_ds[(vec_index(dd, a, d), vec_index(k, l, d))] = 0.5 * s3
                         - 0.5 * f.v[dd] * f.ir[(k, l)]
                         - 0.5 * f.ir[(dd, k)] * f.v[l]

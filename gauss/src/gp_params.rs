@@ -64,8 +64,16 @@ fn mean_partials(gp: &GpSet, f: &First, a: usize) -> Partials {
             p.gx[(i, k)] = -f.bq[i] * f.t[(i, k)];
         }
     }
-    for k in 0..d {
-        let t2: f64 = (0..n).map(|i| f.bq[i] * f.t[(i, k)] * f.t[(i, k)]).sum();
+    // t2_k = Σ_i (βq_i t_ik) t_ik, each summed over i in order from −0 (as `Iterator::sum`),
+    // the D sums side by side.
+    let mut t2s = vec![-0.0; d];
+    for i in 0..n {
+        for (k, acc) in t2s.iter_mut().enumerate() {
+            let tk = f.t[(i, k)];
+            *acc += f.bq[i] * tk * tk;
+        }
+    }
+    for (k, &t2) in t2s.iter().enumerate() {
         p.gh[(k, a)] = f.m * (1.0 - f.lambda[k] * f.ir[(k, k)]) + f.lambda[k] * t2;
     }
     p.gh[(d, a)] = 2.0 * f.m;
@@ -81,10 +89,17 @@ fn c_partials(gp: &GpSet, f: &First, a: usize, dd: usize) -> Partials {
             p.gx[(i, k)] = f.bq[i] * (f.ir[(k, dd)] - f.t[(i, dd)] * f.t[(i, k)]);
         }
     }
-    for k in 0..d {
-        let t3: f64 = (0..n)
-            .map(|i| f.bq[i] * f.t[(i, k)] * f.t[(i, k)] * f.t[(i, dd)])
-            .sum();
+    // t3_k = Σ_i ((βq_i t_ik) t_ik) t_i,dd, each summed over i in order from −0 (as
+    // `Iterator::sum`), the D sums side by side.
+    let mut t3s = vec![-0.0; d];
+    for i in 0..n {
+        let (bqi, tdd) = (f.bq[i], f.t[(i, dd)]);
+        for (k, acc) in t3s.iter_mut().enumerate() {
+            let tk = f.t[(i, k)];
+            *acc += bqi * tk * tk * tdd;
+        }
+    }
+    for (k, &t3) in t3s.iter().enumerate() {
         p.gh[(k, a)] = f.v[dd] * (1.0 - f.lambda[k] * f.ir[(k, k)]) + f.lambda[k] * t3
             - 2.0 * f.lambda[k] * f.ir[(dd, k)] * f.v[k];
     }

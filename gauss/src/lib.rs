@@ -50,6 +50,7 @@ pub mod linear;
 pub mod loss_sat;
 pub mod math;
 pub mod moments;
+mod ordered;
 pub mod portable;
 pub mod rbf;
 pub mod rng;
