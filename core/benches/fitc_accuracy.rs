@@ -11,7 +11,11 @@
 //! (θ', sin θ, cos θ, u), noise sd 0.01, split 480 / 120 at random. Predictions are at the test
 //! inputs themselves (zero input covariance) with the model's uncertainty plus the noise sn².
 //! With `FITC_EXPORT=FILE` the pendulum's transitions are also written to FILE as JSON
-//! (`inputs`, `targets`: rows), for `tools/octave/fitc_side_by_side.m`.
+//! (`inputs`, `targets`: rows), for `tools/octave/fitc_side_by_side.m`. A third table takes a
+//! harder plant's learning data: a pilco-host cart-pole run's 640 transitions
+//! (`tests/data/cart_pole_transitions.json`, 16 episodes of 40 steps; inputs x, x', θ', sin θ,
+//! cos θ, u; four outputs), trained on the first 480 and tested on the last 160, as for the
+//! double integrator (the same file is the Octave script's `FIXTURE`).
 
 use pilco_core::gp::{GpConfig, fit};
 use pilco_core::predict::synthetic::{pendulum_transitions, policy};
@@ -19,6 +23,7 @@ use pilco_core::predict::{Dynamics, Layout, value};
 use pilco_gauss::gp::GpSet;
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
 use pilco_gauss::{DMatrix, DVector};
+use serde_json::Value;
 
 mod common;
 use common::{real_episode, study_task};
@@ -77,6 +82,52 @@ fn models() -> Vec<(String, GpConfig)> {
         ));
     }
     cases
+}
+
+/// The rows of a JSON array of arrays of numbers.
+fn rows_of(v: &Value) -> DMatrix<f64> {
+    let r = v.as_array().expect("rows");
+    let c = r[0].as_array().expect("a row").len();
+    DMatrix::from_fn(r.len(), c, |i, j| r[i][j].as_f64().expect("a number"))
+}
+
+/// The cart-pole table: every model trained on the first 480 transitions of a learning run,
+/// tested on its last 160 (its last 4 episodes).
+fn cart_pole() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/cart_pole_transitions.json"
+    );
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("the fixture"))
+        .expect("the fixture's JSON");
+    let (x, y) = (rows_of(&v["inputs"]), rows_of(&v["targets"]));
+    let (ntr, n) = (480, x.nrows());
+    println!();
+    println!(
+        "cart-pole: train on the first {ntr} transitions of a learning run, test on the last {}",
+        n - ntr
+    );
+    println!(
+        "| model | NLPD Δx | NLPD Δx' | NLPD Δθ' | NLPD Δθ | RMSE Δx | RMSE Δx' | RMSE Δθ' | RMSE Δθ | variance ≤ 0 |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let (xtr, ytr) = (x.rows(0, ntr).into_owned(), y.rows(0, ntr).into_owned());
+    let (xte, yte) = (
+        x.rows(ntr, n - ntr).into_owned(),
+        y.rows(ntr, n - ntr).into_owned(),
+    );
+    for (label, cfg) in models() {
+        let (gp, _) = fit(&xtr, &ytr, None, &cfg).expect("the cart-pole fits");
+        let err = errors(&gp, &xte, &yte);
+        let nlpd: Vec<String> = err.iter().map(|e| format!("{:.3}", e.0)).collect();
+        let rmse: Vec<String> = err.iter().map(|e| format!("{:.2e}", e.1)).collect();
+        let bad: usize = err.iter().map(|e| e.2).sum();
+        println!(
+            "| {label} | {} | {} | {bad} |",
+            nlpd.join(" | "),
+            rmse.join(" | ")
+        );
+    }
 }
 
 fn main() {
@@ -157,4 +208,5 @@ fn main() {
             err[0].2 + err[1].2
         );
     }
+    cart_pole();
 }

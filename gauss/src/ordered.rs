@@ -101,14 +101,19 @@ mod tests {
             (12, 36, 6),
         ] {
             let mut w: Vec<f64> = (0..n * m).map(|_| rng.normal()).collect();
-            let c: Vec<f64> = (0..n * d).map(|_| rng.normal() * 1e3).collect();
-            if m > 0 && n > 0 {
-                // a column of W whose terms are −0 or +0 by the sign of c
+            let mut c: Vec<f64> = (0..n * d).map(|_| rng.normal() * 1e3).collect();
+            if m > 0 && d > 0 {
+                // W's first column −0 and C's first positive: every term of entry (0, 0) is
+                // −0, so its sum is −0 only from −0 (a start other than `init` shows)
                 w[..n].iter_mut().for_each(|v| *v = -0.0);
+                c[..n].iter_mut().for_each(|v| *v = v.abs() + 1.0);
             }
             for init in [0.0, -0.0] {
                 let s = tr_mul_ordered(&w, &c, n, m, d, init);
                 assert_eq!(s.len(), m * d);
+                if m > 0 && d > 0 {
+                    assert_eq!(s[0].to_bits(), init.to_bits(), "n={n} m={m} d={d}: Σ of −0");
+                }
                 for j in 0..m {
                     for l in 0..d {
                         let mut want = init;

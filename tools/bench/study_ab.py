@@ -5,11 +5,13 @@ by side compare: this runs A, B, A, B, ... and prints each run's wall time, user
 RSS (GNU time), the medians, and whether every episode file of every run equals A's first run
 with the timing fields left out.
 
-usage: tools/bench/study_ab.py [--rounds N] [--seed S] [--out DIR] [--warm-up] [--timeout T]
-                               A_BIN:A_PLUGINS B_BIN:B_PLUGINS [-- extra pilco-host run args]
+usage: tools/bench/study_ab.py [--rounds N] [--seed S] [--plant FILE] [--out DIR] [--warm-up]
+                               [--timeout T] A_BIN:A_PLUGINS B_BIN:B_PLUGINS
+                               [-- extra pilco-host run args]
 
-A_BIN is a pilco-host binary, A_PLUGINS the folder with its double_integrator.wasm,
-rbf_policy.wasm and saturating_cost.wasm (a build's target/plugins). A build's first run of
+A_BIN is a pilco-host binary, A_PLUGINS the folder with its plant (--plant, a file name in that
+folder: double_integrator.wasm unless given, e.g. cart_pole.wasm), rbf_policy.wasm and
+saturating_cost.wasm (a build's target/plugins). A build's first run of
 new plugins compiles them (kept in the compiled-component cache afterwards), so --warm-up runs
 each build once first (one learning episode) and no timed run pays for compiling. A run that
 takes longer than --timeout seconds (default 3600) is stopped and reported. Exit status 1 if
@@ -40,12 +42,12 @@ def episodes(run_dir):
     return [strip(json.load(open(f))) for f in files]
 
 
-def build(spec):
+def build(spec, plant):
     if ':' not in spec:
         sys.exit(f'study_ab: {spec!r} is not BIN:PLUGINS')
     exe, plugins = spec.split(':', 1)
     for path in [exe] + [os.path.join(plugins, p) for p in
-                         ('double_integrator.wasm', 'rbf_policy.wasm', 'saturating_cost.wasm')]:
+                         (plant, 'rbf_policy.wasm', 'saturating_cost.wasm')]:
         if not os.path.exists(path):
             sys.exit(f'study_ab: {path} does not exist')
     return exe, plugins
@@ -54,9 +56,9 @@ def build(spec):
 TIME = '/usr/bin/time'
 
 
-def run(exe, plugins, seed, out, extra, timeout, episodes_arg=None):
+def run(exe, plugins, plant, seed, out, extra, timeout, episodes_arg=None):
     cmd = [TIME, '-f', '%e %U %M', exe, 'run',
-           '--plant', os.path.join(plugins, 'double_integrator.wasm'),
+           '--plant', os.path.join(plugins, plant),
            '--policy', os.path.join(plugins, 'rbf_policy.wasm'),
            '--cost', os.path.join(plugins, 'saturating_cost.wasm'),
            '--seed', str(seed), '--quiet', '--out', out] + extra
@@ -85,6 +87,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--rounds', type=int, default=3)
     ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--plant', default='double_integrator.wasm')
     ap.add_argument('--out', default='/tmp/study_ab')
     ap.add_argument('--warm-up', action='store_true')
     ap.add_argument('--timeout', type=float, default=3600.0)
@@ -99,18 +102,21 @@ def main():
     if not os.access(TIME, os.X_OK):
         sys.exit(f'study_ab: needs GNU time at {TIME} (Debian package `time`)')
     extra = [x for x in args.extra if x != '--']
-    builds = {'A': build(args.a), 'B': build(args.b)}
+    if os.path.basename(args.plant) != args.plant:
+        sys.exit(f'study_ab: --plant is a file name in each PLUGINS folder, not {args.plant!r}')
+    builds = {'A': build(args.a, args.plant), 'B': build(args.b, args.plant)}
     os.makedirs(args.out, exist_ok=True)
     if args.warm_up:
         for tag, (exe, plugins) in builds.items():
-            run(exe, plugins, args.seed, os.path.join(args.out, f'warm-{tag}'), extra,
-                args.timeout, 1)
+            run(exe, plugins, args.plant, args.seed, os.path.join(args.out, f'warm-{tag}'),
+                extra, args.timeout, 1)
     times = {'A': [], 'B': []}
     reference, differ = None, []
     for r in range(1, args.rounds + 1):
         for tag, (exe, plugins) in builds.items():
             out = os.path.join(args.out, f'{tag}{r}')
-            wall, user, rss = run(exe, plugins, args.seed, out, extra, args.timeout)
+            wall, user, rss = run(exe, plugins, args.plant, args.seed, out, extra,
+                                  args.timeout)
             times[tag].append((wall, user, rss))
             print(f'{tag}{r}: {wall:.2f} s wall, {user:.2f} s user, {rss:.0f} MB peak RSS',
                   flush=True)

@@ -16,7 +16,9 @@
 % for the inducing inputs; the first sparse training runs 3× the second), SIZES="50 100 200",
 % FIXTURE=file (default the study's; the bench's pendulum transitions, split the same way —
 % the first 480 and the last 120 of 600 random ones — with
-% `FITC_EXPORT=/tmp/pendulum.json cargo bench -p pilco-core --bench fitc_accuracy`).
+% `FITC_EXPORT=/tmp/pendulum.json cargo bench -p pilco-core --bench fitc_accuracy`; or the
+% cart-pole run's core/tests/data/cart_pole_transitions.json, the bench's third table: the
+% first 480 of 640 and the last 160). One NLPD and one RMSE column per output.
 
 1; % a script file
 warning('off', 'all');
@@ -34,8 +36,9 @@ X = fx.inputs; Y = fx.targets;
 ntr = 480; [n, D] = size(X); E = size(Y, 2);
 Xtr = X(1:ntr, :); Ytr = Y(1:ntr, :); Xte = X(ntr+1:n, :); Yte = Y(ntr+1:n, :);
 printf('train on %d transitions, test on %d; line searches [%d %d]\n', ntr, n - ntr, iter);
-printf('%s\n| model | NLPD 1 | NLPD 2 | RMSE 1 | RMSE 2 | variance <= 0 | training (s) |\n', fixture);
-printf('|---|---|---|---|---|---|---|\n');
+printf('%s\n| model |%s%s variance <= 0 | training (s) |\n', fixture, ...
+       sprintf(' NLPD %d |', 1:E), sprintf(' RMSE %d |', 1:E));
+printf('|---|%s---|---|\n', repmat('---|', 1, 2 * E));
 for M = [0 sizes]
   rand('twister', 1); randn('state', 1);              % train.m's random initial subset
   dyn = struct('inputs', Xtr, 'targets', Ytr);
@@ -56,5 +59,6 @@ for M = [0 sizes]
   end
   nlpd = nlpd ./ (n - ntr - bad); rmse = sqrt(sse / (n - ntr));
   if M == 0, label = 'full GP'; else label = sprintf('FITC, %d optimised inducing', M); end
-  printf('| %s | %.3f | %.3f | %.2e | %.2e | %d | %.1f |\n', label, nlpd, rmse, sum(bad), secs);
+  printf('| %s |%s%s %d | %.1f |\n', label, sprintf(' %.3f |', nlpd), ...
+         sprintf(' %.2e |', rmse), sum(bad), secs);
 end
