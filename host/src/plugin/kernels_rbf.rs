@@ -21,7 +21,7 @@ pub const MAX_D: u32 = 16;
 /// Most controls E.
 pub const MAX_E: u32 = 4;
 /// Most multiply-adds the Jacobians of one call may take besides the n² kernel (estimated by
-/// [`work`]; 2^25: tens of milliseconds on a slow core, `time_the_largest_calls`).
+/// [`work`]; 2^25: tens of milliseconds on a slow core, `serves_the_largest_networks_its_limits_allow`).
 pub const MAX_CHAIN: u64 = 1 << 25;
 
 /// The work of one call's Jacobians besides the n² kernel, in multiply-adds (the largest

@@ -1,5 +1,5 @@
-//! Tests of the host's `rbf-moments` (`kernels_rbf.rs`): its answers, its refusals, and (ignored,
-//! run by hand) the time of the largest calls its limits let through.
+//! Tests of the host's `rbf-moments` (`kernels_rbf.rs`): its answers, its refusals, and the
+//! largest calls its limits let through (their times printed).
 use super::*;
 use pilco_gauss::rng::Rng;
 
@@ -84,23 +84,38 @@ fn shaped(d: usize, e: usize, nb: usize, pseudo: bool) -> (RbfNetwork, Vec<f64>,
     (net, v(d, 0.3), s)
 }
 
-/// The largest networks the limits let through, timed (`cargo test --release -p
-/// pilco-host --lib kernels_rbf -- --ignored --nocapture`): each call must stay short,
-/// since the plugin's time limit cannot cut it off.
+/// The most centres a network of D inputs and E controls may have with Jacobians: the
+/// n² entries within [`MAX_ENTRIES`] and the chain rule's [`work`] within [`MAX_CHAIN`].
+fn largest(d: usize, e: usize, pseudo: bool) -> usize {
+    let fits = |nb: u64| {
+        (e * (e + 1) / 2) as u64 * nb * nb <= MAX_ENTRIES
+            && work(d as u64, e as u64, nb, pseudo) <= MAX_CHAIN
+    };
+    let mut nb = 1;
+    while fits(nb + 1) {
+        nb += 1;
+    }
+    nb as usize
+}
+
+/// The largest networks the limits let through are served and one centre more is refused
+/// by its limit, for shapes at each limit (the n² entries; the chain rule through s, through
+/// the parameters, through (K + sn² I)⁻¹ with pseudo-targets). Each call's time is printed
+/// (`cargo test --release -p pilco-host --lib kernels_rbf -- --nocapture`; `RBF_CASE=k` for
+/// one case): each must stay short, since the plugin's time limit cannot cut it off.
 #[test]
-#[ignore]
-fn time_the_largest_calls() {
+fn serves_the_largest_networks_its_limits_allow() {
     let only: Option<usize> = std::env::var("RBF_CASE").ok().and_then(|v| v.parse().ok());
-    for (case, (d, e, nb, pseudo)) in [
-        (2, 1, 2048, false),
-        (5, 1, 2048, false),
-        (12, 1, 1160, false),
-        (16, 1, 380, false),
-        (16, 4, 35, false),
-        (8, 2, 1180, false),
-        (16, 1, 200, true),
-        (16, 4, 16, true),
-        (8, 2, 150, true),
+    for (case, (d, e, pseudo)) in [
+        (2, 1, false),
+        (5, 1, false),
+        (12, 1, false),
+        (16, 1, false),
+        (16, 4, false),
+        (8, 2, false),
+        (16, 1, true),
+        (16, 4, true),
+        (8, 2, true),
     ]
     .into_iter()
     .enumerate()
@@ -108,15 +123,29 @@ fn time_the_largest_calls() {
         if only.is_some_and(|o| o != case) {
             continue;
         }
+        let nb = largest(d, e, pseudo);
         let (net, m, s) = shaped(d, e, nb, pseudo);
         let w = work(d as u64, e as u64, nb as u64, pseudo);
         let t = std::time::Instant::now();
         let r = rbf_moments(net, m, s, true);
+        let ms = t.elapsed().as_secs_f64() * 1e3;
         println!(
-            "D = {d}, E = {e}, n_b = {nb}, pseudo-targets: {pseudo}: work {w} ({:.2} of the limit), {:?}, {:.1} ms",
+            "D = {d}, E = {e}, n_b = {nb}, pseudo-targets: {pseudo}: work {w} ({:.2} of the limit), {ms:.1} ms",
             w as f64 / MAX_CHAIN as f64,
-            r.as_ref().map(|_| "ok").map_err(|e| e.clone()),
-            t.elapsed().as_secs_f64() * 1e3
+        );
+        let out = r.unwrap_or_else(|e| panic!("case {case} (n_b = {nb}) refused: {e}"));
+        assert_eq!(out.m.len(), e, "case {case}");
+        assert!(
+            out.m.iter().chain(&out.s).all(|v| v.is_finite()),
+            "case {case}"
+        );
+        let (net, m, s) = shaped(d, e, nb + 1, pseudo);
+        let e1 = rbf_moments(net, m, s, true).err();
+        assert!(
+            e1.as_ref()
+                .is_some_and(|e| e.contains("above the host's limit")),
+            "case {case}: n_b = {} should be above a limit, got {e1:?}",
+            nb + 1
         );
     }
 }
