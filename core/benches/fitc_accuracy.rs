@@ -23,10 +23,9 @@ use pilco_core::predict::{Dynamics, Layout, value};
 use pilco_gauss::gp::GpSet;
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
 use pilco_gauss::{DMatrix, DVector};
-use serde_json::Value;
 
 mod common;
-use common::{real_episode, study_task};
+use common::{cart_pole_transitions, real_episode, study_task};
 
 /// Per output: NLPD (mean over the test points, nats; over those with a positive predictive
 /// variance), RMSE, and the number of test points whose predictive variance is not positive.
@@ -84,23 +83,10 @@ fn models() -> Vec<(String, GpConfig)> {
     cases
 }
 
-/// The rows of a JSON array of arrays of numbers.
-fn rows_of(v: &Value) -> DMatrix<f64> {
-    let r = v.as_array().expect("rows");
-    let c = r[0].as_array().expect("a row").len();
-    DMatrix::from_fn(r.len(), c, |i, j| r[i][j].as_f64().expect("a number"))
-}
-
 /// The cart-pole table: every model trained on the first 480 transitions of a learning run,
 /// tested on its last 160 (its last 4 episodes).
 fn cart_pole() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/cart_pole_transitions.json"
-    );
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("the fixture"))
-        .expect("the fixture's JSON");
-    let (x, y) = (rows_of(&v["inputs"]), rows_of(&v["targets"]));
+    let (x, y) = cart_pole_transitions(usize::MAX);
     let (ntr, n) = (480, x.nrows());
     println!();
     println!(

@@ -15,6 +15,7 @@ use pilco_core::predict::synthetic::{dynamics, policy, transitions};
 use pilco_core::predict::{Layout, NativeRbf, NativeSaturating, value};
 use std::hint::black_box;
 
+#[allow(dead_code)] // not every bench uses every fixture
 mod common;
 use common::{real_episode, study_task};
 

@@ -9,10 +9,14 @@
 //! `target/release/examples/moments_calls [N [REPS]]` (240 200), or under
 //! `valgrind --tool=callgrind` (less a run with REPS = 0: the fit).
 
+#[path = "../benches/common/mod.rs"]
+#[allow(dead_code)]
+mod common;
+
+use common::cart_pole_transitions;
 use pilco_core::gp::{GpConfig, fit};
 use pilco_gauss::gp_moments::{MomentOptions, gp_moments};
 use pilco_gauss::{DMatrix, DVector};
-use serde_json::Value;
 use std::time::Instant;
 
 fn arg(k: usize, default: usize) -> usize {
@@ -25,26 +29,15 @@ fn arg(k: usize, default: usize) -> usize {
     }
 }
 
-fn rows(v: &Value, n: usize) -> DMatrix<f64> {
-    let r = v.as_array().expect("rows");
-    let c = r[0].as_array().expect("a row").len();
-    DMatrix::from_fn(n, c, |i, j| r[i][j].as_f64().expect("a number"))
-}
-
 fn main() {
     let (n, reps) = (arg(1, 240), arg(2, 200));
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/cart_pole_transitions.json"
-    );
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("the fixture"))
-        .expect("the fixture's JSON");
-    let total = v["inputs"].as_array().expect("inputs").len();
+    let (x, y) = cart_pole_transitions(usize::MAX);
+    let total = x.nrows();
     if n < 3 || n > total {
         eprintln!("moments_calls: N must be 3..={total} (the fixture's transitions), not {n}");
         std::process::exit(2)
     }
-    let (x, y) = (rows(&v["inputs"], n), rows(&v["targets"], n));
+    let (x, y) = (x.rows(0, n).into_owned(), y.rows(0, n).into_owned());
     let cfg = GpConfig {
         sparse_above: 0,
         ..GpConfig::default()
