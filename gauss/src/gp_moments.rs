@@ -214,19 +214,20 @@ pub fn gp_moments(
     ))
 }
 
-/// dE'/dm (D) and dE'/ds (D x D, symmetric) of the non-central second moment of a pair.
-pub(crate) fn pair_input_derivs(
-    p: &Pair,
-    nu: &DMatrix<f64>,
-) -> (DVector<f64>, DMatrix<f64>, DMatrix<f64>) {
+/// The D x D sums of a pair's G that both its input and its parameter Jacobians use:
+/// `nr = νᵀ diag(G1) ν`, `nc = νᵀ diag(Gᵀ1) ν`, `ngn = νᵀ G ν`, and
+/// `zz = Σ_ij G_ij z_ij z_ijᵀ` with z_ij = Λa⁻¹ν_i + Λb⁻¹ν_j.
+pub(crate) struct PairGrams {
+    pub nr: DMatrix<f64>,
+    pub nc: DMatrix<f64>,
+    pub ngn: DMatrix<f64>,
+    pub zz: DMatrix<f64>,
+}
+
+pub(crate) fn pair_grams(p: &Pair, nu: &DMatrix<f64>) -> PairGrams {
     let d = nu.ncols();
     let st = &p.stats;
     let (ia, ib) = (&p.ia, &p.ib);
-    let nur = nu.tr_mul(&st.r);
-    let nuc = nu.tr_mul(&st.cc);
-    let sz = DVector::from_fn(d, |k, _| ia[k] * nur[k] + ib[k] * nuc[k]);
-    let rt = p.rinv.transpose();
-    let dm = &rt * sz;
     let nr = weighted_gram(nu, &st.r);
     let nc = weighted_gram(nu, &st.cc);
     let ngn = nu.tr_mul(&st.gnu);
@@ -236,10 +237,24 @@ pub(crate) fn pair_input_derivs(
             + ia[k] * ngn[(k, l)] * ib[l]
             + ib[k] * ngn[(l, k)] * ia[l]
     });
+    PairGrams { nr, nc, ngn, zz }
+}
+
+/// dE'/dm (D) and dE'/ds (D x D, symmetric) of the non-central second moment of a pair.
+fn pair_input_derivs(p: &Pair, nu: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+    let d = nu.ncols();
+    let st = &p.stats;
+    let (ia, ib) = (&p.ia, &p.ib);
+    let nur = nu.tr_mul(&st.r);
+    let nuc = nu.tr_mul(&st.cc);
+    let sz = DVector::from_fn(d, |k, _| ia[k] * nur[k] + ib[k] * nuc[k]);
+    let rt = p.rinv.transpose();
+    let dm = &rt * sz;
+    let zz = pair_grams(p, nu).zz;
     let mut ds = mul(&mul(&rt, &zz), &p.rinv) * 0.5;
     let rp = DMatrix::from_fn(d, d, |k, l| rt[(k, l)] * (ia[l] + ib[l]));
     ds -= crate::layout::symmetrize(&rp) * (0.5 * st.sum);
-    (dm, ds, zz)
+    (dm, ds)
 }
 
 /// νᵀ diag(w) ν, D x D: entry (k, l) is `Σ_i (w_i ν_ik) ν_il`, summed over i in order from
@@ -308,7 +323,7 @@ fn input_jacobians(
     }
     for p in pairs {
         let (a, b) = (p.a, p.b);
-        let (dm, ds, _) = pair_input_derivs(p, nu);
+        let (dm, ds) = pair_input_derivs(p, nu);
         let (ma, mb) = (firsts[a].m, firsts[b].m);
         for row in [vec_index(a, b, e), vec_index(b, a, e)] {
             for k in 0..d {

@@ -9,7 +9,7 @@
 
 use crate::error::GaussError;
 use crate::gp::GpSet;
-use crate::gp_moments::{First, Pair, pair_input_derivs, weighted_gram};
+use crate::gp_moments::{First, Pair, PairGrams, pair_grams};
 use crate::layout::vec_index;
 use crate::portable::mul;
 use nalgebra::DMatrix;
@@ -142,11 +142,8 @@ fn pair_partials(gp: &GpSet, nu: &DMatrix<f64>, pr: &Pair) -> Result<Partials, G
                 + ro[(i, k)] * ib[k];
         }
     }
-    let (_, _, zz) = pair_input_derivs(pr, nu);
+    let PairGrams { nr, nc, ngn, zz } = pair_grams(pr, nu);
     let ozo = mul(&mul(om, &zz), om);
-    let nr = weighted_gram(nu, &st.r);
-    let nc = weighted_gram(nu, &st.cc);
-    let ngn = nu.tr_mul(&st.gnu);
     // Σ G z ν_iᵀ = A Nr + B NGNᵀ ;  Σ G z ν_jᵀ = A NGN + B Nc
     let za = DMatrix::from_fn(d, d, |k, l| ia[k] * nr[(k, l)] + ib[k] * ngn[(l, k)]);
     let zb = DMatrix::from_fn(d, d, |k, l| ia[k] * ngn[(k, l)] + ib[k] * nc[(k, l)]);
