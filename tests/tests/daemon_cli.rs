@@ -268,3 +268,105 @@ fn calibrate_through_the_pins_writes_a_file_the_daemon_runs_as_its_car() {
     r.read_line(&mut l).unwrap();
     assert!(l.starts_with("HELLO 1"), "{l}");
 }
+
+fn mkfifo(p: &std::path::Path) {
+    let s = Command::new("mkfifo").arg(p).status().unwrap();
+    assert!(s.success());
+}
+
+/// Files the daemon reads must be regular and small: a FIFO or a device is refused at once
+/// (never waited on, never read without end), an IPv4-mapped "every interface" address is
+/// refused like 0.0.0.0, `calibrate --out` is checked before the car moves, and `refit` takes
+/// only a run on the car.
+#[test]
+fn inputs_that_would_hang_or_mislead_the_daemon_are_refused_at_once() {
+    let dir = scratch_dir("daemon-inputs");
+    let fifo = dir.join("token.fifo");
+    mkfifo(&fifo);
+    for args in [
+        vec![
+            "--listen",
+            "127.0.0.1:0",
+            "--token-file",
+            fifo.to_str().unwrap(),
+        ],
+        vec![
+            "--params",
+            fifo.to_str().unwrap(),
+            "--listen",
+            "127.0.0.1:0",
+        ],
+        vec!["--params", "/dev/zero", "--listen", "127.0.0.1:0"],
+    ] {
+        let t0 = Instant::now();
+        let (code, err) = refused(&args);
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert!(err.contains("not a regular file"), "{args:?}: {err}");
+        assert!(t0.elapsed() < Duration::from_secs(3), "{args:?}");
+    }
+    let (code, err) = refused(&["--listen", "[::ffff:0.0.0.0]:0"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("name the one interface"), "{err}");
+    // the gpio-sim calibration takes about a minute of real time: refused before it starts
+    let t0 = Instant::now();
+    let (code, err) = refused(&[
+        "--backend",
+        "gpio-sim",
+        "calibrate",
+        "--out",
+        dir.join("no/such/folder/cal.toml").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("calibrate --out") && err.contains("does not exist"),
+        "{err}"
+    );
+    assert!(t0.elapsed() < Duration::from_secs(3));
+    let (code, err) = refused(&[
+        "--backend",
+        "gpio-sim",
+        "calibrate",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("not a regular file"), "{err}");
+    // refit: a calibration that is a FIFO, a run that is not a car's
+    let run_of = |name: &str, plant: &str| {
+        let run = dir.join(name);
+        std::fs::create_dir_all(run.join("episodes")).unwrap();
+        std::fs::write(
+            run.join("run.json"),
+            format!(r#"{{"plant": {{"name": "{plant}"}}}}"#),
+        )
+        .unwrap();
+        run
+    };
+    let (car_run, di_run) = (
+        run_of("car-run", "alphabot-bridge"),
+        run_of("di-run", "double-integrator"),
+    );
+    let cal = dir.join("cal.toml");
+    std::fs::write(&cal, "").unwrap();
+    let out = dir.join("refit.toml");
+    for (c, run, want) in [
+        (&fifo, &car_run, "not a regular file"),
+        (
+            &cal,
+            &di_run,
+            "its plant is `double-integrator`, not the car",
+        ),
+    ] {
+        let (code, err) = refused(&[
+            "refit",
+            "--calibration",
+            c.to_str().unwrap(),
+            "--run",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains(want), "{err}");
+    }
+}

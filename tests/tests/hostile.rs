@@ -159,13 +159,60 @@ fn the_host_gives_reset_the_time_the_plant_declares() {
     };
     let (code, _, err) = run("ok");
     assert_eq!(code, 0, "{err}");
-    // a host limit below what the plant declares is refused, naming both
-    std::fs::write(&cfg, format!("{base}reset-timeout-ms = 1000\n")).unwrap();
+    // the user's limit wins over what the plant declares: a reset longer than it is cut off
+    std::fs::write(&cfg, format!("{base}reset-timeout-ms = 800\n")).unwrap();
+    let t0 = Instant::now();
     let (code, _, err) = run("short");
-    assert_eq!(code, 1);
+    assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("reset-timeout-ms = 1000 is below what plant `hostile` declares")
-            && err.contains("reset-limit-ms = 1700"),
+        t0.elapsed() < Duration::from_secs(8),
+        "took {:?}",
+        t0.elapsed()
+    );
+    assert!(
+        err.contains("reset-timeout-ms = 800 is below what plant `hostile` declares")
+            && err.contains("reset-limit-ms = 1700")
+            && err.contains("`reset`")
+            && err.contains("timed out after 0.800 s"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_plant_cannot_grant_itself_an_endless_reset() {
+    // the plant declares reset-limit-ms = u32::MAX (49 days) and sleeps for ever in `reset`
+    let dir = pilco_tests::scratch_dir("greedy-reset");
+    let cfg = dir.join("run.toml");
+    let hostile = plugin("hostile");
+    let run = |body: &str, out: &str| {
+        std::fs::write(&cfg, body).unwrap();
+        pilco_tests::run_host(&[
+            "run",
+            "--plant",
+            hostile.to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.join(out).to_str().unwrap(),
+            "--quiet",
+        ])
+    };
+    let base = "learning-episodes = 0\n[plant]\nmode = \"greedy-reset\"\n";
+    // the request is capped, and the run says so
+    let (code, _, err) = run(&format!("{base}sleep-ms = 10\n"), "capped");
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("a plant may ask for at most 300 s"), "{err}");
+    // the user can always lower it: far below what the plant asks for
+    let t0 = Instant::now();
+    let (code, _, err) = run(
+        &format!("{base}sleep-ms = 1e12\n[sandbox.plant]\nreset-timeout-ms = 600\n"),
+        "lowered",
+    );
+    let took = t0.elapsed();
+    assert_eq!(code, 1, "{err}");
+    assert!(took < Duration::from_secs(8), "took {took:?}");
+    assert!(
+        err.contains("`reset`") && err.contains("timed out after 0.600 s"),
         "{err}"
     );
 }

@@ -1,7 +1,8 @@
-//! No lost or unreadable data: a cost plugin failing after the rollout leaves the trajectory in
-//! `aborted/`; non-finite plugin outputs are errors and the folder stays resumable; one process
-//! at a time works on a run folder; `resume` refuses a changed configuration (naming the field)
-//! and recreates a deleted summary.
+//! No lost or unreadable data: a cost plugin failing after the rollout (an error, a value out
+//! of its range, a sum that overflows) leaves the trajectory in `aborted/`; non-finite plugin
+//! outputs are errors and the folder stays resumable; one process at a time works on a run
+//! folder; `resume` refuses a changed configuration (naming the field) and recreates a deleted
+//! summary. (Links planted in a run folder, and tampered episodes: `runfolder_tampered.rs`.)
 
 use pilco_tests::{plugin, run_host, scratch_dir};
 use std::path::{Path, PathBuf};
@@ -136,4 +137,45 @@ fn one_process_at_a_time_and_resume_keeps_the_configuration() {
     let (code, _o, err) = run_host(&["resume", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 0, "{err}");
     assert!(out.join("summary.json").exists());
+}
+
+#[test]
+fn a_cost_out_of_its_range_or_overflowing_loses_no_trajectory_and_is_named() {
+    for (mode, needles) in [
+        (
+            "eval-5",
+            vec![
+                "plugin `hostile` (cost) failed in `eval`",
+                "returned 5, outside the declared range [0, 1]",
+            ],
+        ),
+        (
+            "huge-eval",
+            vec!["cost plugin `hostile`", "overflows at step 2", "[0, 1e308]"],
+        ),
+    ] {
+        let dir = scratch_dir(&format!("cost-{mode}"));
+        let cfg = config(
+            &dir,
+            &format!(
+                "{}\n[cost]\nmode = \"{mode}\"\n",
+                TINY.replace("[learning]", NO_WARMUP)
+            ),
+        );
+        let out = dir.join("run");
+        let hostile = plugin("hostile");
+        let (code, _o, err) = run(&out, &cfg, &["--cost", hostile.to_str().unwrap()]);
+        assert_eq!(code, 1, "{mode}: {err}");
+        for n in &needles {
+            assert!(err.contains(n), "{mode}: `{n}` not in {err}");
+        }
+        let saved = out.join("aborted/ep-000-try-1.json");
+        let ep: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(&saved).unwrap_or_else(|e| panic!("{mode}: {e}: {err}")),
+        )
+        .unwrap();
+        assert_eq!(ep["states"].as_array().unwrap().len(), 41, "{mode}");
+        assert_eq!(ep["controls"].as_array().unwrap().len(), 40, "{mode}");
+        assert!(ep["cost"].as_f64().unwrap().is_finite(), "{mode}");
+    }
 }

@@ -5,6 +5,17 @@ use crate::server::Daemon;
 use alphabot_protocol::{Limits, Reply, Request, State, VERSION, tokens_match};
 use std::time::{Duration, Instant};
 
+/// What a line before authentication leads to.
+#[derive(Debug)]
+pub enum Handshake {
+    /// A valid `HELLO`: its reply, sent once the connection has the car.
+    Hello(Reply),
+    /// Answered (`STATUS` on a daemon without a token); still waiting for `HELLO`.
+    Answer(Reply),
+    /// Send this and close the connection.
+    Refuse(Reply),
+}
+
 impl Daemon {
     fn limits(&self) -> Limits {
         let b = self.lock_backend();
@@ -38,6 +49,63 @@ impl Daemon {
                 ),
                 Ok(req) => self.handle(req, hello),
             },
+        }
+    }
+
+    /// Answer one line of a connection that has not authenticated yet. Only `HELLO` (with the
+    /// token when the daemon has one) opens a session; without a token `STATUS` is answered too.
+    /// Anything else — a malformed line, a bad token, a wrong version, another request — gets
+    /// its `ERR` and the connection is closed.
+    pub fn handshake_line(&self, line: &[u8]) -> Handshake {
+        let close = |code: &str, msg: String| Handshake::Refuse(Self::err(code, msg));
+        let text = match std::str::from_utf8(line) {
+            Ok(t) => t,
+            Err(_) => return close("bad-request", "not UTF-8 text; closing".into()),
+        };
+        let req = match Request::parse(text) {
+            Ok(r) => r,
+            Err(e) => {
+                let code = if self.cfg.token.is_some() {
+                    "unauthorized"
+                } else if e.0.starts_with("unknown command") {
+                    "unknown-command"
+                } else {
+                    "bad-request"
+                };
+                return close(code, format!("{}; send HELLO 1 first; closing", e.0));
+            }
+        };
+        match req {
+            Request::Hello { .. } => {
+                let mut hello = false;
+                match self.handle(req, &mut hello) {
+                    (Some(r), false) if hello => Handshake::Hello(r),
+                    (Some(Reply::Err { code, message }), _) => {
+                        let message = if message.ends_with("closing") {
+                            message
+                        } else {
+                            format!("{message}; closing")
+                        };
+                        Handshake::Refuse(Reply::Err { code, message })
+                    }
+                    (r, _) => Handshake::Refuse(
+                        r.unwrap_or_else(|| Self::err("bad-request", "HELLO refused; closing")),
+                    ),
+                }
+            }
+            Request::Status if self.cfg.token.is_none() => {
+                let mut hello = false;
+                match self.handle(req, &mut hello) {
+                    (Some(r), _) => Handshake::Answer(r),
+                    (None, _) => close("bad-request", "no status; closing".into()),
+                }
+            }
+            Request::Bye => Handshake::Refuse(Reply::Ok("bye".into())),
+            _ if self.cfg.token.is_some() => close(
+                "unauthorized",
+                "send HELLO 1 token=<token> first; closing".into(),
+            ),
+            _ => close("out-of-order", "send HELLO 1 first; closing".into()),
         }
     }
 

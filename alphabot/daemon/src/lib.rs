@@ -11,6 +11,7 @@ pub mod car_params;
 pub mod control;
 pub mod gpio;
 pub mod handler;
+mod lines;
 pub mod pins;
 pub mod refit;
 #[cfg(feature = "gpio")]

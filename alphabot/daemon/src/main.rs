@@ -89,6 +89,11 @@ enum Cmd {
     },
 }
 
+/// Largest `--token-file` (a token is at most 128 characters).
+const MAX_TOKEN_FILE: u64 = 4096;
+/// Largest `--params` or `--calibration` file.
+pub const MAX_PARAMS_FILE: u64 = 1 << 20;
+
 fn fail(msg: impl std::fmt::Display) -> ! {
     eprintln!("error: {msg}");
     std::process::exit(1);
@@ -106,8 +111,8 @@ fn listen_rules(a: &Args) -> Result<(SocketAddr, Option<String>), String> {
     let token = match &a.token_file {
         None => None,
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| format!("--token-file {}: {e}", p.display()))?;
+            let text = pilco_files::read_regular_text(p, MAX_TOKEN_FILE)
+                .map_err(|e| format!("--token-file: {e}"))?;
             let t = text.trim();
             if !alphabot_protocol::valid_token(t) {
                 return Err(format!(
@@ -119,8 +124,16 @@ fn listen_rules(a: &Args) -> Result<(SocketAddr, Option<String>), String> {
             Some(t.to_string())
         }
     };
-    if !addr.ip().is_loopback() {
-        if addr.ip().is_unspecified() {
+    // an IPv4-mapped IPv6 address is that IPv4 address ([::ffff:0.0.0.0] is every interface)
+    let ip = match addr.ip() {
+        std::net::IpAddr::V6(v6) => v6
+            .to_ipv4_mapped()
+            .map(std::net::IpAddr::V4)
+            .unwrap_or(std::net::IpAddr::V6(v6)),
+        v4 => v4,
+    };
+    if !ip.is_loopback() {
+        if ip.is_unspecified() {
             return Err(format!(
                 "--listen {addr}: name the one interface to listen on (e.g. 192.168.1.20:{}), not all of them",
                 addr.port()
@@ -138,8 +151,8 @@ fn listen_rules(a: &Args) -> Result<(SocketAddr, Option<String>), String> {
 fn main() {
     let a = Args::parse();
     let params = match &a.params {
-        Some(p) => std::fs::read_to_string(p)
-            .map_err(|e| format!("{}: {e}", p.display()))
+        Some(p) => pilco_files::read_regular_text(p, MAX_PARAMS_FILE)
+            .map_err(|e| format!("--params: {e}"))
             .and_then(|t| {
                 alphabot_daemon::calibration::params_from_toml(&t, &p.display().to_string())
             })
@@ -210,6 +223,8 @@ fn main() {
     };
     let mut backend = backend;
     if let Some(Cmd::Calibrate { out }) = &a.cmd {
+        // before the car moves: the file must be writable where asked
+        alphabot_daemon::tasks::check_out(out, "calibrate --out").unwrap_or_else(|e| fail(e));
         if let Err(e) = alphabot_daemon::tasks::calibrate(backend.as_mut(), out) {
             backend.stop_motors();
             fail(e);

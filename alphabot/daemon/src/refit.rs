@@ -41,8 +41,33 @@ fn field<'a>(
         .ok_or_else(|| format!("{}: no `{key}`", f.display()))
 }
 
+/// The plant a car run's `run.json` names: the bridge plugin's.
+pub const BRIDGE_NAME: &str = "alphabot-bridge";
+
+/// A run folder whose plant was the car (through the bridge); anything else is refused.
+pub fn check_car_run(run: &Path) -> Result<(), String> {
+    let man = run.join("run.json");
+    let text = pilco_files::read_regular_text(&man, crate::tasks::MAX_INPUT)
+        .map_err(|e| format!("--run {}: not a pilco-host run folder ({e})", run.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", man.display()))?;
+    let plant = v
+        .get("plant")
+        .and_then(|p| p.get("name"))
+        .and_then(|n| n.as_str())
+        .unwrap_or("");
+    if plant != BRIDGE_NAME {
+        return Err(format!(
+            "--run {}: its plant is `{plant}`, not the car (`{BRIDGE_NAME}`); refit needs a run on the car",
+            run.display()
+        ));
+    }
+    Ok(())
+}
+
 /// The episodes of a run folder as runs of duties, with the daemon's parameters `daemon`.
 pub fn episodes(run: &Path, daemon: &CarParams, u_max: f64) -> Result<Vec<(usize, Run)>, String> {
+    check_car_run(run)?;
     let dir = run.join("episodes");
     let mut files: Vec<_> = std::fs::read_dir(&dir)
         .map_err(|e| format!("{}: {e}", dir.display()))?
@@ -52,7 +77,8 @@ pub fn episodes(run: &Path, daemon: &CarParams, u_max: f64) -> Result<Vec<(usize
     files.sort();
     let mut out = Vec::new();
     for f in files {
-        let text = std::fs::read_to_string(&f).map_err(|e| format!("{}: {e}", f.display()))?;
+        let text = pilco_files::read_regular_text(&f, crate::tasks::MAX_INPUT)
+            .map_err(|e| e.to_string())?;
         let v: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| format!("{}: {e}", f.display()))?;
         let num = |x: &serde_json::Value| {

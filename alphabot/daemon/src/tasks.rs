@@ -14,8 +14,10 @@ pub fn refit(
     u_max: f64,
 ) -> Result<(), String> {
     use crate::{calibration::params_from_toml, refit};
-    let text = std::fs::read_to_string(calibration)
-        .map_err(|e| format!("{}: {e}", calibration.display()))?;
+    check_out(out, "refit --out")?;
+    refit::check_car_run(run)?;
+    let text = pilco_files::read_regular_text(calibration, MAX_INPUT)
+        .map_err(|e| format!("--calibration: {e}"))?;
     let cal = params_from_toml(&text, &calibration.display().to_string())?;
     let eps = refit::episodes(run, daemon, u_max)?;
     let r = refit::refit(&cal, &eps);
@@ -27,15 +29,16 @@ pub fn refit(
         );
     }
     let body = toml::to_string(&r).map_err(|e| e.to_string())?;
-    std::fs::write(
+    pilco_files::write_atomic(
         out,
         format!(
             "# alphabot-daemon refit of {} to {}: [car] works as --params\n{body}",
             calibration.display(),
             run.display()
-        ),
+        )
+        .as_bytes(),
     )
-    .map_err(|e| format!("{}: {e}", out.display()))?;
+    .map_err(|e| e.to_string())?;
     eprintln!(
         "refit over {} periods of {} episodes: rms {:.3} m / {:.3} m/s; written to {}",
         r.fit.periods,
@@ -47,6 +50,50 @@ pub fn refit(
     Ok(())
 }
 
+/// Largest calibration or episode file a command reads.
+pub const MAX_INPUT: u64 = 64 << 20;
+
+/// Check before any work that `out` can be written: its folder exists, and it is not a
+/// directory, a FIFO or a device (an existing regular file is replaced).
+pub fn check_out(out: &std::path::Path, flag: &str) -> Result<(), String> {
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(format!(
+            "{flag} {}: the folder {} does not exist",
+            out.display(),
+            dir.display()
+        ));
+    }
+    if let Ok(m) = std::fs::metadata(out)
+        && !m.is_file()
+    {
+        return Err(format!(
+            "{flag} {}: exists and is not a regular file",
+            out.display()
+        ));
+    }
+    // the folder must take a new file (a temporary, removed at once)
+    tempfile_probe(dir).map_err(|e| {
+        format!(
+            "{flag} {}: cannot write in {}: {e}",
+            out.display(),
+            dir.display()
+        )
+    })
+}
+
+fn tempfile_probe(dir: &std::path::Path) -> std::io::Result<()> {
+    let p = dir.join(format!(".alphabot-daemon-probe-{}.tmp", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&p)?;
+    std::fs::remove_file(&p)
+}
+
 /// Run the calibration on `backend` and write its file to `out`.
 pub fn calibrate(backend: &mut dyn crate::Backend, out: &std::path::Path) -> Result<(), String> {
     use crate::{calibrate, calibrate_fit, calibration::Calibration};
@@ -55,7 +102,7 @@ pub fn calibrate(backend: &mut dyn crate::Backend, out: &std::path::Path) -> Res
     let fit = calibrate_fit::fit(&nominal, &rec);
     let cal = Calibration::new(&nominal, &rec, &fit);
     let text = cal.to_toml()?;
-    std::fs::write(out, text).map_err(|e| format!("{}: {e}", out.display()))?;
+    pilco_files::write_atomic(out, text.as_bytes()).map_err(|e| e.to_string())?;
     eprintln!(
         "calibrate: fit over {} periods, rms {:.3} m / {:.3} m/s; top speed {:.3} m/s, time constant {:.3} s, dead zone {:.3}; written to {}",
         cal.fit.periods,

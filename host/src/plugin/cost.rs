@@ -45,6 +45,19 @@ impl CostPlugin {
         if !c.is_finite() {
             return Err(self.invalid("eval", format!("eval() returned {c}")));
         }
+        let (lo, hi) = self.info().range;
+        let slack = 1e-12 * lo.abs().max(hi.abs()).max(1.0);
+        if c < lo - slack || c > hi + slack {
+            return Err(self.invalid(
+                "eval",
+                format!(
+                    "eval() returned {}, outside the declared range [{}, {}]",
+                    validate::num(c),
+                    validate::num(lo),
+                    validate::num(hi)
+                ),
+            ));
+        }
         Ok(c)
     }
 

@@ -193,9 +193,14 @@ impl fmt::Display for CallError {
         match &self.cause {
             Cause::Guest(e) => write!(f, "{}", describe_guest_error(e)),
             Cause::Timeout { limit, blocked } => {
+                let knob = if self.role == Role::Plant && self.func == "reset" {
+                    "the plant's reset limit; set `[sandbox.plant] reset-timeout-ms`"
+                } else {
+                    "the sandbox's per-call limit; raise `timeout-ms` for this plugin"
+                };
                 write!(
                     f,
-                    "timed out after {:.3} s{} (the sandbox's per-call limit; raise `timeout-ms` for this plugin)",
+                    "timed out after {:.3} s{} ({knob})",
                     limit.as_secs_f64(),
                     if *blocked {
                         " while waiting in a host call (a sleep or a socket)"

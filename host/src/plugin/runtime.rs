@@ -380,9 +380,7 @@ fn write_atomic(path: &Path, data: &[u8]) -> std::io::Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-    std::fs::write(&tmp, data)?;
-    std::fs::rename(&tmp, path)
+    pilco_files::write_atomic(path, data).map_err(std::io::Error::other)
 }
 
 /// The process's address-space limit (`ulimit -v`), bytes, if there is one (Linux).

@@ -10,6 +10,7 @@ use super::stabilizer::Lqr;
 use super::summary::{self, OptimumSummary, RegionSummary, Summary};
 use super::transfer::InitPolicy;
 use crate::bindings::plant::PlantInfo;
+use crate::plugin::validate::num;
 use crate::plugin::{CostPlugin, PlantPlugin, PolicyPlugin};
 use crate::task::Task;
 use anyhow::{Context, Result, bail};
@@ -278,6 +279,27 @@ impl Study {
                 }
             }
         }
+        // A sum that overflows (a cost declaring a range of ±1e308) keeps the steps whose
+        // partial sum is finite; the episode is aborted, and saved, naming the cost plugin.
+        let gamma = self.cfg.learning.gamma;
+        if !discounted(&costs, gamma).is_finite() {
+            let keep = (1..=costs.len())
+                .take_while(|k| discounted(&costs[..*k], gamma).is_finite())
+                .last()
+                .unwrap_or(0);
+            if aborted.is_none() {
+                aborted = Some(super::episode::Aborted {
+                    step: controls.len(),
+                    error: format!(
+                        "cost plugin `{}`: the episode's cost Σ γ^t c(x_t) overflows at step {keep} (its declared range is [{}, {}])",
+                        self.cost.info().name,
+                        num(self.cost.info().range.0),
+                        num(self.cost.info().range.1)
+                    ),
+                });
+            }
+            costs.truncate(keep);
+        }
         let measured = truth.as_ref().unwrap_or(&states);
         let (steps_to_target, settle_step) = region_steps(measured, &self.task, &self.tolerance);
         Ok(Episode {
@@ -285,7 +307,7 @@ impl Study {
             controller,
             seed: self.cfg.seed,
             dt: self.info.dt,
-            cost: discounted(&costs, self.cfg.learning.gamma),
+            cost: discounted(&costs, gamma),
             costs,
             states,
             truth,
@@ -322,6 +344,23 @@ impl Study {
                 ep
             };
             ep.wall_seconds = t0.elapsed().as_secs_f64();
+            if ep.aborted.is_none() {
+                match self.folder.write_episode(&ep) {
+                    Ok(()) => {
+                        self.episodes.push(ep);
+                        self.folder.write_json("summary.json", &self.summary())?;
+                        on_episode(self, self.episodes.last().expect("just pushed"));
+                        continue;
+                    }
+                    // the trajectory is saved whatever happened: as an aborted episode
+                    Err(e) => {
+                        ep.aborted = Some(super::episode::Aborted {
+                            step: ep.controls.len(),
+                            error: format!("{e:#}"),
+                        })
+                    }
+                }
+            }
             if let Some(a) = ep.aborted.clone() {
                 let path = self.folder.write_aborted(&ep)?;
                 self.aborted.push(ep);
@@ -338,10 +377,6 @@ impl Study {
                     self.folder.dir.display()
                 );
             }
-            self.folder.write_episode(&ep)?;
-            self.episodes.push(ep);
-            self.folder.write_json("summary.json", &self.summary())?;
-            on_episode(self, self.episodes.last().expect("just pushed"));
         }
         // also when nothing was left to run (a resumed, finished run whose summary was lost)
         self.folder.write_json("summary.json", &self.summary())?;

@@ -3,12 +3,14 @@
 
 pub mod config;
 pub mod episode;
+pub mod episode_check;
 pub mod figures;
 pub mod learn;
 mod model_check;
 mod open;
 mod optimise;
 pub mod reference;
+pub mod reset_limit;
 pub mod runfolder;
 mod search;
 pub mod stabilizer;

@@ -3,6 +3,7 @@
 //! from another run (`init-policy`).
 
 use super::config::StudyConfig;
+use super::episode_check::EpisodeShape;
 use super::learn::{PluginPaths, Study};
 use super::runfolder::{Manifest, PluginChange, PluginRecord, RunFolder};
 use super::summary::OptimumSummary;
@@ -13,7 +14,6 @@ use crate::task::Task;
 use anyhow::{Context, Result, anyhow, bail};
 use std::path::Path;
 use std::sync::Arc;
-use std::time::Duration;
 
 pub(super) fn settings(
     table: &toml::Table,
@@ -76,36 +76,6 @@ fn with_suggestions(
     t
 }
 
-/// Margin the host adds to the `reset` time a plant declares.
-pub const RESET_MARGIN: Duration = Duration::from_secs(2);
-
-/// The time limit of the plant's `reset`: the plant's declared `reset-limit-ms` plus a margin,
-/// at least the per-call limit; `[sandbox.plant] reset-timeout-ms`, if given, must allow it.
-fn reset_limit(cfg: &StudyConfig, info: &PlantInfo) -> Result<Option<Duration>> {
-    let sb = &cfg.sandbox.plant;
-    let declared = Duration::from_millis(info.reset_limit_ms as u64);
-    let needed = declared + RESET_MARGIN;
-    if sb.reset_timeout_ms > 0 {
-        let given = Duration::from_millis(sb.reset_timeout_ms);
-        if info.reset_limit_ms > 0 && given < needed {
-            bail!(
-                "[sandbox.plant] reset-timeout-ms = {} is below what plant `{}` declares a reset may take (reset-limit-ms = {}, plus the host's {} ms margin); raise it to at least {}, or leave it out",
-                sb.reset_timeout_ms,
-                info.name,
-                info.reset_limit_ms,
-                RESET_MARGIN.as_millis(),
-                needed.as_millis()
-            );
-        }
-        return Ok(Some(given));
-    }
-    if info.reset_limit_ms == 0 {
-        return Ok(None);
-    }
-    let per_call = Duration::from_millis(sb.timeout_ms);
-    Ok(Some(needed.max(per_call)))
-}
-
 impl Study {
     /// Load and configure the plugins for `cfg`: the plant first, then the policy and the cost
     /// with the contexts its task gives (no setting is passed to any plugin by name).
@@ -122,7 +92,11 @@ impl Study {
         let info = plant
             .configure(&settings(&cfg.plant, "plant")?)
             .context("configuring the plant from [plant]")?;
-        if let Some(limit) = reset_limit(cfg, &info)? {
+        let (limit, note) = super::reset_limit::reset_limit(cfg, &info);
+        if let Some(note) = note {
+            eprintln!("{note}");
+        }
+        if let Some(limit) = limit {
             plant.set_limit("reset", limit);
         }
         let task = Task::from_info(&info).map_err(anyhow::Error::msg)?;
@@ -354,6 +328,24 @@ impl Study {
                 &policy,
                 &cost,
             )?;
+        }
+        let shape = EpisodeShape {
+            d: info.state.len(),
+            u: info.control.len(),
+            control_min: &info.control_min,
+            control_max: &info.control_max,
+            dt: info.dt,
+            horizon,
+            seed: cfg.seed,
+            policy_params: policy.param_count(),
+        };
+        for (k, e) in episodes.iter().enumerate() {
+            shape.check(e, k).map_err(|m| {
+                anyhow!(
+                    "{}: {m}; not learning from it (restore the file, or remove it and the episodes after it to run them again)",
+                    folder.episode_path(k as u32).display()
+                )
+            })?;
         }
         let aborted = folder.load_aborted()?;
         let init_policy = InitPolicy::load(&folder)?;

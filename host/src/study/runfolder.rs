@@ -87,46 +87,43 @@ where
     }
 }
 
-/// Write `data` to `path` atomically (temporary file in the same folder, fsync, rename).
+/// Write `data` to `path` atomically: a temporary created exclusively in the same folder,
+/// synced, renamed over `path`; a symbolic link at `path` is replaced, never followed.
 pub fn write_atomic(path: &Path, data: &[u8]) -> Result<()> {
-    let dir = path.parent().context("a file path has a parent")?;
-    let tmp = dir.join(format!(
-        ".{}.tmp",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("file")
-    ));
-    let mut f =
-        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    f.write_all(data)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    f.sync_all()
-        .with_context(|| format!("syncing {}", tmp.display()))?;
-    drop(f);
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    Ok(pilco_files::write_atomic(path, data)?)
+}
+
+/// Largest `config.toml` or `run.json` a run folder may hold.
+pub const MAX_META_BYTES: u64 = 16 << 20;
+/// Largest episode file (a 40-step episode of the study is about 60 KB; a car run's or a
+/// large policy's a few MB).
+pub const MAX_EPISODE_BYTES: u64 = 64 << 20;
+
+/// A run folder's own file as text: never through a symbolic link, never a FIFO, at most `max`
+/// bytes.
+pub fn read_own(path: &Path, max: u64) -> Result<String> {
+    Ok(pilco_files::read_own_text(path, max)?)
 }
 
 impl RunFolder {
     /// Create a new run folder (it must not hold a run already).
     pub fn create(dir: &Path, cfg: &StudyConfig, manifest: &Manifest) -> Result<Self> {
-        if dir.join("run.json").exists() {
+        if pilco_files::exists_own(&dir.join("run.json"))? {
             bail!(
                 "{} already holds a run; continue it with `pilco-host resume {}` or choose another --out",
                 dir.display(),
                 dir.display()
             );
         }
-        std::fs::create_dir_all(dir.join("episodes"))
+        std::fs::create_dir_all(dir)
             .with_context(|| format!("creating the run folder {}", dir.display()))?;
+        pilco_files::own_dir(&dir.join("episodes"))?;
         let mut rf = RunFolder {
             dir: dir.to_path_buf(),
             lock: None,
         };
         rf.lock()?;
-        if dir.join("run.json").exists() {
+        if pilco_files::exists_own(&dir.join("run.json"))? {
             bail!("{} already holds a run (started meanwhile)", dir.display());
         }
         let toml = cfg.to_toml();
@@ -155,21 +152,20 @@ impl RunFolder {
             return Ok(());
         }
         let path = self.dir.join(LOCK);
-        let mut f = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .with_context(|| format!("opening {}", path.display()))?;
+        let mut f = pilco_files::open_own(&path)?;
         match f.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
-                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                let holder = pilco_files::read_own_text(&path, 4096).unwrap_or_default();
+                let holder = crate::plugin::pipe::sanitize(holder.trim(), 300);
                 bail!(
                     "{} is in use by another process ({}); wait for it to finish or stop it",
                     self.dir.display(),
-                    holder.trim().chars().take(300).collect::<String>()
+                    if holder.is_empty() {
+                        "it has just taken the lock and not yet written its pid".to_string()
+                    } else {
+                        holder
+                    }
                 );
             }
             Err(std::fs::TryLockError::Error(e)) => {
@@ -196,20 +192,15 @@ impl RunFolder {
     /// Open an existing run folder; returns it with its configuration and manifest.
     pub fn open(dir: &Path) -> Result<(Self, StudyConfig, Manifest)> {
         let cfg_path = dir.join("config.toml");
-        let text = std::fs::read_to_string(&cfg_path).with_context(|| {
-            format!(
-                "{} is not a run folder (no readable config.toml)",
-                dir.display()
-            )
-        })?;
+        if !pilco_files::exists_own(&cfg_path)? {
+            bail!("{} is not a run folder (no config.toml)", dir.display());
+        }
+        let text = read_own(&cfg_path, MAX_META_BYTES)?;
         let cfg = StudyConfig::from_toml(&text, &cfg_path.display().to_string())
             .map_err(anyhow::Error::msg)?;
         let man_path = dir.join("run.json");
-        let manifest: Manifest = serde_json::from_str(
-            &std::fs::read_to_string(&man_path)
-                .with_context(|| format!("reading {}", man_path.display()))?,
-        )
-        .with_context(|| format!("{} is damaged", man_path.display()))?;
+        let manifest: Manifest = serde_json::from_str(&read_own(&man_path, MAX_META_BYTES)?)
+            .with_context(|| format!("{} is damaged", man_path.display()))?;
         if let Some(started) = &manifest.config {
             check_unchanged(started, &cfg)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", cfg_path.display()))?;
@@ -238,34 +229,45 @@ impl RunFolder {
         write_atomic(&path, to_json_checked(&what, ep, false)?.as_bytes())
     }
 
-    /// The complete episodes 0, 1, ... in order (stops at the first missing one; leftover
-    /// temporary files of an interrupted write are removed).
+    /// The complete episodes 0, 1, ... in order. Their files must run without a gap, each a
+    /// regular file of the folder's own (no link) of at most [`MAX_EPISODE_BYTES`]; leftover
+    /// temporaries of an interrupted write are removed.
     pub fn load_episodes(&self) -> Result<Vec<Episode>> {
         let dir = self.dir.join("episodes");
-        if let Ok(rd) = std::fs::read_dir(&dir) {
-            for e in rd.flatten() {
-                if e.file_name().to_string_lossy().ends_with(".tmp") {
-                    let _ = std::fs::remove_file(e.path());
-                }
+        if !pilco_files::exists_own(&dir)? {
+            return Ok(Vec::new());
+        }
+        pilco_files::own_dir(&dir)?;
+        let mut indices = std::collections::BTreeSet::new();
+        for e in std::fs::read_dir(&dir)
+            .with_context(|| format!("listing {}", dir.display()))?
+            .flatten()
+        {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if pilco_files::is_temporary(&name) {
+                let _ = std::fs::remove_file(e.path());
+            } else if let Some(i) = name
+                .strip_prefix("ep-")
+                .and_then(|n| n.strip_suffix(".json"))
+                .and_then(|n| n.parse::<u32>().ok())
+            {
+                indices.insert(i);
             }
         }
         let mut out = Vec::new();
-        loop {
-            let p = self.episode_path(out.len() as u32);
-            if !p.exists() {
-                break;
-            }
-            let ep: Episode = serde_json::from_str(
-                &std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?,
-            )
-            .with_context(|| format!("{} is damaged", p.display()))?;
-            if ep.index as usize != out.len() {
+        for (k, i) in indices.iter().enumerate() {
+            if *i as usize != k {
                 bail!(
-                    "{} holds episode {}, expected {}",
-                    p.display(),
-                    ep.index,
-                    out.len()
+                    "{}: episode files must run ep-000.json, ep-001.json, ... without a gap; episode {k} is missing but {} exists",
+                    dir.display(),
+                    self.episode_path(*i).display()
                 );
+            }
+            let p = self.episode_path(*i);
+            let ep: Episode = serde_json::from_str(&read_own(&p, MAX_EPISODE_BYTES)?)
+                .with_context(|| format!("{} is damaged", p.display()))?;
+            if ep.index != *i {
+                bail!("{} holds episode {}, expected {i}", p.display(), ep.index);
             }
             out.push(ep);
         }
@@ -275,19 +277,37 @@ impl RunFolder {
     /// Save an aborted episode as `aborted/ep-NNN-try-K.json` (K counts attempts); returns its path.
     pub fn write_aborted(&self, ep: &Episode) -> Result<PathBuf> {
         let dir = self.dir.join("aborted");
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        pilco_files::own_dir(&dir)?;
         let mut k = 1;
         let path = loop {
             let p = dir.join(format!("ep-{:03}-try-{k}.json", ep.index));
-            if !p.exists() {
+            if !pilco_files::exists_own(&p)?
+                && !pilco_files::exists_own(&p.with_extension("raw.json"))?
+            {
                 break p;
             }
             k += 1;
         };
         let what = format!("aborted episode {} ({})", ep.index, path.display());
-        ep.check_finite()
-            .map_err(|e| anyhow::anyhow!("{what}: {e}; not written"))?;
-        write_atomic(&path, to_json_checked(&what, ep, false)?.as_bytes())?;
+        let checked = ep
+            .check_finite()
+            .map_err(|e| anyhow::anyhow!("{what}: {e}"))
+            .and_then(|()| to_json_checked(&what, ep, false));
+        match checked {
+            Ok(text) => write_atomic(&path, text.as_bytes())?,
+            Err(e) => {
+                // not a valid episode any more (a non-finite number): the trajectory is still
+                // saved, with JSON's null for what JSON cannot hold, where `resume` skips it
+                let raw = path.with_extension("raw.json");
+                let text = serde_json::to_string(ep)?;
+                write_atomic(&raw, text.as_bytes())?;
+                eprintln!(
+                    "note: {e:#}; saved as {} (not read back by `resume`)",
+                    raw.display()
+                );
+                return Ok(raw);
+            }
+        }
         Ok(path)
     }
 
@@ -298,7 +318,10 @@ impl RunFolder {
             Ok(rd) => rd
                 .flatten()
                 .map(|e| e.path())
-                .filter(|p| p.extension().is_some_and(|x| x == "json"))
+                .filter(|p| {
+                    p.extension().is_some_and(|x| x == "json")
+                        && !p.to_string_lossy().ends_with(".raw.json")
+                })
                 .collect(),
             Err(_) => return Ok(Vec::new()),
         };
@@ -306,7 +329,7 @@ impl RunFolder {
         files
             .iter()
             .map(|p| -> Result<Episode> {
-                serde_json::from_str(&std::fs::read_to_string(p)?)
+                serde_json::from_str(&read_own(p, MAX_EPISODE_BYTES)?)
                     .with_context(|| format!("{} is damaged", p.display()))
             })
             .collect()

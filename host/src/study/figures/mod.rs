@@ -83,11 +83,14 @@ macro_rules! draw_both {
 /// Draw every figure into the run folder (`figures/`).
 pub fn write_all(study: &Study) -> Result<()> {
     fonts()?;
-    let dir = study.folder.dir.join("figures");
-    std::fs::create_dir_all(&dir)?;
+    // drawn into a private folder, then renamed into `figures/`: a link planted there is
+    // replaced, never written through, and no reader sees half a figure
+    let staged = pilco_files::Staged::new(&study.folder.dir.join("figures"))?;
+    let dir = staged.path().to_path_buf();
     generic::write(study, &dir)?;
     if let Some(o) = &study.optimum {
         crate::scenario::figures::write(study, o, &dir)?;
     }
+    staged.commit()?;
     Ok(())
 }
