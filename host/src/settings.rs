@@ -44,17 +44,40 @@ pub fn value_from_toml(key: &str, v: &toml::Value) -> Result<SettingValue, Strin
 pub const MAX_SECRET: u64 = 64 * 1024;
 
 fn read_secret(key: &str, path: &std::path::Path) -> Result<String, String> {
-    let meta = std::fs::metadata(path)
-        .map_err(|e| format!("`{key}`: cannot read {}: {e}", path.display()))?;
-    if !meta.is_file() || meta.len() > MAX_SECRET {
-        return Err(format!(
-            "`{key}`: {} must be a regular file of at most {MAX_SECRET} bytes",
-            path.display()
-        ));
+    let text =
+        pilco_files::read_regular_text(path, MAX_SECRET).map_err(|e| format!("`{key}`: {e}"))?;
+    let text = text.trim().to_string();
+    remember_secret(&text, path);
+    Ok(text)
+}
+
+/// The contents of every `{ file = ... }` setting read by this process, with their paths:
+/// never printed or saved ([`redact`]).
+static SECRETS: std::sync::Mutex<Vec<(String, String)>> = std::sync::Mutex::new(Vec::new());
+
+fn remember_secret(text: &str, path: &std::path::Path) {
+    // a one- or two-character file would redact half of every message; such a setting is
+    // no secret worth the name
+    if text.chars().count() >= 4 {
+        let mut s = SECRETS.lock().unwrap_or_else(|e| e.into_inner());
+        if !s.iter().any(|(t, _)| t == text) {
+            s.push((text.to_string(), path.display().to_string()));
+        }
     }
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("`{key}`: cannot read {}: {e}", path.display()))?;
-    Ok(text.trim().to_string())
+}
+
+/// `text` with the contents of every `{ file = ... }` setting replaced by `<contents of
+/// PATH>`: error messages (a plugin may echo a value it refuses), aborted episodes' errors and
+/// conformance reports go through this before they are printed or saved.
+pub fn redact(text: &str) -> String {
+    let s = SECRETS.lock().unwrap_or_else(|e| e.into_inner());
+    let mut out = text.to_string();
+    for (secret, path) in s.iter() {
+        if out.contains(secret.as_str()) {
+            out = out.replace(secret.as_str(), &format!("<contents of {path}>"));
+        }
+    }
+    out
 }
 
 /// A TOML table as a list of settings (in key order).
@@ -119,5 +142,29 @@ mod tests {
         assert!(e.contains("`token`") && e.contains("/no/such/file"), "{e}");
         let t: toml::Table = toml::from_str("token = { path = \"x\" }").unwrap();
         assert!(from_table(&t).unwrap_err().contains("file = "));
+        // what was read is never printed: a message echoing it names the file instead
+        let msg = redact("invalid setting `token`: token = \"s3cret-token-0123456789\": too short");
+        assert!(!msg.contains("s3cret"), "{msg}");
+        assert!(
+            msg.contains(&format!("<contents of {}>", f.display())),
+            "{msg}"
+        );
+        // a FIFO is refused at once
+        let fifo = dir.join("fifo");
+        let _ = std::fs::remove_file(&fifo);
+        assert!(
+            std::process::Command::new("mkfifo")
+                .arg(&fifo)
+                .status()
+                .unwrap()
+                .success()
+        );
+        let t: toml::Table = toml::from_str(&format!(
+            "token = {{ file = {:?} }}",
+            fifo.display().to_string()
+        ))
+        .unwrap();
+        let e = from_table(&t).unwrap_err();
+        assert!(e.contains("FIFO"), "{e}");
     }
 }

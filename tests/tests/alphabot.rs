@@ -174,11 +174,22 @@ fn the_watchdog_stops_the_motors_when_commands_stop() {
 #[test]
 fn the_daemon_answers_malformed_oversized_and_out_of_order_messages() {
     let addr = daemon(Config::default());
+    // before HELLO: the error, then the daemon closes the connection
+    for (cmd, want) in [
+        ("STEP 0 1", "ERR out-of-order send HELLO 1 first; closing"),
+        ("HELLO 2", "ERR version"),
+    ] {
+        let mut s = TcpStream::connect(addr).unwrap();
+        let mut r = BufReader::new(s.try_clone().unwrap());
+        writeln!(s, "{cmd}").unwrap();
+        let reply = line(&mut r);
+        assert!(reply.starts_with(want), "{cmd}: {reply}");
+        let mut rest = String::new();
+        assert_eq!(r.read_line(&mut rest).unwrap_or(0), 0, "{cmd}: still open");
+    }
     let mut s = TcpStream::connect(addr).unwrap();
     let mut r = BufReader::new(s.try_clone().unwrap());
     for (cmd, want) in [
-        ("STEP 0 1", "ERR out-of-order send HELLO 1 first"),
-        ("HELLO 2", "ERR version"),
         ("HELLO 1", "HELLO 1 dt=0.1 u-min=-2 u-max=2"),
         ("STEP 0 1", "ERR out-of-order RESET first"),
         ("FLY 3", "ERR unknown-command"),

@@ -174,7 +174,12 @@ fn profiles_that_would_need_too_many_setpoints_are_refused_per_request() {
         all.extend(args.iter().copied());
         let (code, stdout, err) = run_host(&all);
         assert!(t0.elapsed() < PROMPT);
-        assert_eq!(code, 0, "{err}");
+        // every request refused: nothing made, not a success
+        assert_eq!(code, 1, "{err}");
+        assert!(
+            err.contains("requests was refused") && err.contains("no profile was made"),
+            "{err}"
+        );
         assert_eq!(
             stdout.matches("at most 100000 are written").count(),
             refusals,
@@ -190,7 +195,7 @@ fn profiles_that_would_need_too_many_setpoints_are_refused_per_request() {
         "--request",
         "mode=t,r-h=1e-300",
     ]);
-    assert_eq!(code, 0);
+    assert_eq!(code, 1);
     assert!(
         stdout.contains("refused") && stdout.contains("r-h >= 1e-6"),
         "{stdout}"
@@ -290,4 +295,40 @@ fn plugins_load_and_learn_under_a_4_gb_address_space_limit() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(out.join("episodes/ep-001.json").exists());
+}
+
+#[test]
+fn a_secret_read_from_a_file_is_never_printed() {
+    // the bridge refuses a token with a space and its SDK echoes the value it refuses: the
+    // host prints the file's path instead of its contents
+    let dir = scratch_dir("secret-echo");
+    let token = dir.join("car.token");
+    std::fs::write(&token, "hunter2 is-my-car-token\n").unwrap();
+    let cfg = dir.join("run.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[plant]\naddress = \"127.0.0.1:9\"\ntoken = {{ file = {:?} }}\n",
+            token.display().to_string()
+        ),
+    )
+    .unwrap();
+    let plant = plugin("alphabot_bridge");
+    let out = dir.join("run");
+    let (code, o, err) = run_host(&[
+        "run",
+        "--plant",
+        plant.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(!err.contains("hunter2") && !o.contains("hunter2"), "{err}");
+    assert!(
+        err.contains("<contents of") && err.contains("car.token>"),
+        "{err}"
+    );
 }

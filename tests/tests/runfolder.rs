@@ -179,3 +179,32 @@ fn a_cost_out_of_its_range_or_overflowing_loses_no_trajectory_and_is_named() {
         assert!(ep["cost"].as_f64().unwrap().is_finite(), "{mode}");
     }
 }
+
+#[test]
+fn a_plant_whose_clock_runs_backwards_is_stopped_and_its_steps_kept() {
+    let dir = scratch_dir("time-backwards");
+    let cfg = config(
+        &dir,
+        "learning-episodes = 0\n[plant]\nmode = \"time-backwards\"\n",
+    );
+    let out = dir.join("run");
+    let hostile = plugin("hostile");
+    let (code, _o, err) = run_host(&[
+        "run",
+        "--plant",
+        hostile.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains(
+            "step 0: plant `hostile` reports time -0.1 s, before the previous observation's"
+        ),
+        "{err}"
+    );
+    assert!(out.join("aborted/ep-000-try-1.json").exists(), "{err}");
+}

@@ -116,28 +116,57 @@ fn bad_sweeps_are_refused_and_failed_runs_reported() {
         assert_eq!(code, 1, "{args:?}");
         assert!(err.contains(want), "{args:?}: {err}");
     }
-    // a run whose plant refuses its setting fails; the others run and the table says so
-    let out = base.join("failing");
-    let (code, o, _err) = run_host(&[
+    // a plant refusing a run's setting stops the sweep before any run starts
+    let out = base.join("refused");
+    let (code, o, err) = run_host(&[
         "sweep",
         "--plant",
         p,
         "--seeds",
         "1",
         "--set",
-        "plant.mass=-1,0.5",
+        "plant.mass=0.5,-1",
+        "--episodes",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{o}{err}");
+    assert!(
+        err.contains("the configuration of run plant.mass=-1-seed-01") && err.contains("mass"),
+        "{err}"
+    );
+    assert!(!out.join("runs").exists(), "nothing ran");
+    // a run that fails while it runs (its plant's clock runs backwards) is reported; the
+    // others run and the table says so
+    let hostile = plugin("hostile");
+    let out = base.join("failing");
+    let (code, o, _err) = run_host(&[
+        "sweep",
+        "--plant",
+        hostile.to_str().unwrap(),
+        "--seeds",
+        "1",
+        "--set",
+        "plant.mode=time-backwards,ok",
         "--episodes",
         "0",
         "--out",
         out.to_str().unwrap(),
     ]);
     assert_eq!(code, 1, "{o}");
-    assert!(o.contains("plant.mass=-1-seed-01: FAILED"), "{o}");
-    assert!(o.contains("plant.mass=0.5-seed-01: done"), "{o}");
+    assert!(
+        o.contains("plant.mode=time-backwards-") && o.contains(": FAILED"),
+        "{o}"
+    );
+    assert!(o.contains("plant.mode=ok-") && o.contains(": done"), "{o}");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     assert!(
-        json["runs"][0]["status"].as_str().unwrap().contains("mass"),
+        json["runs"][0]["status"]
+            .as_str()
+            .unwrap()
+            .contains("runs backwards"),
         "{json}"
     );
 }

@@ -18,10 +18,14 @@
 //! could not be set: the motors are cut and the episode ended). A line longer than
 //! [`MAX_LINE`] gets `ERR too-long` and the connection is closed.
 //!
-//! **Who drives.** One client at a time holds the car, from its connection until it sends
-//! `BYE`, disconnects, or sends nothing for the daemon's idle timeout (`ERR idle`, then the
-//! daemon closes the connection); the car is free again at once — a client that reconnects
-//! right after `OK bye` is served. Any other client meanwhile gets `ERR busy` and is closed.
+//! **Who drives.** A connection first authenticates: its first line must be a valid `HELLO`
+//! (with the token, when the daemon has one; a daemon without a token also answers `STATUS`
+//! before it), sent within the daemon's HELLO deadline (2 s); anything else gets its `ERR` and
+//! the connection is closed. Only then does the client take the car, one at a time, until it
+//! sends `BYE`, disconnects, or sends no complete line for the daemon's idle timeout (`ERR
+//! idle`, then the daemon closes the connection; bytes without a newline do not count); the
+//! car is free again at once — a client that reconnects right after `OK bye` is served. Any
+//! other client meanwhile gets `ERR busy` after its `HELLO` and is closed.
 //! The motors run only while `STEP`s arrive: the watchdog cuts them two control periods after
 //! the last `STEP` (other requests do not feed it), and the emergency stop near the wall or
 //! behind the start is checked every control period, between `STEP`s too.

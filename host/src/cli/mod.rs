@@ -93,7 +93,7 @@ pub fn main(cli: Cli) -> i32 {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", crate::settings::redact(&format!("{e:#}")));
             1
         }
     }

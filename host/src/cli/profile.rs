@@ -293,9 +293,15 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         out_dir.join("profiles.json"),
         serde_json::to_string_pretty(&result)?,
     )?;
+    // every request refused is not a success: nothing was produced
+    let produced = rows
+        .iter()
+        .filter(|r| r.get("label").is_some() && r.get("refused").is_none())
+        .count();
+    let none_made = !requests.is_empty() && produced == 0;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&result)?);
-        return Ok(if failed > 0 { 1 } else { 0 });
+        return Ok(if failed > 0 || none_made { 1 } else { 0 });
     }
     if let Some(f) = &src.fit {
         println!(
@@ -360,6 +366,13 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         eprintln!(
             "error: the profile plugin {} failed on {failed} of {} requests (see above)",
             file.path.display(),
+            requests.len()
+        );
+        return Ok(1);
+    }
+    if none_made {
+        eprintln!(
+            "error: every one of the {} requests was refused (see above); no profile was made",
             requests.len()
         );
         return Ok(1);

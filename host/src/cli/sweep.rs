@@ -94,6 +94,24 @@ pub fn run(a: SweepArgs) -> Result<i32> {
         .iter()
         .map(|r| sw::config_for(&base, r, a.episodes))
         .collect::<Result<Vec<_>>>()?;
+    // ... and every plugin setting: each distinct configuration (seeds aside) configures the
+    // plugins once, as its runs would, before any run starts
+    let rt = super::runtime(a.no_cache)?;
+    let paths = crate::study::PluginPaths {
+        plant: plugins.plant.clone(),
+        policy: plugins.policy.clone(),
+        cost: plugins.cost.clone(),
+    };
+    let mut checked = std::collections::BTreeSet::new();
+    for (r, text) in runs.iter().zip(&texts) {
+        let mut cfg =
+            crate::study::StudyConfig::from_toml(text, &r.label).map_err(anyhow::Error::msg)?;
+        cfg.seed = 0;
+        if checked.insert(cfg.to_toml()) {
+            crate::study::Study::check_setup(&rt, &cfg, &paths)
+                .with_context(|| format!("the configuration of run {}", r.label))?;
+        }
+    }
     let dir = a
         .out
         .clone()

@@ -87,7 +87,7 @@ impl Suite {
         self.checks.push(Check {
             name: name.to_string(),
             passed,
-            detail,
+            detail: crate::settings::redact(&detail),
         });
         passed
     }

@@ -117,6 +117,7 @@ impl PolicyPlugin {
         if let Some((lo, hi)) = self.bounds() {
             validate::vector("moments().m", &out.m, u)
                 .and_then(|_| within_bounds("moments().m", &out.m, lo, hi))
+                .and_then(|_| variance_within_bounds("moments().s", &out.s, lo, hi))
                 .map_err(|e| self.invalid("moments", e))?;
         }
         convert(out, d, u, p, want_jacobians).map_err(|e| self.invalid("moments", e))
@@ -137,6 +138,33 @@ pub fn within_bounds(what: &str, u: &[f64], lo: &[f64], hi: &[f64]) -> Result<()
     Ok(())
 }
 
+/// A control within [lo, hi] has a variance of at most ((hi − lo)/2)²: every diagonal entry
+/// of the n x n `s` (column-major) within that, to rounding.
+pub fn variance_within_bounds(what: &str, s: &[f64], lo: &[f64], hi: &[f64]) -> Result<(), String> {
+    let n = lo.len();
+    if s.len() != n * n {
+        return Err(format!(
+            "wrong length: {what} has {} entries, expected {}",
+            s.len(),
+            n * n
+        ));
+    }
+    for i in 0..n {
+        let max = 0.25 * (hi[i] - lo[i]) * (hi[i] - lo[i]);
+        let v = s[i + i * n];
+        if v > max * (1.0 + 1e-9) + 1e-12 {
+            return Err(format!(
+                "{what}({i},{i}) = {} is a variance no control within [{}, {}] can have (at most {})",
+                validate::num(v),
+                lo[i],
+                hi[i],
+                validate::num(max)
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Check shapes and values of policy moments and convert them.
 pub fn convert(
     out: PolicyMoments,
@@ -148,6 +176,13 @@ pub fn convert(
     validate::vector("moments().m", &out.m, u)?;
     validate::covariance("moments().s", &out.s, u, 1e-8)?;
     validate::vector("moments().c", &out.c, d * u)?;
+    for (what, x) in [
+        ("moments().m", &out.m),
+        ("moments().s", &out.s),
+        ("moments().c", &out.c),
+    ] {
+        validate::magnitude(what, x)?;
+    }
     let jac = match (want, out.jacobians) {
         (false, _) => None,
         (true, None) => return Err("Jacobians were asked for but not returned".into()),
@@ -165,7 +200,9 @@ pub fn convert(
             ];
             let mut mats = Vec::with_capacity(9);
             for (name, v, r, c) in blocks {
-                validate::vector(&format!("moments().jacobians.{name} ({r}x{c})"), v, r * c)?;
+                let what = format!("moments().jacobians.{name} ({r}x{c})");
+                validate::vector(&what, v, r * c)?;
+                validate::magnitude(&what, v)?;
                 mats.push(DMatrix::from_column_slice(r, c, v));
             }
             let mut it = mats.into_iter();

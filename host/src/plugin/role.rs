@@ -43,6 +43,8 @@ pub trait RoleGuest: Sized {
     ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>>;
     /// The settings a description documents.
     fn settings(info: &Self::Info) -> &[SettingSpec];
+    /// The description's name, version and description, with their field names.
+    fn identity(info: &Self::Info) -> [(&'static str, &str); 3];
     /// Checks of a description on its own, and against the context it was configured for.
     fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String>;
 }
@@ -68,7 +70,101 @@ macro_rules! role_glue {
         fn settings(info: &$info) -> &[SettingSpec] {
             &info.settings
         }
+        fn identity(info: &$info) -> [(&'static str, &str); 3] {
+            [
+                ("name", &info.name),
+                ("version", &info.version),
+                ("description", &info.description),
+            ]
+        }
     };
+}
+
+/// The largest description the host takes: a plugin describing itself with a 64 MiB name or
+/// 200 000 settings is refused, not carried into every message and file.
+pub mod limits {
+    /// Characters of a plugin's `name` and `version`.
+    pub const NAME: usize = 128;
+    /// Characters of its `description`.
+    pub const DESCRIPTION: usize = 16 * 1024;
+    /// Declared settings.
+    pub const SETTINGS: usize = 1000;
+    /// Characters of a setting's key and unit.
+    pub const KEY: usize = 128;
+    /// Characters of a setting's doc, or of a text default.
+    pub const DOC: usize = 4096;
+    /// Entries of a list default.
+    pub const LIST: usize = 100_000;
+}
+
+/// The checks every role's description gets: sizes within [`limits`], keys unique and
+/// non-empty, defaults finite.
+pub(crate) fn check_common<G: RoleGuest>(info: &G::Info) -> Result<(), String> {
+    for (field, text) in G::identity(info) {
+        let max = if field == "description" {
+            limits::DESCRIPTION
+        } else {
+            limits::NAME
+        };
+        let n = text.chars().count();
+        if n > max {
+            return Err(format!(
+                "describe().{field} has {n} characters, more than the {max} a plugin may declare"
+            ));
+        }
+    }
+    let specs = G::settings(info);
+    if specs.len() > limits::SETTINGS {
+        return Err(format!(
+            "describe().settings declares {} settings, more than the {} a plugin may declare",
+            specs.len(),
+            limits::SETTINGS
+        ));
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    for (i, sp) in specs.iter().enumerate() {
+        let key = crate::plugin::pipe::sanitize(&sp.key, 40);
+        if sp.key.is_empty() || sp.key.chars().count() > limits::KEY {
+            return Err(format!(
+                "describe().settings[{i}].key must have 1 to {} characters (has {})",
+                limits::KEY,
+                sp.key.chars().count()
+            ));
+        }
+        if !seen.insert(sp.key.as_str()) {
+            return Err(format!("describe().settings declares `{key}` twice"));
+        }
+        if sp.unit.chars().count() > limits::KEY || sp.doc.chars().count() > limits::DOC {
+            return Err(format!(
+                "describe().settings `{key}`: unit or doc longer than {} / {} characters",
+                limits::KEY,
+                limits::DOC
+            ));
+        }
+        use crate::bindings::types::SettingValue as V;
+        match &sp.default {
+            V::Text(t) if t.chars().count() > limits::DOC => {
+                return Err(format!(
+                    "describe().settings `{key}`: a text default of more than {} characters",
+                    limits::DOC
+                ));
+            }
+            V::Numbers(xs) if xs.len() > limits::LIST => {
+                return Err(format!(
+                    "describe().settings `{key}`: a list default of more than {} entries",
+                    limits::LIST
+                ));
+            }
+            V::Numbers(xs) if xs.iter().any(|x| !x.is_finite()) => {
+                return Err(format!("describe().settings `{key}`: a non-finite default"));
+            }
+            V::Number(x) if !x.is_finite() => {
+                return Err(format!("describe().settings `{key}`: the default is {x}"));
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 impl RoleGuest for plant::Guest {
@@ -171,10 +267,12 @@ impl<G: RoleGuest> Plugin<G> {
                 path: file.path.clone(),
                 source,
             })?;
-        G::check(&info, None).map_err(|detail| LoadError::BadDescription {
-            path: file.path.clone(),
-            detail,
-        })?;
+        check_common::<G>(&info)
+            .and_then(|()| G::check(&info, None))
+            .map_err(|detail| LoadError::BadDescription {
+                path: file.path.clone(),
+                detail,
+            })?;
         Ok(Plugin {
             slot,
             info,
@@ -282,7 +380,8 @@ impl<G: RoleGuest> Plugin<G> {
         let info = self
             .slot
             .call_plain("describe", async |g, s| g.describe(s).await)?;
-        G::check(&info, self.config.as_ref().map(|(c, _)| c))
+        check_common::<G>(&info)
+            .and_then(|()| G::check(&info, self.config.as_ref().map(|(c, _)| c)))
             .map_err(|d| self.invalid("describe", d))?;
         Ok(info)
     }
@@ -301,7 +400,7 @@ impl<G: RoleGuest> Plugin<G> {
                 g.configure(s, ctx, settings).await
             })
             .map_err(|e| with_known_settings(e, G::settings(&self.info)))?;
-        if let Err(d) = G::check(&info, Some(ctx)) {
+        if let Err(d) = check_common::<G>(&info).and_then(|()| G::check(&info, Some(ctx))) {
             // the instance now holds a configuration the host refused: start afresh (the
             // previous configuration is replayed) on the next call
             self.slot.poison();

@@ -32,6 +32,22 @@ pub fn vector(what: &str, x: &[f64], n: usize) -> Result<(), String> {
     finite(what, x)
 }
 
+/// The largest magnitude the host takes in a plugin's moments and Jacobians: the chain rule
+/// multiplies a few dozen of them per prediction step, and entries beyond this overflow it.
+pub const MAX_MAGNITUDE: f64 = 1e100;
+
+/// Every entry within ±[`MAX_MAGNITUDE`].
+pub fn magnitude(what: &str, x: &[f64]) -> Result<(), String> {
+    match x.iter().position(|v| v.abs() > MAX_MAGNITUDE) {
+        Some(i) => Err(format!(
+            "{what}[{i}] is {}, beyond the ±{} the host takes",
+            num(x[i]),
+            num(MAX_MAGNITUDE)
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Every entry is finite.
 pub fn finite(what: &str, x: &[f64]) -> Result<(), String> {
     match x.iter().position(|v| !v.is_finite()) {

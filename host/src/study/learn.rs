@@ -240,6 +240,14 @@ impl Study {
                     ),
                 };
                 let o = self.plant.step(&u).with_context(|| format!("step {t}"))?;
+                let last = *times.last().expect("a time");
+                if o.time < last {
+                    bail!(
+                        "step {t}: plant `{}` reports time {} s, before the previous observation's {last} s (its clock runs backwards)",
+                        self.info.name,
+                        o.time
+                    );
+                }
                 if o.halted && halted_from.is_none() {
                     halted_from = Some(states.len());
                 }
@@ -259,7 +267,7 @@ impl Study {
             let _ = self.plant.stop();
             super::episode::Aborted {
                 step: controls.len(),
-                error: format!("{e:#}"),
+                error: crate::settings::redact(&format!("{e:#}")),
             }
         });
         // The trajectory is kept whatever the cost plugin does: a failing `eval` makes the

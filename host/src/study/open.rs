@@ -169,6 +169,12 @@ impl Study {
         })
     }
 
+    /// Load and configure the plugins for `cfg` as a run would, and drop them: every plugin
+    /// setting checked before anything runs (`sweep` does this for each configuration).
+    pub fn check_setup(rt: &Arc<Runtime>, cfg: &StudyConfig, paths: &PluginPaths) -> Result<()> {
+        Self::setup(rt, cfg, paths).map(drop)
+    }
+
     /// Start a new study in `dir`.
     pub fn create(
         rt: &Arc<Runtime>,

@@ -47,12 +47,15 @@ pub fn parse_seeds(spec: &str) -> Result<Vec<u64>> {
                 if b < a {
                     bail!("--seeds `{spec}`: the range {a}..{b} is empty");
                 }
-                if b - a >= MAX_RUNS as u64 {
+                if b - a >= (MAX_RUNS - out.len()) as u64 {
                     bail!("--seeds `{spec}`: more than {MAX_RUNS} seeds");
                 }
                 out.extend(a..=b);
             }
             None => out.push(num(part)?),
+        }
+        if out.len() > MAX_RUNS {
+            bail!("--seeds `{spec}`: more than {MAX_RUNS} seeds");
         }
     }
     if out.is_empty() {
@@ -157,9 +160,12 @@ pub fn plan(seeds: &[u64], sets: &[Variation]) -> Result<Vec<Run>> {
             }
         }
         combos = next;
-        if combos.len() * seeds.len() > MAX_RUNS {
+        if combos.len().saturating_mul(seeds.len()) > MAX_RUNS {
             bail!("the sweep would have more than {MAX_RUNS} runs");
         }
+    }
+    if combos.len().saturating_mul(seeds.len()) > MAX_RUNS {
+        bail!("the sweep would have more than {MAX_RUNS} runs");
     }
     let width = seeds
         .iter()
@@ -267,6 +273,16 @@ mod tests {
         for bad in ["", "3..1", "a", "1,1", "1..x"] {
             assert!(parse_seeds(bad).is_err(), "{bad}");
         }
+        // the cap holds over several ranges and single seeds too
+        let many = (0..20)
+            .map(|k| format!("{}..{}", k * 1000, k * 1000 + 999))
+            .collect::<Vec<_>>()
+            .join(",");
+        let e = parse_seeds(&many).unwrap_err().to_string();
+        assert!(e.contains("more than 10000 seeds"), "{e}");
+        assert_eq!(parse_seeds("0..9998,20000").unwrap().len(), MAX_RUNS);
+        assert!(parse_seeds("0..9998,20000,20001").is_err());
+        assert!(plan(&(0..10_001).collect::<Vec<_>>(), &[]).is_err());
         let v = parse_set("plant.mass=0.48,0.52").unwrap();
         assert_eq!(
             v.values,
