@@ -148,6 +148,31 @@ impl Task {
         }
     }
 
+    /// The target region for people: `name target ± tolerance unit` per entry.
+    pub fn region_text(&self, tolerance: &[f64]) -> String {
+        (0..self.target.len())
+            .map(|k| {
+                let unit = if self.units[k].is_empty() {
+                    String::new()
+                } else {
+                    format!(" {}", self.units[k])
+                };
+                format!(
+                    "{} {} ± {}{unit}{}",
+                    self.names[k],
+                    self.target[k],
+                    tolerance[k],
+                    if self.angle[k] {
+                        " (around the circle)"
+                    } else {
+                        ""
+                    }
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// The augmented target.
     pub fn augmented_target(&self) -> Vec<f64> {
         self.layout.augment(&self.target)

@@ -95,8 +95,8 @@ fn verdict(what: &str, r: &fd::FdReport) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!(
-            "{what}: relative error {:.2e} (tolerance {FD_TOLERANCE:.0e}), absolute {:.2e}, worst entry {:?} (row, column)",
-            r.max_rel, r.max_abs, r.worst
+            "{what}: relative error {:.2e} (tolerance {FD_TOLERANCE:.0e}), absolute {:.2e}; worst entry {:?} (row, column): analytic {:.6e}, numeric {:.6e}",
+            r.max_rel, r.max_abs, r.worst, r.worst_values.1, r.worst_values.0
         ))
     }
 }
@@ -342,4 +342,31 @@ fn monte_carlo_mean_var(
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pilco_gauss::Jacobians;
+
+    #[test]
+    fn a_wrong_jacobian_is_reported_with_both_values() {
+        // M = 2 m (one input, one output), with the sign of dM/dm wrong
+        let f = |_p: &[f64], m: &DVector<f64>, _s: &DMatrix<f64>, want: bool| -> Moments {
+            let mut jac = Jacobians::zeros(1, 1, 0);
+            jac.dm_dm[(0, 0)] = -2.0;
+            Moments {
+                m: DVector::from_element(1, 2.0 * m[0]),
+                s: DMatrix::zeros(1, 1),
+                c: DMatrix::zeros(1, 1),
+                jac: want.then_some(jac),
+            }
+        };
+        let (m, s) = gaussian(&[0.3], &[0.01]);
+        let e = check_block("doubling", &f, &[], &m, &s).unwrap_err();
+        assert!(
+            e.contains("doubling d/dm") && e.contains("analytic -2.0") && e.contains("numeric 2.0"),
+            "{e}"
+        );
+    }
 }

@@ -22,6 +22,21 @@ fn inspect_every_shipped_plugin() {
         assert!(out.contains(key), "inspect output lacks {key}: {out}");
     }
     assert!(!out.contains("pilco:plugin/kernels"), "{out}");
+    // the target region in force, in `inspect` and in `config`
+    assert!(
+        out.contains("target_region") && out.contains("position 5 ± 0.1 m, velocity 0 ± 0.3 m/s"),
+        "{out}"
+    );
+    let (code, out, err) = run_host(&[
+        "config",
+        "--plant",
+        plugin("double_integrator").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("# the plant's target region: position 5 ± 0.1 m, velocity 0 ± 0.3 m/s"),
+        "{out}"
+    );
     // the policy hands its n² kernels to the host, and inspect says so
     let p = plugin("rbf_policy");
     let (_, out, _) = run_host(&["inspect", p.to_str().unwrap()]);
@@ -80,6 +95,8 @@ fn conform_fails_with_distinct_messages_on_fixtures() {
             "observation.state has 3 entries, expected 2",
         ),
         ("broken_world", 1, "exports no pilco plugin interface"),
+        // a description the host refuses is a failed check, not an error of the command
+        ("broken_describe", 2, "FAIL  describe.valid"),
     ];
     for (name, want, text) in cases {
         let (code, out, err) = run_host(&[

@@ -87,19 +87,61 @@ fn policy_bound_to_a_plant_description() {
 fn policy_and_cost_bound_to_a_plant_with_an_angle() {
     // the cart-pole's augmented state: the policy reads (x, x', θ', sin θ, cos θ), the cost all
     // six entries
+    // six entries — and the pendulum's: every moment, Monte Carlo and Jacobian check runs on
+    // cases in the plant's range, none is skipped
     let rt = runtime();
-    for p in ["rbf_policy", "saturating_cost"] {
-        let reports = run(
-            &rt,
-            &plugin(p),
-            None,
-            &Cases::default(),
-            &Sandbox::default(),
-            Some(&plugin("cart_pole")),
-        )
-        .unwrap();
-        assert!(reports[0].passed(), "{}", reports[0].render());
+    for plant in ["cart_pole", "pendulum"] {
+        for (p, mc) in [
+            ("rbf_policy", "moments.monte-carlo"),
+            ("saturating_cost", "expected.monte-carlo"),
+        ] {
+            let reports = run(
+                &rt,
+                &plugin(p),
+                None,
+                &Cases::default(),
+                &Sandbox::default(),
+                Some(&plugin(plant)),
+            )
+            .unwrap();
+            let r = &reports[0];
+            assert!(r.passed(), "{p} on {plant}: {}", r.render());
+            assert_eq!(r.not_run().count(), 0, "{}", r.render());
+            let n = r.checks.iter().filter(|c| c.name.starts_with(mc)).count();
+            assert!(
+                n >= 2,
+                "{p} on {plant}: {n} Monte Carlo checks ran: {}",
+                r.render()
+            );
+        }
     }
+}
+
+#[test]
+fn a_check_that_cannot_run_is_reported_and_the_plugin_not_said_to_conform() {
+    // case data of another dimension than the cost's, and no plant: the moment checks cannot run
+    let mut cases = Cases::default();
+    cases.cost.context.state_dim = 3;
+    cases.cost.context.initial_mean = vec![0.0; 3];
+    cases.cost.context.initial_cov = vec![0.0; 9];
+    cases.cost.context.target = Some(vec![5.0, 0.0, 0.0]);
+    let reports = run(
+        &runtime(),
+        &plugin("saturating_cost"),
+        None,
+        &cases,
+        &Sandbox::default(),
+        None,
+    )
+    .unwrap();
+    let r = &reports[0];
+    assert!(!r.passed(), "{}", r.render());
+    assert_eq!(r.failures().count(), 0, "{}", r.render());
+    let text = r.render();
+    assert!(
+        text.contains("SKIP") && text.contains("not run") && !text.contains(": conforms"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -161,6 +203,23 @@ fn the_grids_find_faults_off_the_default_inputs() {
             "lying-default",
             "configure.defaults-are-the-defaults",
             vec!["a declared default is not the value used", "step 0"],
+        ),
+        (
+            Role::Plant,
+            "plant",
+            "ignores-seed",
+            "reset.seed",
+            vec![
+                "give the same trajectory although the plant declares an initial spread",
+                "ignores the seed",
+            ],
+        ),
+        (
+            Role::Plant,
+            "plant",
+            "reset-panics-later",
+            "reset.episodes",
+            vec!["episode 1", "deliberate panic in reset of episode 1"],
         ),
         (
             Role::Policy,

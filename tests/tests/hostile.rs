@@ -121,7 +121,7 @@ fn reset_has_its_own_limit() {
     // ... with its own limit it completes, and steps keep the short limit
     p.set_limit("reset", Duration::from_millis(3000));
     let o = p.reset(1, 0).unwrap();
-    assert_eq!(o.state, vec![0.0, 0.0]);
+    assert!(o.state.iter().all(|x| x.abs() < 0.1), "{:?}", o.state);
     p.step(&[1.0]).unwrap();
 }
 

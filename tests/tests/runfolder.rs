@@ -208,3 +208,30 @@ fn a_plant_whose_clock_runs_backwards_is_stopped_and_its_steps_kept() {
     );
     assert!(out.join("aborted/ep-000-try-1.json").exists(), "{err}");
 }
+
+#[test]
+fn a_search_that_never_lowers_j_names_conform() {
+    // the hostile cost's Jacobians are zero: no search can lower J, as with a wrong-sign one
+    let dir = scratch_dir("stalled-search");
+    let cfg = config(
+        &dir,
+        &TINY
+            .replace("learning-episodes = 1", "learning-episodes = 2")
+            .replace("[learning]", NO_WARMUP),
+    );
+    let out = dir.join("run");
+    let hostile = plugin("hostile");
+    let (code, _o, err) = run(&out, &cfg, &["--cost", hostile.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("the policy search did not lower J in two episodes running")
+            && err.contains("pilco-host conform")
+            && err.contains("hostile.wasm --plant"),
+        "{err}"
+    );
+    assert_eq!(
+        err.matches("did not lower J").count(),
+        1,
+        "noted once: {err}"
+    );
+}

@@ -182,18 +182,33 @@ fn the_packaged_sdk_builds_a_plugin_outside_the_workspace() {
         sdk.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    // the packaged SDK depends on pilco-gauss by version: point it at the unpacked crate
-    let manifest = dir.join("Cargo.toml");
-    let text = std::fs::read_to_string(&manifest).unwrap();
-    std::fs::write(
-        &manifest,
-        format!(
-            "{text}\n[patch.crates-io]\npilco-gauss = {{ path = {:?} }}\n",
-            unpacked.join("pilco-gauss-0.1.0").display().to_string()
-        ),
-    )
-    .unwrap();
+    // the packaged SDK depends on pilco-gauss by version: `new` points it at the unpacked
+    // crate beside it, and the crate builds as written
+    let text = std::fs::read_to_string(dir.join("Cargo.toml")).unwrap();
+    assert!(
+        text.contains("[patch.crates-io]") && text.contains("pilco-gauss-0.1.0"),
+        "{text}"
+    );
     conforms(&build(&dir, "outside_plant"));
+    // without the unpacked pilco-gauss beside it, `new` says what to do
+    let lone = base.join("lone");
+    std::fs::create_dir_all(&lone).unwrap();
+    let moved = lone.join("pilco-sdk-0.1.0");
+    std::fs::rename(&sdk, &moved).unwrap();
+    let (code, _, err) = run_host(&[
+        "new",
+        "plant",
+        "lone-plant",
+        "--dir",
+        base.join("lone-plant").to_str().unwrap(),
+        "--sdk",
+        moved.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("unpack pilco-gauss-0.1.0.crate beside it"),
+        "{err}"
+    );
 }
 
 #[test]

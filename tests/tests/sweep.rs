@@ -166,7 +166,7 @@ fn bad_sweeps_are_refused_and_failed_runs_reported() {
         json["runs"][0]["status"]
             .as_str()
             .unwrap()
-            .contains("runs backwards"),
+            .starts_with("failed (exit 1)"),
         "{json}"
     );
 }

@@ -3,6 +3,7 @@
 //! runs them.
 
 use super::layout::Layout;
+use super::limits::{Penalty, violations};
 use super::models::CostModel;
 use super::propagate::{Step, StepJac};
 use super::value::{CostAt, cost_at};
@@ -71,6 +72,12 @@ pub(super) struct Chain {
     pub(super) dsdp: DMatrix<f64>,
     pub(super) cost_mean: Vec<f64>,
     pub(super) cost_var: Vec<f64>,
+    /// The constraint term (None: no limits; J and dJ/dp are then exactly pilco's).
+    pub(super) penalty: Option<Penalty>,
+    /// Per step t = 1.. and limit the predicted probability of leaving it (with a penalty).
+    pub(super) violation: Vec<Vec<f64>>,
+    /// Σ_ℓ Σ_t ψ(p_tℓ − δ_ℓ): what the penalty adds to the searched objective (not to `j`).
+    pub(super) penalty_value: f64,
 }
 
 impl Chain {
@@ -81,6 +88,7 @@ impl Chain {
         gamma: f64,
         c0: &CostAt,
         horizon: usize,
+        penalty: Option<Penalty>,
     ) -> Self {
         let mut cost_mean = Vec::with_capacity(horizon + 1);
         let mut cost_var = Vec::with_capacity(horizon + 1);
@@ -96,6 +104,9 @@ impl Chain {
             dsdp: DMatrix::zeros(d * d, np),
             cost_mean,
             cost_var,
+            penalty,
+            violation: Vec::with_capacity(horizon),
+            penalty_value: 0.0,
         }
     }
 
@@ -114,6 +125,21 @@ impl Chain {
         let c = cost_at(cost, layout, m, s, jac.is_some())?;
         let (rv, drv) = risk_term(self.risk, c.var);
         self.j += disc * (c.mean + rv);
+        // the limits: p_tℓ and ψ(p_tℓ − δ_ℓ), undiscounted (a limit holds at every step)
+        let limit = self.penalty.as_ref().map(|pen| {
+            let t = self.violation.len() + 1;
+            let v = violations(&pen.limits, m.as_slice(), s);
+            let terms: Vec<(f64, f64)> = v
+                .iter()
+                .enumerate()
+                .map(|(l, (p, ..))| pen.term(l, t, *p))
+                .collect();
+            (v, terms)
+        });
+        if let Some((v, terms)) = &limit {
+            self.violation.push(v.iter().map(|x| x.0).collect());
+            self.penalty_value += terms.iter().map(|x| x.0).sum::<f64>();
+        }
         if let Some(sj) = jac {
             let new_dmdp = &sj.dm_dm * &self.dmdp + &sj.dm_ds * &self.dsdp + &sj.dm_dp;
             let new_dsdp = &sj.ds_dm * &self.dmdp + &sj.ds_ds * &self.dsdp + &sj.ds_dp;
@@ -126,6 +152,19 @@ impl Chain {
             let g = g * disc;
             for (gi, v) in self.grad.iter_mut().zip(g.iter()) {
                 *gi += v;
+            }
+            if let (Some((v, terms)), Some(pen)) = (&limit, &self.penalty) {
+                // dψ/dp = dψ/dp_tℓ (dp_tℓ/dm_k dm_k/dp + dp_tℓ/ds_kk ds_kk/dp)
+                let d = m.len();
+                for ((l, (_, a, b)), (_, dpsi)) in pen.limits.iter().zip(v).zip(terms) {
+                    if *dpsi == 0.0 {
+                        continue;
+                    }
+                    let k = l.entry;
+                    for (j, gi) in self.grad.iter_mut().enumerate() {
+                        *gi += dpsi * (a * new_dmdp[(k, j)] + b * new_dsdp[(k + k * d, j)]);
+                    }
+                }
             }
             self.dmdp = new_dmdp;
             self.dsdp = new_dsdp;

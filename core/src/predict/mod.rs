@@ -4,6 +4,7 @@
 mod chain;
 pub mod joint;
 pub mod layout;
+pub mod limits;
 pub mod models;
 pub mod propagate;
 mod served;
@@ -12,6 +13,7 @@ pub mod value;
 pub mod wide;
 
 pub use layout::{Augmented, Layout};
+pub use limits::{Penalty, StateLimit};
 pub use models::{CostModel, Dynamics, DynamicsModel, NativeRbf, NativeSaturating, PolicyModel};
 pub use propagate::{PolicyMismatch, Record, Step, StepJac, propagate};
-pub use value::{Prediction, Threads, value, value_risk, value_risk_with};
+pub use value::{Options, Prediction, Threads, value, value_risk, value_risk_with, value_with};

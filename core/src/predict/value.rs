@@ -87,6 +87,34 @@ pub struct Prediction {
     pub cost_var: Vec<f64>,
     pub u_mean: Vec<DVector<f64>>,
     pub u_cov: Vec<DMatrix<f64>>,
+    /// With limits ([`Options::penalty`]): per step t = 1..H (index t − 1) and limit the
+    /// predicted probability of leaving it, and the penalty Σ ψ the search adds to J (dJ/dp
+    /// includes its gradient; `j` does not include it). Empty and 0 without limits.
+    pub violation: Vec<Vec<f64>>,
+    pub penalty: f64,
+}
+
+impl Prediction {
+    /// What a search minimises: J plus the limits' penalty.
+    pub fn objective(&self) -> f64 {
+        if self.violation.is_empty() {
+            self.j
+        } else {
+            self.j + self.penalty
+        }
+    }
+}
+
+/// What J is, besides the model, the policy, the cost and the horizon: the discount, pilco's
+/// variance term and, for a constrained search, the limits' penalty.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// γ in J = Σ_{t=1..H} γ^t (E[c(x_t)] + risk √Var[c(x_t)]).
+    pub gamma: f64,
+    /// pilco's variance term's weight `b` (0: none).
+    pub risk: f64,
+    /// The limits and the augmented Lagrangian's state (None: unconstrained).
+    pub penalty: Option<super::limits::Penalty>,
 }
 
 /// Evaluate J (and dJ/dp when `want_grad`).
@@ -173,8 +201,42 @@ pub fn value_risk_with(
     want_grad: bool,
     threads: Threads<'_>,
 ) -> Result<Prediction> {
+    let opts = Options {
+        gamma,
+        risk,
+        penalty: None,
+    };
+    value_with(
+        p, m0, s0, layout, dynamics, policy, cost, horizon, &opts, want_grad, threads,
+    )
+}
+
+/// J (and dJ/dp when `want_grad`) under `opts`, with the chain rule on the threads `threads`
+/// says; with limits, also each step's probability of leaving them and the penalty.
+#[allow(clippy::too_many_arguments)]
+pub fn value_with(
+    p: &[f64],
+    m0: &DVector<f64>,
+    s0: &DMatrix<f64>,
+    layout: &Layout,
+    dynamics: &dyn DynamicsModel,
+    policy: &mut dyn PolicyModel,
+    cost: &mut (dyn CostModel + Send),
+    horizon: usize,
+    opts: &Options,
+    want_grad: bool,
+    threads: Threads<'_>,
+) -> Result<Prediction> {
     let c0 = cost_at(cost, layout, m0, s0, false)?;
-    let mut chain = Chain::new(m0.len(), p.len(), risk, gamma, &c0, horizon);
+    let mut chain = Chain::new(
+        m0.len(),
+        p.len(),
+        opts.risk,
+        opts.gamma,
+        &c0,
+        horizon,
+        opts.penalty.clone(),
+    );
     let mut tr = Trajectory::new(m0, s0, horizon);
     let mut twin = match threads {
         Threads::TwinServes(twin) if want_grad => {
@@ -246,5 +308,7 @@ fn prediction(chain: Chain, tr: Trajectory, want_grad: bool) -> Prediction {
         cost_var: chain.cost_var,
         u_mean: tr.u_mean,
         u_cov: tr.u_cov,
+        violation: chain.violation,
+        penalty: chain.penalty_value,
     }
 }

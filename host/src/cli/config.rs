@@ -39,6 +39,7 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
     let policy = pick(&a.policy, "rbf_policy.wasm")?;
     let cost = pick(&a.cost, "saturating_cost.wasm")?;
     let mut found = Vec::new();
+    let mut plant_notes: Vec<String> = Vec::new();
     let mut suggested: Vec<(
         crate::bindings::plant::SuggestedFor,
         crate::bindings::types::Setting,
@@ -56,6 +57,12 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
             .iter()
             .map(|s| (s.role, s.setting.clone()))
             .collect();
+        if let Ok(task) = crate::task::Task::from_info(&i) {
+            plant_notes.push(format!(
+                "the plant's target region: {} (override with [target-region] tolerance)",
+                task.region_text(&task.tolerance)
+            ));
+        }
         found.push(("plant", title(&i.name, &i.version, p), i.settings));
     }
     if let Some(p) = &policy {
@@ -82,6 +89,11 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
             PluginSection {
                 role,
                 title: title.clone(),
+                notes: if *role == "plant" {
+                    plant_notes.clone()
+                } else {
+                    Vec::new()
+                },
                 specs,
                 suggested: suggested
                     .iter()

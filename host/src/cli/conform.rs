@@ -48,6 +48,9 @@ pub fn run(a: ConformArgs) -> anyhow::Result<i32> {
         a.plant.as_deref(),
     )?;
     let ok = reports.iter().all(|r| r.passed());
+    for r in reports.iter().filter(|r| r.passed()) {
+        crate::conform::record::mark(&r.hash, r.role);
+    }
     if a.json {
         println!(
             "{}",

@@ -37,7 +37,11 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
             Role::Plant => {
                 let p = PlantPlugin::new(&rt, &file, sb.clone())?;
                 let i = p.info();
+                let region = crate::task::Task::from_info(i)
+                    .map(|t| t.region_text(&t.tolerance))
+                    .unwrap_or_default();
                 json!({
+                    "target_region": region,
                     "role": "plant", "name": i.name, "version": i.version, "description": i.description,
                     "state": i.state.iter().map(|v| format!("{} [{}]{}, scale {}", v.name, v.unit, if v.angle { " (angle)" } else { "" }, v.scale)).collect::<Vec<_>>(),
                     "control": i.control.iter().map(|v| format!("{} [{}]", v.name, v.unit)).collect::<Vec<_>>(),
@@ -122,6 +126,7 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
             "control_max",
             "initial_mean",
             "target",
+            "target_region",
             "horizon",
             "suggested",
             "range",

@@ -71,6 +71,7 @@ pub fn run(a: NewArgs) -> Result<i32> {
         );
     }
     let sdk_dep = format!("{{ path = {:?} }}", sdk.display().to_string());
+    let patch = gauss_patch(&sdk)?;
     let fill = |t: &str| {
         t.replace("{{name}}", &a.name)
             .replace("{{crate}}", &krate)
@@ -107,7 +108,7 @@ pub fn run(a: NewArgs) -> Result<i32> {
     std::fs::create_dir_all(dir.join("src"))
         .with_context(|| format!("creating {}", dir.display()))?;
     for (file, text) in [
-        ("Cargo.toml", fill(CARGO)),
+        ("Cargo.toml", fill(CARGO) + &patch),
         ("README.md", fill(README)),
         ("src/lib.rs", fill(source(a.role))),
     ] {
@@ -123,4 +124,43 @@ pub fn run(a: NewArgs) -> Result<i32> {
         dir.display()
     );
     Ok(0)
+}
+
+/// A packaged SDK (`cargo package`, unpacked) depends on `pilco-gauss` by version, not by
+/// path: the crate must then point that dependency at the unpacked `pilco-gauss-VERSION`
+/// beside it (`[patch.crates-io]`, as the plugin guide describes). Empty for a checkout's SDK.
+fn gauss_patch(sdk: &std::path::Path) -> Result<String> {
+    let manifest = std::fs::read_to_string(sdk.join("Cargo.toml"))
+        .with_context(|| format!("reading {}", sdk.join("Cargo.toml").display()))?;
+    let parsed: toml::Table = toml::from_str(&manifest).with_context(|| {
+        format!(
+            "{} is not a Cargo manifest",
+            sdk.join("Cargo.toml").display()
+        )
+    })?;
+    let dep = parsed
+        .get("dependencies")
+        .and_then(|d| d.get("pilco-gauss"));
+    let by_path = dep.is_some_and(|d| d.get("path").is_some() || d.get("workspace").is_some());
+    if dep.is_none() || by_path {
+        return Ok(String::new());
+    }
+    let version = dep
+        .and_then(|d| d.get("version").and_then(|v| v.as_str()).or(d.as_str()))
+        .unwrap_or("")
+        .trim_start_matches(['=', '^', '~'])
+        .to_string();
+    let parent = sdk.parent().unwrap_or(sdk);
+    let gauss = parent.join(format!("pilco-gauss-{version}"));
+    if !gauss.join("Cargo.toml").is_file() {
+        bail!(
+            "the SDK at {} is a packaged crate that depends on pilco-gauss {version} by version; unpack pilco-gauss-{version}.crate beside it (expected {}), see docs/plugin-guide.md §1",
+            sdk.display(),
+            gauss.display()
+        );
+    }
+    Ok(format!(
+        "\n# The packaged SDK's own dependency, from the unpacked crate beside it.\n[patch.crates-io]\npilco-gauss = {{ path = {:?} }}\n",
+        gauss.display().to_string()
+    ))
 }

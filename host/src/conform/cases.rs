@@ -53,6 +53,9 @@ pub struct Context {
     /// The contexts a plant's task gives (set when the suite takes them from a plant).
     #[serde(skip)]
     pub from_plant: Option<(PolicyContext, CostContext)>,
+    /// Case data in that plant's range, on what the policy and the cost read.
+    #[serde(skip)]
+    pub generated: Option<super::plant_cases::Generated>,
 }
 
 impl Context {
@@ -86,6 +89,47 @@ impl Context {
             Some((_, c)) => c.clone(),
             None => self.task().cost_context(1.0),
         }
+    }
+}
+
+impl Context {
+    /// The states for a role's checks: the case data's that have `d` entries, then (with a
+    /// plant) those in the plant's range on what the role reads.
+    pub fn states(&self, given: &[Vec<f64>], d: usize, cost: bool) -> Vec<Vec<f64>> {
+        let mut out: Vec<Vec<f64>> = given.iter().filter(|x| x.len() == d).cloned().collect();
+        if let Some(g) = &self.generated {
+            out.extend(
+                if cost {
+                    &g.cost_states
+                } else {
+                    &g.policy_states
+                }
+                .iter()
+                .cloned(),
+            );
+        }
+        out
+    }
+
+    /// The Gaussian inputs likewise.
+    pub fn inputs(&self, given: &[GaussianCase], d: usize, cost: bool) -> Vec<GaussianCase> {
+        let mut out: Vec<GaussianCase> = given
+            .iter()
+            .filter(|g| g.mean.len() == d && g.cov.len() == d * d)
+            .cloned()
+            .collect();
+        if let Some(g) = &self.generated {
+            out.extend(
+                if cost {
+                    &g.cost_inputs
+                } else {
+                    &g.policy_inputs
+                }
+                .iter()
+                .cloned(),
+            );
+        }
+        out
     }
 }
 

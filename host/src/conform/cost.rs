@@ -55,19 +55,38 @@ pub fn suite(
         return Ok(s.checks);
     }
     let (lo, hi) = c.info().range;
-    s.check("eval.outputs", || {
-        let mut vals = Vec::new();
-        for x in cc.states.iter().filter(|x| x.len() == d) {
-            let v = c.eval(x).map_err(|e| e.to_string())?;
-            if v < lo - 1e-12 || v > hi + 1e-12 {
-                return Err(format!(
-                    "eval({x:?}) = {v} is outside the declared range [{lo}, {hi}]"
-                ));
+    let states = cx.states(&cc.states, d, true);
+    let inputs = cx.inputs(&cc.inputs, d, true);
+    if inputs.is_empty() {
+        s.not_run(
+            "expected",
+            format!(
+                "no case input has the cost's D = {d} entries: the moment, Monte Carlo and Jacobian checks did not run (give `[[cost.inputs]]`, or `--plant` for inputs in a plant's range)"
+            ),
+        );
+    }
+    if states.is_empty() {
+        s.not_run(
+            "eval.outputs",
+            format!(
+                "no case state has the cost's D = {d} entries (give `[cost] states`, or `--plant`)"
+            ),
+        );
+    } else {
+        s.check("eval.outputs", || {
+            let mut vals = Vec::new();
+            for x in &states {
+                let v = c.eval(x).map_err(|e| e.to_string())?;
+                if v < lo - 1e-12 || v > hi + 1e-12 {
+                    return Err(format!(
+                        "eval({x:?}) = {v} is outside the declared range [{lo}, {hi}]"
+                    ));
+                }
+                vals.push(format!("{v:.4}"));
             }
-            vals.push(format!("{v:.4}"));
-        }
-        Ok(format!("{} states: {}", vals.len(), vals.join(" ")))
-    });
+            Ok(format!("{} states: {}", vals.len(), vals.join(" ")))
+        });
+    }
     s.check("eval.grid", || {
         let far: Vec<f64> = ctx
             .target
@@ -95,12 +114,7 @@ pub fn suite(
         expect_guest_error(c.eval(&vec![f64::NAN; d]), "a NaN state")
     });
     let mut rng = Rng::new(cases.seed ^ 0xc057);
-    for (k, g) in cc
-        .inputs
-        .iter()
-        .filter(|g| g.mean.len() == d && g.cov.len() == d * d)
-        .enumerate()
-    {
+    for (k, g) in inputs.iter().enumerate() {
         let mo = match c.expected(&g.mean, &g.cov, true) {
             Ok(m) => m,
             Err(e) => {
@@ -130,9 +144,10 @@ pub fn suite(
             let z_v = (v - mo.s[(0, 0)]).abs()
                 / (((m4 - v * v).max(0.0) / n as f64).sqrt() + cc.numerics.mc_abs);
             let msg = format!(
-                "{n} samples: E {m:.6} vs {:.6} ({z_m:.2} SE), Var {v:.6} vs {:.6} ({z_v:.2} SE)",
+                "{n} samples: E {m:.6} vs {:.6} ({z_m:.2} SE), Var {v:.6} vs {:.6} ({z_v:.2} SE); limit {} SE",
                 mo.m[0],
-                mo.s[(0, 0)]
+                mo.s[(0, 0)],
+                cc.numerics.mc_sigmas
             );
             if z_m.max(z_v) <= cc.numerics.mc_sigmas {
                 Ok(msg)

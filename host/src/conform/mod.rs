@@ -6,8 +6,10 @@ mod cost;
 mod mc;
 mod names;
 mod plant;
+mod plant_cases;
 mod policy;
 mod profile;
+pub mod record;
 mod same_bits;
 
 use crate::bindings::types::{PluginError as WitError, Setting, SettingSpec, SettingValue};
@@ -22,8 +24,12 @@ use std::sync::Arc;
 pub struct Check {
     pub name: String,
     pub passed: bool,
-    /// What was measured (numbers), or why it failed.
+    /// What was measured (numbers), or why it failed — or why it could not run.
     pub detail: String,
+    /// The check could not run (no case data fits the plugin): the role is not shown to
+    /// conform, `passed` is false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub not_run: bool,
 }
 
 /// The result of one suite on one component.
@@ -40,8 +46,13 @@ impl Report {
     pub fn passed(&self) -> bool {
         !self.checks.is_empty() && self.checks.iter().all(|c| c.passed)
     }
+    /// Checks that ran and failed.
     pub fn failures(&self) -> impl Iterator<Item = &Check> {
-        self.checks.iter().filter(|c| !c.passed)
+        self.checks.iter().filter(|c| !c.passed && !c.not_run)
+    }
+    /// Checks that could not run.
+    pub fn not_run(&self) -> impl Iterator<Item = &Check> {
+        self.checks.iter().filter(|c| c.not_run)
     }
     /// Human-readable table.
     pub fn render(&self) -> String {
@@ -50,20 +61,34 @@ impl Report {
         for c in &self.checks {
             s += &format!(
                 "  {}  {:w$}  {}\n",
-                if c.passed { "PASS" } else { "FAIL" },
+                if c.not_run {
+                    "SKIP"
+                } else if c.passed {
+                    "PASS"
+                } else {
+                    "FAIL"
+                },
                 c.name,
                 c.detail
             );
         }
         let failed = self.failures().count();
+        let skipped = self.not_run().count();
         s += &format!(
-            "  {} checks, {} failed: {}\n",
+            "  {} checks, {} failed{}: {}\n",
             self.checks.len(),
             failed,
-            if failed == 0 {
-                "conforms"
+            if skipped > 0 {
+                format!(", {skipped} not run")
             } else {
+                String::new()
+            },
+            if failed > 0 {
                 "DOES NOT CONFORM"
+            } else if skipped > 0 {
+                "NOT SHOWN TO CONFORM (give case data that fits, see SKIP above)"
+            } else {
+                "conforms"
             }
         );
         s
@@ -88,8 +113,19 @@ impl Suite {
             name: name.to_string(),
             passed,
             detail: crate::settings::redact(&detail),
+            not_run: false,
         });
         passed
+    }
+
+    /// Record a check that could not run, and why.
+    pub fn not_run(&mut self, name: &str, why: String) {
+        self.checks.push(Check {
+            name: name.to_string(),
+            passed: false,
+            detail: crate::settings::redact(&why),
+            not_run: true,
+        });
     }
 }
 
@@ -118,10 +154,21 @@ pub fn run(
     let mut reports = Vec::new();
     for r in roles {
         let checks = match r {
-            Role::Plant => plant::suite(rt, &file, cases, sandbox)?,
-            Role::Policy => policy::suite(rt, &file, cases, sandbox, context.as_ref())?,
-            Role::Cost => cost::suite(rt, &file, cases, sandbox, context.as_ref())?,
-            Role::Profile => profile::suite(rt, &file, cases, sandbox)?,
+            Role::Plant => plant::suite(rt, &file, cases, sandbox),
+            Role::Policy => policy::suite(rt, &file, cases, sandbox, context.as_ref()),
+            Role::Cost => cost::suite(rt, &file, cases, sandbox, context.as_ref()),
+            Role::Profile => profile::suite(rt, &file, cases, sandbox),
+        };
+        let checks = match checks {
+            Ok(c) => c,
+            // a description the host refuses (or a `describe` that fails) is the role's first
+            // failed check, not an error of the command
+            Err(e @ (LoadError::Describe { .. } | LoadError::BadDescription { .. })) => {
+                let mut s = Suite::new();
+                s.check("describe.valid", || Err(e.to_string()));
+                s.checks
+            }
+            Err(e) => return Err(e),
         };
         reports.push(report(&file, r, checks));
     }

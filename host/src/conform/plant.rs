@@ -27,6 +27,7 @@ pub fn context_from_plant(
         initial_cov: pc.initial_state.cov.clone(),
         target: Some(pc.target.clone()),
         from_plant: Some((pc, task.cost_context(1.0))),
+        generated: Some(super::plant_cases::generated(&task, &i.initial_state.mean)),
     })
 }
 
@@ -115,26 +116,34 @@ pub fn suite(
     let mut rng = Rng::new(cases.seed);
     let us = controls(&mut rng, &info_c.control_min, &info_c.control_max, steps);
     // A rollout under `us`; an error names the step, the control and the state it started from.
-    let rollout =
-        |p: &mut PlantPlugin, seed: u64, us: &[Vec<f64>]| -> Result<Vec<Vec<f64>>, String> {
-            let mut xs = vec![p.reset(seed, 0).map_err(|e| format!("reset: {e}"))?.state];
-            let mut last_t = 0.0;
-            for (k, uk) in us.iter().enumerate() {
-                let from = xs.last().expect("a state").clone();
-                let o = p
-                    .step(uk)
-                    .map_err(|e| format!("step {k}, control {uk:?} from state {from:?}: {e}"))?;
-                if o.time <= last_t && k > 0 {
-                    return Err(format!(
-                        "observation.time did not increase at step {k} ({} after {last_t})",
-                        o.time
-                    ));
-                }
-                last_t = o.time;
-                xs.push(o.state);
+    let rollout_ep = |p: &mut PlantPlugin,
+                      seed: u64,
+                      episode: u32,
+                      us: &[Vec<f64>]|
+     -> Result<Vec<Vec<f64>>, String> {
+        let mut xs = vec![
+            p.reset(seed, episode)
+                .map_err(|e| format!("reset: {e}"))?
+                .state,
+        ];
+        let mut last_t = 0.0;
+        for (k, uk) in us.iter().enumerate() {
+            let from = xs.last().expect("a state").clone();
+            let o = p
+                .step(uk)
+                .map_err(|e| format!("step {k}, control {uk:?} from state {from:?}: {e}"))?;
+            if o.time <= last_t && k > 0 {
+                return Err(format!(
+                    "observation.time did not increase at step {k} ({} after {last_t})",
+                    o.time
+                ));
             }
-            Ok(xs)
-        };
+            last_t = o.time;
+            xs.push(o.state);
+        }
+        Ok(xs)
+    };
+    let rollout = |p: &mut PlantPlugin, seed: u64, us: &[Vec<f64>]| rollout_ep(p, seed, 0, us);
     s.check("step.outputs", || {
         // a stated grid of control sequences, then random ones
         let (lo, hi) = (&info_c.control_min, &info_c.control_max);
@@ -199,14 +208,62 @@ pub fn suite(
         let b = rollout(&mut p, cases.seed, &us)?;
         let mut other = make_c()?;
         let c = rollout(&mut other, cases.seed, &us)?;
-        if a == b && a == c {
-            Ok(format!(
-                "same seed, same {} states (twice in one instance and in a fresh one)",
-                a.len()
-            ))
-        } else {
-            Err("the same seed and controls gave different trajectories".into())
+        for (what, y) in [
+            ("again in the same instance", &b),
+            ("in a fresh instance", &c),
+        ] {
+            if let Some(diff) = first_difference(&a, y) {
+                return Err(format!(
+                    "the same seed and controls gave a different trajectory {what}: {diff}"
+                ));
+            }
         }
+        Ok(format!(
+            "same seed, same {} states (twice in one instance and in a fresh one)",
+            a.len()
+        ))
+    });
+    // every episode is reset, not only the first, and the seed drives the draws
+    let short = &us[..us.len().min(10)];
+    s.check("reset.episodes", || {
+        let mut n = 0;
+        for ep in 0..4u32 {
+            rollout_ep(&mut p, cases.seed, ep, short)
+                .map_err(|e| format!("seed {}, episode {ep}: {e}", cases.seed))?;
+            n += 1;
+        }
+        Ok(format!(
+            "episodes 0 to {} of seed {} reset and stepped",
+            n - 1,
+            cases.seed
+        ))
+    });
+    s.check("reset.seed", || {
+        let spread: f64 = (0..d).map(|k| info_c.initial_state.cov[k + k * d]).sum();
+        let runs = (0..3u64)
+            .map(|k| {
+                rollout_ep(&mut p, cases.seed + k, 0, short)
+                    .map_err(|e| format!("seed {}: {e}", cases.seed + k))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let all_same = runs.windows(2).all(|w| w[0] == w[1]);
+        if !all_same {
+            return Ok(format!(
+                "seeds {}, {}, {} give different trajectories",
+                cases.seed,
+                cases.seed + 1,
+                cases.seed + 2
+            ));
+        }
+        if spread > 0.0 {
+            return Err(format!(
+                "seeds {}, {} and {} give the same trajectory although the plant declares an initial spread (trace of initial-state.cov = {spread:.3e}): it ignores the seed — draw every random number from Rng::with_stream(seed, episode)",
+                cases.seed,
+                cases.seed + 1,
+                cases.seed + 2
+            ));
+        }
+        Ok("a deterministic plant (no initial spread declared): every seed gives the same trajectory".into())
     });
     s.check("step.wrong-length", || {
         p.reset(cases.seed, 0).map_err(|e| e.to_string())?;
@@ -239,4 +296,22 @@ pub fn suite(
         }
     });
     Ok(s.checks)
+}
+
+/// Where two trajectories first differ: the step, the entry and both values.
+fn first_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> Option<String> {
+    if a.len() != b.len() {
+        return Some(format!("{} states against {}", a.len(), b.len()));
+    }
+    for (t, (x, y)) in a.iter().zip(b).enumerate() {
+        if let Some(k) =
+            (0..x.len().min(y.len())).find(|&k| x[k] != y[k] && !(x[k].is_nan() && y[k].is_nan()))
+        {
+            return Some(format!(
+                "first at step {t}, entry {k}: {:e} against {:e}",
+                x[k], y[k]
+            ));
+        }
+    }
+    None
 }

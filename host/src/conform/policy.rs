@@ -74,8 +74,8 @@ pub(crate) fn monte_carlo(
         }
     }
     let msg = format!(
-        "{} samples, worst deviation {:.2} standard errors ({})",
-        num.mc_samples, worst.0, worst.1
+        "{} samples, worst deviation {:.2} standard errors ({}); limit {} SE",
+        num.mc_samples, worst.0, worst.1, num.mc_sigmas
     );
     if worst.0 <= num.mc_sigmas {
         Ok(msg)
@@ -196,25 +196,30 @@ pub fn suite(
             Err("init-params(seed) differs between calls".into())
         }
     });
-    s.check("act.outputs", || {
-        let mut out = Vec::new();
-        for x in &pc.states {
-            if x.len() != d {
-                continue;
+    let states = cx.states(&pc.states, d, false);
+    if states.is_empty() {
+        s.not_run(
+            "act.outputs",
+            format!("no case state has the policy's D = {d} inputs (give `[policy] states`, or `--plant`)"),
+        );
+    } else {
+        s.check("act.outputs", || {
+            let mut out = Vec::new();
+            for x in &states {
+                let a = p.act(&params, x).map_err(|e| e.to_string())?;
+                let b = p.act(&params, x).map_err(|e| e.to_string())?;
+                if a != b {
+                    return Err(format!("act({x:?}) is not deterministic: {a:?} then {b:?}"));
+                }
+                out.push(format!("{a:.3?}"));
             }
-            let a = p.act(&params, x).map_err(|e| e.to_string())?;
-            let b = p.act(&params, x).map_err(|e| e.to_string())?;
-            if a != b {
-                return Err(format!("act({x:?}) is not deterministic: {a:?} then {b:?}"));
-            }
-            out.push(format!("{a:.3?}"));
-        }
-        Ok(format!(
-            "{} states, controls within bounds: {}",
-            out.len(),
-            out.join(" ")
-        ))
-    });
+            Ok(format!(
+                "{} states, controls within bounds: {}",
+                out.len(),
+                out.join(" ")
+            ))
+        });
+    }
     let x0 = cx.initial_mean.clone();
     s.check("act.grid", || {
         let target = ctx.target.clone();
@@ -246,12 +251,15 @@ pub fn suite(
             "a Gaussian of dimension D+1",
         )
     });
-    let inputs: Vec<GaussianCase> = pc
-        .inputs
-        .iter()
-        .filter(|g| g.mean.len() == d && g.cov.len() == d * d)
-        .cloned()
-        .collect();
+    let inputs: Vec<GaussianCase> = cx.inputs(&pc.inputs, d, false);
+    if inputs.is_empty() {
+        s.not_run(
+            "moments",
+            format!(
+                "no case input has the policy's D = {d} inputs: the moment, Monte Carlo and Jacobian checks did not run (give `[[policy.inputs]]`, or `--plant` for inputs in a plant's range)"
+            ),
+        );
+    }
     let mut rng = Rng::new(cases.seed ^ 0x5eed);
     for (k, g) in inputs.iter().enumerate() {
         let mo = match p.moments(&params, &g.mean, &g.cov, true) {

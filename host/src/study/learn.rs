@@ -50,6 +50,9 @@ pub struct Study {
     /// Plugins replaced on resume (from `run.json`).
     pub plugin_changes: Vec<super::runfolder::PluginChange>,
     pub quiet: bool,
+    /// Learning episodes in a row whose search did not lower J, and whether that was noted.
+    pub(super) stalled: u32,
+    pub(super) stall_noted: bool,
 }
 
 impl Study {

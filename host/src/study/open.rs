@@ -245,6 +245,8 @@ impl Study {
             optimum,
             plugin_changes: Vec::new(),
             quiet: false,
+            stalled: 0,
+            stall_noted: false,
         })
     }
 
@@ -375,6 +377,8 @@ impl Study {
             optimum,
             plugin_changes: manifest.changes.clone(),
             quiet: false,
+            stalled: 0,
+            stall_noted: false,
         })
     }
 }

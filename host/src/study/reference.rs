@@ -21,6 +21,8 @@ pub struct PluginSection<'a> {
     /// Values the plant suggests for some of these settings (`task.suggested`), used in place
     /// of the plugin's defaults.
     pub suggested: Vec<crate::bindings::types::Setting>,
+    /// Comment lines under the table's header (the plant's task: its target region).
+    pub notes: Vec<String>,
 }
 
 /// A TOML key: bare when it can be, quoted otherwise.
@@ -47,6 +49,12 @@ fn commented(line: String, comment: &str) -> String {
 /// The `[role]` table listing every declared setting with its default.
 pub fn plugin_table(s: &PluginSection) -> String {
     let mut out = vec![commented(format!("[{}]", s.role), &s.title)];
+    for n in &s.notes {
+        out.push(format!(
+            "# {}",
+            crate::plugin::pipe::sanitize(n, 600).replace('\n', " ")
+        ));
+    }
     for spec in s.specs {
         let suggested = s.suggested.iter().find(|x| x.key == spec.key);
         let value = value_to_toml(suggested.map(|x| &x.value).unwrap_or(&spec.default)).to_string();
@@ -167,8 +175,13 @@ mod tests {
             title: "test 1.0".into(),
             specs: &specs,
             suggested: Vec::new(),
+            notes: vec!["the plant's target region: x 1 ± 0.1\n\u{1b}[2J".into()],
         }]);
         assert!(!text.contains('\u{1b}'));
+        assert!(
+            text.contains("# the plant's target region: x 1 ± 0.1"),
+            "{text}"
+        );
         let cfg = parse(&text).unwrap();
         let mut filled = toml::Table::new();
         fill_defaults(&mut filled, &specs);

@@ -170,7 +170,45 @@ impl Study {
         learned
             .check_finite()
             .map_err(|e| anyhow!("the policy search of episode {index} produced {e}"))?;
+        if kept.is_none() {
+            self.note_if_search_stalls(index, learned.j_start, learned.j_final);
+        }
         Ok(learned)
+    }
+
+    /// A search that did not lower J twice in a row, with a policy or cost that never passed
+    /// `conform` here: say so once, and name the command (a wrong Jacobian looks like this).
+    fn note_if_search_stalls(&mut self, index: u32, j_start: f64, j_final: f64) {
+        use crate::plugin::Role;
+        self.stalled = if j_final < j_start {
+            0
+        } else {
+            self.stalled + 1
+        };
+        if self.stalled < 2 || self.stall_noted {
+            return;
+        }
+        self.stall_noted = true;
+        let unchecked: Vec<String> = [
+            (Role::Policy, self.policy.file()),
+            (Role::Cost, self.cost.file()),
+        ]
+        .iter()
+        .filter(|(role, f)| !crate::conform::record::conformed(&f.hash, *role))
+        .map(|(role, f)| {
+            format!(
+                "`pilco-host conform {} --plant {}` ({role})",
+                f.path.display(),
+                self.plant.file().path.display()
+            )
+        })
+        .collect();
+        if !unchecked.is_empty() {
+            eprintln!(
+                "note: episode {index}: the policy search did not lower J in two episodes running ({j_start:.4} -> {j_final:.4}); a wrong Jacobian in a plugin looks like this, and these have not passed conformance on this machine: {}",
+                unchecked.join(", ")
+            );
+        }
     }
 
     /// (Re)configure the cost plugin: for the warm-up, with the task's scales widened by
