@@ -16,4 +16,4 @@ pub use pilco::plugin::{kernels, types};
 /// WIT package version this host speaks.
 pub const PACKAGE: &str = "pilco:plugin";
 /// WIT package version this host speaks.
-pub const VERSION: &str = "0.3.0";
+pub const VERSION: &str = "0.4.0";

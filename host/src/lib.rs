@@ -7,6 +7,8 @@
 pub mod bindings;
 pub mod cli;
 pub mod conform;
+pub mod declared;
+pub mod linear;
 pub mod plugin;
 pub mod scenario;
 pub mod settings;

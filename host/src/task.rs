@@ -24,6 +24,10 @@ pub struct Task {
     pub tolerance: Vec<f64>,
     /// The augmented state's entries (D + 2A).
     pub entries: Vec<AugmentedEntry>,
+    /// The limits the plant declares (before the run configuration's `[[limit]]`).
+    pub limits: Vec<crate::declared::DeclaredLimit>,
+    /// The plant's linear model, if it declares one.
+    pub linear: Option<crate::declared::Linear>,
 }
 
 fn indices(what: &str, v: &Option<Vec<u32>>, default: &[usize]) -> Vec<usize> {
@@ -113,7 +117,10 @@ impl Task {
                 });
             }
         }
+        let (limits, linear) = crate::declared::from_info(info)?;
         Ok(Task {
+            limits,
+            linear,
             layout,
             names: info.state.iter().map(|e| e.name.clone()).collect(),
             units: info.state.iter().map(|e| e.unit.clone()).collect(),
@@ -130,6 +137,8 @@ impl Task {
     pub fn plain(target: Vec<f64>, tolerance: Vec<f64>, u: usize) -> Task {
         let d = target.len();
         Task {
+            limits: Vec::new(),
+            linear: None,
             layout: Layout::plain(d, u),
             names: (0..d).map(|i| format!("x{i}")).collect(),
             units: vec![String::new(); d],
@@ -276,6 +285,8 @@ mod tests {
             target: vec![0.0, std::f64::consts::PI],
             tolerance: vec![0.5, 0.1],
             entries: vec![],
+            limits: vec![],
+            linear: None,
         };
         let pi = std::f64::consts::PI;
         assert!(task.in_region(&[0.1, pi + 0.05], &task.tolerance));

@@ -28,7 +28,7 @@ pub mod policy_world {
         default_bindings_module: "pilco_sdk::bindings::policy_world",
         runtime_path: "pilco_sdk::__private::wit_bindgen::rt",
         additional_derives: [PartialEq],
-        with: { "pilco:plugin/types@0.3.0": crate::bindings::plant_world::pilco::plugin::types },
+        with: { "pilco:plugin/types@0.4.0": crate::bindings::plant_world::pilco::plugin::types },
     });
 }
 
@@ -42,7 +42,7 @@ pub mod cost_world {
         default_bindings_module: "pilco_sdk::bindings::cost_world",
         runtime_path: "pilco_sdk::__private::wit_bindgen::rt",
         additional_derives: [PartialEq],
-        with: { "pilco:plugin/types@0.3.0": crate::bindings::plant_world::pilco::plugin::types },
+        with: { "pilco:plugin/types@0.4.0": crate::bindings::plant_world::pilco::plugin::types },
     });
 }
 
@@ -56,6 +56,6 @@ pub mod profile_world {
         default_bindings_module: "pilco_sdk::bindings::profile_world",
         runtime_path: "pilco_sdk::__private::wit_bindgen::rt",
         additional_derives: [PartialEq],
-        with: { "pilco:plugin/types@0.3.0": crate::bindings::plant_world::pilco::plugin::types },
+        with: { "pilco:plugin/types@0.4.0": crate::bindings::plant_world::pilco::plugin::types },
     });
 }

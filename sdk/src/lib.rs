@@ -60,7 +60,7 @@ pub mod types {
 pub mod prelude {
     pub use crate::checks::{diag_gaussian, gauss_error};
     pub use crate::cost::{Cost, CostContext, CostInfo};
-    pub use crate::plant::{Plant, PlantInfo, StateEntry, Task, Variable};
+    pub use crate::plant::{LinearModel, Plant, PlantInfo, StateEntry, StateLimit, Task, Variable};
     pub use crate::policy::{Policy, PolicyContext, PolicyInfo};
     pub use crate::profile::{
         Breakpoint, Profile, ProfileInfo, ProfileLimits, Request, VelocityProfile,
@@ -70,7 +70,7 @@ pub mod prelude {
         AugmentedEntry, Block, EntryKind, Gaussian, Infeasibility, LengthProblem, PluginError,
         Setting, SettingSpec, SettingValue,
     };
-    pub use crate::{angle, state, suggest_cost, suggest_policy, task, var};
+    pub use crate::{angle, limit, linear, state, suggest_cost, suggest_policy, task, var};
     pub use pilco_gauss::rng::Rng;
     pub use pilco_gauss::{DMatrix, DVector, Moments};
 }
@@ -114,6 +114,31 @@ pub fn task(target: &[f64], tolerance: &[f64]) -> plant::Task {
         model_inputs: None,
         differences: None,
         suggested: Vec::new(),
+        limits: Vec::new(),
+        linear: None,
+    }
+}
+
+/// A limit on state entry `entry` (`task.limits`): soft (a speed limit the learner keeps),
+/// e.g. `limit(1, Some(-v_max), Some(v_max), false)`.
+pub fn limit(entry: u32, lower: Option<f64>, upper: Option<f64>, hard: bool) -> plant::StateLimit {
+    plant::StateLimit {
+        entry,
+        lower,
+        upper,
+        hard,
+    }
+}
+
+/// The plant's linear model (`task.linear`): dx/dt = A x + B u (`continuous`) or
+/// x_{t+1} = A x_t + B u_t, A (D x D) and B (D x U) given row by row, as written on paper.
+pub fn linear(continuous: bool, a_rows: &[&[f64]], b_rows: &[&[f64]]) -> plant::LinearModel {
+    let d = a_rows.len();
+    let u = b_rows.first().map_or(0, |r| r.len());
+    plant::LinearModel {
+        continuous,
+        a: (0..d * d).map(|i| a_rows[i % d][i / d]).collect(),
+        b: (0..d * u).map(|i| b_rows[i % d][i / d]).collect(),
     }
 }
 

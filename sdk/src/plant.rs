@@ -7,7 +7,8 @@
 //! `reset` is counted in steps of `dt` unless the plant reports its own clock.
 
 pub use crate::bindings::plant_world::exports::pilco::plugin::plant::{
-    Observation, PlantInfo, StateEntry, SuggestedFor, SuggestedSetting, Task, Variable,
+    LinearModel, Observation, PlantInfo, StateEntry, StateLimit, SuggestedFor, SuggestedSetting,
+    Task, Variable,
 };
 use crate::checks;
 use crate::settings;

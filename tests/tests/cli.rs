@@ -41,7 +41,7 @@ fn inspect_every_shipped_plugin() {
     let p = plugin("rbf_policy");
     let (_, out, _) = run_host(&["inspect", p.to_str().unwrap()]);
     assert!(
-        out.contains("pilco:plugin/kernels@0.3.0 (the host's native n² kernels)"),
+        out.contains("pilco:plugin/kernels@0.4.0 (the host's native n² kernels)"),
         "{out}"
     );
     let (_, out, _) = run_host(&["inspect", "--json", p.to_str().unwrap()]);
@@ -53,7 +53,7 @@ fn inspect_every_shipped_plugin() {
         .filter_map(|i| i.as_str())
         .collect();
     assert!(
-        imports.contains(&"pilco:plugin/kernels@0.3.0"),
+        imports.contains(&"pilco:plugin/kernels@0.4.0"),
         "{imports:?}"
     );
 }

@@ -114,11 +114,15 @@ impl Penalty {
         }
     }
 
-    /// The largest excess of a step's probability over its limit's δ (<= 0: every constraint
-    /// holds).
+    /// The largest excess of a step's probability over its limit's δ, relative to δ (<= 0:
+    /// every constraint holds; 0.1: some step leaves a limit with 1.1 δ).
     pub fn worst_excess(&self, p: &[Vec<f64>]) -> f64 {
         p.iter()
-            .flat_map(|pt| pt.iter().zip(&self.limits).map(|(x, l)| x - l.risk))
+            .flat_map(|pt| {
+                pt.iter()
+                    .zip(&self.limits)
+                    .map(|(x, l)| (x - l.risk) / l.risk)
+            })
             .fold(f64::NEG_INFINITY, f64::max)
     }
 }
@@ -196,6 +200,7 @@ mod tests {
         assert!((q.lambda[0][0] - 1.5).abs() < 1e-12 && (q.lambda[0][1] - 1.5).abs() < 1e-12);
         assert_eq!(q.lambda[1][0], 0.0);
         assert!((q.lambda[1][1] - 2.0).abs() < 1e-12);
-        assert!((q.worst_excess(&[vec![0.2, 0.0], vec![0.0, 0.3]]) - 0.2).abs() < 1e-12);
+        // relative to δ: 0.2 against 0.05 is 3 δ over, 0.3 against 0.1 is 2 δ over
+        assert!((q.worst_excess(&[vec![0.2, 0.0], vec![0.0, 0.3]]) - 3.0).abs() < 1e-12);
     }
 }

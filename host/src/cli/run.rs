@@ -172,8 +172,23 @@ fn finish(study: &Study) -> Result<i32> {
                     (Some(t), Some(n)) => format!("; optimum T* = {t:.4} s ({n:.2} steps)"),
                     _ => String::new(),
                 };
+                let limited = match (o.limited_min_steps_region, o.limited_t_star) {
+                    (Some(n), t) => format!(
+                        "; under the limits ({}){}: fewest steps into the region {n}",
+                        o.limits.join("; "),
+                        t.map(|t| format!(", time optimum {t:.4} s"))
+                            .unwrap_or_default()
+                    ),
+                    (None, _) if !o.limits.is_empty() => {
+                        format!(
+                            "; under the limits ({}): no minimum found",
+                            o.limits.join("; ")
+                        )
+                    }
+                    _ => String::new(),
+                };
                 format!(
-                    "{cont}; fewest steps into the region {}",
+                    "{cont}; fewest steps into the region {}{limited}",
                     o.discrete_min_steps_region
                         .map(|n| n.to_string())
                         .unwrap_or("-".into())

@@ -46,6 +46,9 @@ pub struct SweepArgs {
     /// ... by this learning episode, and in every learning episode after it.
     #[arg(long, default_value_t = 2, value_name = "EPISODE")]
     pub by_episode: u32,
+    /// ... and without leaving a limit in force in those episodes (with limits declared).
+    #[arg(long)]
+    pub no_violations: bool,
     /// Do not keep compiled components on disk between runs.
     #[arg(long)]
     pub no_cache: bool,
@@ -180,6 +183,7 @@ pub fn run(a: SweepArgs) -> Result<i32> {
         Bar {
             settle_within: a.settle_within,
             by_episode: a.by_episode,
+            no_violations: a.no_violations,
         },
     );
     results.write(&layout)?;

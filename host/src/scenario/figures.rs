@@ -394,9 +394,9 @@ pub fn write(study: &Study, optimum: &OptimumSummary, dir: &std::path::Path) -> 
             .unwrap_or_default(),
         target: study.task.target.clone(),
         tol: study.tolerance.clone(),
-        optimum: super::optimum::continuous(&optimum.params)
-            .ok()
-            .map(|c| (c, optimum.params)),
+        optimum: optimum
+            .params
+            .and_then(|p| super::optimum::continuous(&p).ok().map(|c| (c, p))),
         best: summary.best_episode.map(|b| b as usize),
         u_bounds: (study.info.control_min[0], study.info.control_max[0]),
     };

@@ -32,6 +32,11 @@ pub struct StudyConfig {
     pub target_region: TargetRegion,
     pub stabilizer: Stabilizer,
     pub sandbox: SandboxSection,
+    /// Limits on the state over the plant's own (`[[limit]]`, by entry name).
+    #[serde(rename = "limit", skip_serializing_if = "Vec::is_empty")]
+    pub limits: Vec<super::limits::LimitConfig>,
+    /// The chance-constrained policy search.
+    pub constraints: super::limits::Constraints,
 }
 
 /// Policy learning.
@@ -184,6 +189,8 @@ impl Default for StudyConfig {
             target_region: TargetRegion::default(),
             stabilizer: Stabilizer::default(),
             sandbox: SandboxSection::default(),
+            limits: Vec::new(),
+            constraints: super::limits::Constraints::default(),
         }
     }
 }
@@ -403,6 +410,8 @@ impl StudyConfig {
         ] {
             s.sandbox(role)?;
         }
+        self.constraints.validate()?;
+        super::limits::validate(&self.limits)?;
         Ok(())
     }
 

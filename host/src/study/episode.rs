@@ -78,6 +78,22 @@ pub struct Learned {
     pub policy_call_seconds: f64,
     #[serde(default)]
     pub cost_call_seconds: f64,
+    /// With limits: per predicted step t = 1..H the largest probability, over the limits, of
+    /// leaving one (the policy searched under the limits).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub predicted_violation: Vec<f64>,
+    /// With limits: the constrained search's multipliers after this episode (carried to the
+    /// next one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub multipliers: Option<Multipliers>,
+}
+
+/// The augmented Lagrangian's state after a constrained search: per limit in force, one
+/// multiplier per predicted step, and the penalty weight ρ.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Multipliers {
+    pub lambda: Vec<Vec<f64>>,
+    pub rho: f64,
 }
 
 /// Everything about one episode.
@@ -123,6 +139,10 @@ pub struct Episode {
     /// controls, e.g. an emergency stop); learning uses only the transitions before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub halted_from: Option<usize>,
+    /// The observations (0-based) at which the state left a limit in force (the noise-free
+    /// state where the plant reports it). Absent without limits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit_exits: Option<Vec<usize>>,
 }
 
 /// The first non-finite entry of `x`, named `what[i]`.
@@ -163,6 +183,11 @@ impl Learned {
         ])?;
         finite_rows("predicted_mean", &self.predicted_mean)?;
         finite_rows("predicted_var", &self.predicted_var)?;
+        finite_list("predicted_violation", &self.predicted_violation)?;
+        if let Some(m) = &self.multipliers {
+            finite_rows("multipliers.lambda", &m.lambda)?;
+            finite_named(&[("multipliers.rho", m.rho)])?;
+        }
         finite_list("predicted_cost", &self.predicted_cost)
     }
 }
@@ -277,6 +302,7 @@ mod tests {
             wall_seconds: 0.0,
             aborted: None,
             halted_from,
+            limit_exits: None,
         };
         assert_eq!(ep(41, 40, None).learnable(), 40);
         // halted at observation 12: transitions 0..=11 started before it

@@ -158,6 +158,7 @@ mod tests {
             wall_seconds: 0.0,
             aborted: None,
             halted_from: None,
+            limit_exits: None,
         }
     }
 

@@ -53,6 +53,11 @@ pub struct Study {
     /// Learning episodes in a row whose search did not lower J, and whether that was noted.
     pub(super) stalled: u32,
     pub(super) stall_noted: bool,
+    /// The limits in force (the plant's with `[[limit]]` over them).
+    pub limits: Vec<super::limits::LimitInForce>,
+    /// The constrained search's multipliers, carried from episode to episode (None before the
+    /// first learning episode, or without limits).
+    pub(super) search_penalty: Option<pilco_core::predict::Penalty>,
 }
 
 impl Study {
@@ -313,6 +318,8 @@ impl Study {
         }
         let measured = truth.as_ref().unwrap_or(&states);
         let (steps_to_target, settle_step) = region_steps(measured, &self.task, &self.tolerance);
+        let limit_exits =
+            (!self.limits.is_empty()).then(|| super::limits::exits(&self.limits, measured));
         Ok(Episode {
             index,
             controller,
@@ -333,6 +340,7 @@ impl Study {
             wall_seconds: 0.0,
             aborted,
             halted_from,
+            limit_exits,
         })
     }
 
@@ -406,8 +414,12 @@ pub fn episode_line(study: &Study, e: &Episode) -> String {
     let opt = study
         .optimum
         .as_ref()
-        .and_then(|o| o.discrete_min_steps_region)
-        .map(|n| format!(", optimum {n}"))
+        .and_then(|o| match o.limited_min_steps_region {
+            Some(n) => Some(format!(", optimum {n} under the limits")),
+            None => o
+                .discrete_min_steps_region
+                .map(|n| format!(", optimum {n}")),
+        })
         .unwrap_or_default();
     format!(
         "episode {:>3} {:<8} cost {:>8.3}{pred:<20} target at step {:>5}{opt}, settled from {:>5}  [{:.1} s]",

@@ -2,10 +2,12 @@
 //! summary and the generic figures (what only fits the double integrator is in `scenario`).
 
 pub mod config;
+mod constrained;
 pub mod episode;
 pub mod episode_check;
 pub mod figures;
 pub mod learn;
+pub mod limits;
 mod model_check;
 mod open;
 mod optimise;

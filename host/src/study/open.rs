@@ -33,10 +33,26 @@ fn record(file: &crate::plugin::PluginFile, name: &str, version: &str) -> Plugin
 }
 
 /// The optimum, when the scenario module recognises the plant.
-fn optimum_for(info: &PlantInfo, cfg: &StudyConfig, tolerance: &[f64]) -> Option<OptimumSummary> {
-    let params = crate::scenario::detect(info, &cfg.plant)?;
-    let tol = [*tolerance.first()?, *tolerance.get(1)?];
-    crate::scenario::summary(params, tol)
+/// The references of the plant from what it declares (its linear model, the limits in force),
+/// for the target region in force.
+fn optimum_for(
+    info: &PlantInfo,
+    task: &Task,
+    tolerance: &[f64],
+    limits: &[super::limits::LimitInForce],
+    horizon: usize,
+) -> Option<OptimumSummary> {
+    let lim: Vec<_> = limits.iter().map(|l| (l.limit.clone(), l.text())).collect();
+    crate::linear::summary(
+        task,
+        &info.initial_state.mean,
+        &info.control_min,
+        &info.control_max,
+        info.dt,
+        tolerance,
+        &lim,
+        crate::linear::MAX_STEPS.min(4 * horizon.max(10)),
+    )
 }
 
 /// What `setup` makes of a configuration: the configured plugins and the plant's task.
@@ -53,6 +69,8 @@ pub(super) struct Setup {
     /// (`task.suggested`) for keys it does not give.
     pub policy_table: toml::Table,
     pub cost_table: toml::Table,
+    /// The limits in force: the plant's, with the configuration's `[[limit]]` over them.
+    pub limits: Vec<super::limits::LimitInForce>,
 }
 
 /// `table` plus the plant's suggestions for `role` that it does not give, when the plugin in
@@ -107,6 +125,8 @@ impl Study {
             info.horizon
         } as usize;
         cfg.validate_for(d, &task.names)
+            .map_err(anyhow::Error::msg)?;
+        let limits = super::limits::in_force(&task, &cfg.limits, &cfg.constraints)
             .map_err(anyhow::Error::msg)?;
         let tolerance = if cfg.target_region.tolerance.is_empty() {
             task.tolerance.clone()
@@ -166,6 +186,7 @@ impl Study {
             tolerance,
             policy_table,
             cost_table,
+            limits,
         })
     }
 
@@ -192,6 +213,7 @@ impl Study {
             tolerance,
             policy_table,
             cost_table,
+            limits,
         } = Self::setup(rt, &cfg, paths)?;
         // the run's configuration records the region it measures and every plugin setting
         // with the value used (the configuration's, else the plant's suggestion, else the
@@ -228,7 +250,7 @@ impl Study {
         if let Some(p) = &init_policy {
             folder.write_json(transfer::FILE, p)?;
         }
-        let optimum = optimum_for(&info, &cfg, &tolerance);
+        let optimum = optimum_for(&info, &task, &tolerance, &limits, horizon);
         Ok(Study {
             cfg,
             folder,
@@ -247,6 +269,8 @@ impl Study {
             quiet: false,
             stalled: 0,
             stall_noted: false,
+            search_penalty: None,
+            limits,
         })
     }
 
@@ -321,6 +345,7 @@ impl Study {
             tolerance,
             policy_table,
             cost_table,
+            limits,
         } = Self::setup(rt, &cfg, &paths)?;
         // (a run folder written since suggestions exist holds them already)
         cfg.policy = policy_table;
@@ -360,7 +385,7 @@ impl Study {
         if let Some(p) = &init_policy {
             p.check(&policy.info().name, policy.param_count())?;
         }
-        let optimum = optimum_for(&info, &cfg, &tolerance);
+        let optimum = optimum_for(&info, &task, &tolerance, &limits, horizon);
         Ok(Study {
             cfg,
             folder,
@@ -379,6 +404,8 @@ impl Study {
             quiet: false,
             stalled: 0,
             stall_noted: false,
+            search_penalty: None,
+            limits,
         })
     }
 }

@@ -10,7 +10,7 @@ use crate::plugin::{CostPlugin, PolicyPlugin};
 use crate::task::Task;
 use anyhow::{Context, Result, anyhow};
 use pilco_core::optim::{LbfgsParams, minimize};
-use pilco_core::predict::{Dynamics, Layout, value_risk_with};
+use pilco_core::predict::{Dynamics, Layout, Options, Penalty, value_with};
 use pilco_gauss::{DMatrix, DVector};
 use std::io::{IsTerminal, Write};
 
@@ -57,6 +57,8 @@ pub(super) struct Problem<'a> {
     /// May a search take the policy's Jacobians from a sibling instance on the chain rule's
     /// thread ([`Split`]; off where searches already run side by side).
     pub twin: bool,
+    /// The limits' augmented-Lagrangian term the search adds to J (None: no limits).
+    pub penalty: Option<Penalty>,
 }
 
 impl<'a> Problem<'a> {
@@ -84,6 +86,7 @@ impl<'a> Problem<'a> {
             progress: !quiet && std::io::stderr().is_terminal(),
             quiet,
             twin: true,
+            penalty: None,
         }
     }
 }
@@ -101,7 +104,12 @@ pub(super) fn optimise(
     label: &str,
     risk: f64,
 ) -> Result<(pilco_core::optim::Outcome, f64)> {
-    let (h, gamma, index) = (pr.horizon, pr.learning.gamma, pr.index);
+    let (h, index) = (pr.horizon, pr.index);
+    let opts = Options {
+        gamma: pr.learning.gamma,
+        risk,
+        penalty: pr.penalty.clone(),
+    };
     let (m0, s0, layout, dynamics) = (pr.m0, pr.s0, pr.layout, pr.dynamics);
     let mut last_err: Option<anyhow::Error> = None;
     let prm = LbfgsParams {
@@ -128,8 +136,8 @@ pub(super) fn optimise(
     let out = rayon::scope(|_| {
         minimize(
             |p, g| match split.evaluate(p, |p, threads| {
-                value_risk_with(
-                    p, m0, s0, layout, dynamics, policy, cost, h, gamma, risk, true, threads,
+                value_with(
+                    p, m0, s0, layout, dynamics, policy, cost, h, &opts, true, threads,
                 )
             }) {
                 Ok(pred) => {
@@ -137,7 +145,7 @@ pub(super) fn optimise(
                         j_start = pred.j;
                     }
                     g.copy_from_slice(pred.djdp.as_ref().expect("gradient"));
-                    pred.j
+                    pred.objective()
                 }
                 Err(e) => {
                     last_err = Some(e);

@@ -7,7 +7,7 @@ use super::learn::Study;
 use super::model_check::unmoved;
 use super::optimise::{Problem, configure_cost, optimise};
 use anyhow::{Result, anyhow};
-use pilco_core::predict::{Dynamics, value_risk};
+use pilco_core::predict::Dynamics;
 use pilco_gauss::{DMatrix, DVector};
 use std::time::Instant;
 
@@ -75,6 +75,8 @@ impl Study {
         } else {
             (None, false)
         };
+        // the limits' multipliers for this episode's searches (carried, or read back on resume)
+        self.search_penalty = self.penalty_for_search();
         let t_opt = Instant::now();
         let (pol0, cost0) = (self.policy.call_stats().1, self.cost.call_stats().1);
         // Warm-up: while the policy has not brought the plant into the target region, a narrow
@@ -111,12 +113,22 @@ impl Study {
         if j_start.is_nan() {
             j_start = j0;
         }
+        let out = if kept.is_none() {
+            self.constrained_rounds(index, out, &dynamics, &m0, &s0, risk)?
+        } else {
+            out
+        };
         let opt_seconds = t_opt.elapsed().as_secs_f64();
         let (policy_call_seconds, cost_call_seconds) = (
             self.policy.call_stats().1 - pol0,
             self.cost.call_stats().1 - cost0,
         );
-        let pred = value_risk(
+        let opts = pilco_core::predict::Options {
+            gamma,
+            risk,
+            penalty: self.search_penalty.clone(),
+        };
+        let pred = pilco_core::predict::value_with(
             &out.x,
             &m0,
             &s0,
@@ -125,9 +137,9 @@ impl Study {
             &mut self.policy,
             &mut self.cost,
             h,
-            gamma,
-            risk,
+            &opts,
             false,
+            pilco_core::predict::Threads::One,
         )?;
         let learned = Learned {
             gp_hyp: rep.hyp.clone(),
@@ -164,6 +176,12 @@ impl Study {
             opt_seconds,
             policy_call_seconds,
             cost_call_seconds,
+            predicted_violation: pred
+                .violation
+                .iter()
+                .map(|v| v.iter().cloned().fold(0.0, f64::max))
+                .collect(),
+            multipliers: self.multipliers(),
         };
         // a non-finite prediction cannot be saved and means the search went wrong: say so
         // before running the policy on the plant
@@ -231,7 +249,7 @@ impl Study {
         label: &str,
         risk: f64,
     ) -> Result<(pilco_core::optim::Outcome, f64)> {
-        let pr = Problem::new(
+        let mut pr = Problem::new(
             index,
             dynamics,
             m0,
@@ -241,6 +259,7 @@ impl Study {
             &self.cfg,
             self.quiet,
         );
+        pr.penalty = self.search_penalty.clone();
         optimise(
             &pr,
             &mut self.policy,

@@ -1,7 +1,7 @@
 //! `summary.json`: per-episode results next to the time optimum.
 
 use super::episode::{Controller, Episode};
-pub use crate::scenario::OptimumSummary;
+pub use crate::linear::OptimumSummary;
 use crate::scenario::bang_bang::bang_bang_switches;
 use serde::{Deserialize, Serialize};
 
@@ -21,6 +21,17 @@ pub struct EpisodeSummary {
     pub switches: Option<usize>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bang_bang: Option<bool>,
+    /// With limits in force: the largest probability of leaving one the model predicted for
+    /// the policy (over the steps and limits) ...
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_predicted_violation: Option<f64>,
+    /// ... and the observations at which the state (noise-free where the plant reports it)
+    /// actually left one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit_exits: Option<Vec<usize>>,
+    /// The first observation the plant reported as halted (an emergency stop), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub halted_from: Option<usize>,
     pub wall_s: f64,
 }
 
@@ -73,11 +84,14 @@ pub fn build(
         .iter()
         .map(|e| {
             // the bang-bang shape is the double integrator's optimum; other plants skip it
-            let shape = optimum.as_ref().map(|_| {
-                let u: Vec<f64> = e.controls.iter().map(|c| c[0]).collect();
-                let until = e.steps_to_target.unwrap_or(u.len()).min(u.len());
-                bang_bang_switches(&u, u_bounds.0, u_bounds.1, until, 0.1)
-            });
+            let shape = optimum
+                .as_ref()
+                .filter(|o| o.params.is_some() && o.limits.is_empty())
+                .map(|_| {
+                    let u: Vec<f64> = e.controls.iter().map(|c| c[0]).collect();
+                    let until = e.steps_to_target.unwrap_or(u.len()).min(u.len());
+                    bang_bang_switches(&u, u_bounds.0, u_bounds.1, until, 0.1)
+                });
             let (gp, opt) = e
                 .learned
                 .as_ref()
@@ -100,6 +114,13 @@ pub fn build(
                 settle_step: e.settle_step,
                 switches: shape.map(|s| s.0),
                 bang_bang: shape.map(|s| e.controller == Controller::Policy && s.1),
+                max_predicted_violation: e
+                    .learned
+                    .as_ref()
+                    .filter(|l| !l.predicted_violation.is_empty())
+                    .map(|l| l.predicted_violation.iter().cloned().fold(0.0, f64::max)),
+                limit_exits: e.limit_exits.clone(),
+                halted_from: e.halted_from,
                 wall_s: e.wall_seconds,
             }
         })

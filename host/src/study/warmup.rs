@@ -81,6 +81,7 @@ impl Study {
                 &self.cfg,
                 true,
             );
+            pr.penalty = self.search_penalty.clone();
             pr.twin = false; // both cores are busy with the searches
             let pr = pr;
             let (cfg, task) = (&self.cfg, &self.task);
@@ -112,7 +113,7 @@ impl Study {
         } else {
             for restart in 0..=restarts {
                 let x = from(self, restart)?;
-                let pr = Problem::new(
+                let mut pr = Problem::new(
                     index,
                     dynamics,
                     m0,
@@ -122,6 +123,7 @@ impl Study {
                     &self.cfg,
                     self.quiet,
                 );
+                pr.penalty = self.search_penalty.clone();
                 let c = search_from(
                     &pr,
                     &self.cfg,

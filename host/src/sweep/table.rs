@@ -13,10 +13,13 @@ use serde_json::Value;
 /// learning episode from then on.
 #[derive(Clone, Debug, Serialize)]
 pub struct Bar {
-    /// Steps; `None`: each run's into-region discrete-time minimum + 1 when its scenario knows
-    /// it (the double integrator, the mass-spring-damper), else no bar for that run.
+    /// Steps; `None`: each run's into-region discrete-time minimum + 1 when its plant declares
+    /// a linear model (under its limits, when it has any), else no bar for that run.
     pub settle_within: Option<usize>,
     pub by_episode: u32,
+    /// ... and, for that, an episode must not leave a limit in force (`--no-violations`).
+    #[serde(default)]
+    pub no_violations: bool,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -29,6 +32,8 @@ pub struct EpisodeRow {
     pub predicted_cost: Option<f64>,
     pub steps_to_target: Option<u64>,
     pub settle_step: Option<u64>,
+    /// With limits in force: how many observations left one (noise-free where known).
+    pub violations: Option<u64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -88,17 +93,24 @@ fn row(layout: &Layout, run: &Run, status: &Status, bar: &Bar) -> RunRow {
                 predicted_cost: e["predicted_cost"].as_f64(),
                 steps_to_target: e["steps_to_target"].as_u64(),
                 settle_step: e["settle_step"].as_u64(),
+                violations: e["limit_exits"].as_array().map(|a| a.len() as u64),
             }
         })
         .collect();
     let bar_steps = bar.settle_within.or_else(|| {
         summary.as_ref().and_then(|s| {
-            s["optimum"]["discrete_min_steps_region"]
+            // under limits, the minimum that keeps them
+            let o = &s["optimum"];
+            o["limited_min_steps_region"]
                 .as_u64()
+                .or_else(|| o["discrete_min_steps_region"].as_u64())
                 .map(|m| m as usize + 1)
         })
     });
-    let within = |e: &EpisodeRow, n: usize| e.settle_step.is_some_and(|s| s as usize <= n);
+    let within = |e: &EpisodeRow, n: usize| {
+        e.settle_step.is_some_and(|s| s as usize <= n)
+            && !(bar.no_violations && e.violations.is_some_and(|v| v > 0))
+    };
     let learned: Vec<&EpisodeRow> = episodes
         .iter()
         .filter(|e| e.learning_episode.is_some())
@@ -184,7 +196,7 @@ impl Results {
             out.push(',');
             out.push_str(&csv_field(k));
         }
-        out.push_str(",status,episode,controller,learning_episode,cost,predicted_cost,steps_to_target,settle_step\n");
+        out.push_str(",status,episode,controller,learning_episode,cost,predicted_cost,steps_to_target,settle_step,violations\n");
         let opt = |v: Option<String>| v.unwrap_or_default();
         for r in &self.runs {
             let mut head = format!("{},{}", csv_field(&r.label), r.seed);
@@ -200,11 +212,11 @@ impl Results {
             head.push(',');
             head.push_str(&csv_field(&r.status));
             if r.episodes.is_empty() {
-                out.push_str(&format!("{head},,,,,,,\n"));
+                out.push_str(&format!("{head},,,,,,,,\n"));
             }
             for e in &r.episodes {
                 out.push_str(&format!(
-                    "{head},{},{},{},{},{},{},{}\n",
+                    "{head},{},{},{},{},{},{},{},{}\n",
                     e.index,
                     e.controller,
                     opt(e.learning_episode.map(|v| v.to_string())),
@@ -212,6 +224,7 @@ impl Results {
                     opt(e.predicted_cost.map(|v| format!("{v:.6}"))),
                     opt(e.steps_to_target.map(|v| v.to_string())),
                     opt(e.settle_step.map(|v| v.to_string())),
+                    opt(e.violations.map(|v| v.to_string())),
                 ));
             }
         }
@@ -230,10 +243,13 @@ impl Results {
             s.push_str(&format!(", {failed} failed (see logs/)"));
         }
         if self.judged > 0 {
-            let bar = match self.bar.settle_within {
+            let mut bar = match self.bar.settle_within {
                 Some(n) => format!("within {n} steps"),
                 None => "within the discrete-time minimum + 1".into(),
             };
+            if self.bar.no_violations {
+                bar.push_str(" without leaving a limit");
+            }
             s.push_str(&format!(
                 "; settled {bar} by learning episode {}: {} of {}; and in every later episode: {} of {}",
                 self.bar.by_episode, self.meet_by, self.judged, self.stay, self.judged

@@ -26,6 +26,8 @@ struct DoubleIntegrator {
     friction_spread: f64,
     process_std: [f64; 2],
     obs_std: [f64; 2],
+    /// The speed limit |v| <= v_max the learner keeps (0: none).
+    v_max: f64,
     // episode state
     x: [f64; 2],
     m_ep: f64,
@@ -39,6 +41,7 @@ impl Default for DoubleIntegrator {
             mass: 0.5,
             friction: 0.1,
             u_max: 4.0,
+            v_max: 0.0,
             length: 5.0,
             dt: 0.1,
             horizon: 40,
@@ -132,7 +135,21 @@ impl Plant for DoubleIntegrator {
             control_min: vec![-s.u_max],
             control_max: vec![s.u_max],
             initial_state: diag_gaussian(&s.initial, &[s.initial_std[0].powi(2), s.initial_std[1].powi(2)]),
-            task: task(&[s.length, 0.0], &tolerance),
+            task: Task {
+                // |v| <= v-max, kept by the learner (a soft limit: nothing stops the mass)
+                limits: if s.v_max > 0.0 {
+                    vec![limit(1, Some(-s.v_max), Some(s.v_max), false)]
+                } else {
+                    Vec::new()
+                },
+                // the nominal model: dx/dt = v, m dv/dt = -c v + u
+                linear: Some(linear(
+                    true,
+                    &[&[0.0, 1.0], &[0.0, -s.friction / s.mass]],
+                    &[&[0.0], &[1.0 / s.mass]],
+                )),
+                ..task(&[s.length, 0.0], &tolerance)
+            },
             horizon: s.horizon,
             reset_limit_ms: 0,
             settings: vec![
@@ -150,6 +167,7 @@ impl Plant for DoubleIntegrator {
                 settings::number("friction-spread", 0.04, "", "per-episode relative perturbation of c, uniform in ±spread, in [0, 0.5]"),
                 settings::numbers("process-std", &[0.0, 0.0], "m, m/s", "std of the noise added to the true state each step"),
                 settings::numbers("obs-std", &[0.002, 0.002], "m, m/s", "std of the observation noise"),
+                settings::number("v-max", 0.0, "m/s", "speed limit |v| <= v-max the learner keeps, >= 0 (0: none)"),
             ],
         }
     }
@@ -183,6 +201,7 @@ impl Plant for DoubleIntegrator {
             "friction-spread" => self.friction_spread = spread(v)?,
             "process-std" => self.process_std = pair(v, true)?,
             "obs-std" => self.obs_std = pair(v, true)?,
+            "v-max" => self.v_max = v.non_negative()?,
             _ => return Err("not a setting of this plant".into()),
         }
         Ok(())

@@ -18,6 +18,8 @@ struct Msd {
     horizon: u32,
     initial_std: [f64; 2],
     obs_std: [f64; 2],
+    /// The speed limit |v| <= v_max the learner keeps (0: none).
+    v_max: f64,
     x: [f64; 2],
     rng: Rng,
 }
@@ -25,6 +27,7 @@ struct Msd {
 impl Default for Msd {
     fn default() -> Self {
         Msd {
+            v_max: 0.0,
             mass: 1.0,
             stiffness: 1.0,
             damping: 0.5,
@@ -113,7 +116,20 @@ impl Plant for Msd {
             control_min: vec![-self.u_max],
             control_max: vec![self.u_max],
             initial_state: diag_gaussian(&[0.0, 0.0], &self.initial_std.map(|s| s * s)),
-            task: task(&[self.length, 0.0], &[l / 50.0, 3.0 * l / 50.0]),
+            task: Task {
+                limits: if self.v_max > 0.0 {
+                    vec![limit(1, Some(-self.v_max), Some(self.v_max), false)]
+                } else {
+                    Vec::new()
+                },
+                // m x'' = u - k x - c x'
+                linear: Some(linear(
+                    true,
+                    &[&[0.0, 1.0], &[-self.stiffness / self.mass, -self.damping / self.mass]],
+                    &[&[0.0], &[1.0 / self.mass]],
+                )),
+                ..task(&[self.length, 0.0], &[l / 50.0, 3.0 * l / 50.0])
+            },
             horizon: self.horizon,
             reset_limit_ms: 0,
             settings: vec![
@@ -126,6 +142,7 @@ impl Plant for Msd {
                 settings::integer("horizon", 40, "episode length in steps, 1 to 10000"),
                 settings::numbers("initial-std", &[0.002, 0.002], "m, m/s", "std of the initial state around rest at 0, >= 0"),
                 settings::numbers("obs-std", &[0.001, 0.001], "m, m/s", "std of the observation noise, >= 0"),
+                settings::number("v-max", 0.0, "m/s", "speed limit |v| <= v-max the learner keeps, >= 0 (0: none)"),
             ],
         }
     }
@@ -153,6 +170,7 @@ impl Plant for Msd {
             }
             "initial-std" => self.initial_std = pair(v)?,
             "obs-std" => self.obs_std = pair(v)?,
+            "v-max" => self.v_max = v.non_negative()?,
             _ => return Err("not a setting of this plant".into()),
         }
         Ok(())

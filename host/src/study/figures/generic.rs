@@ -16,6 +16,8 @@ struct Data<'a> {
     control_names: Vec<String>,
     target: Vec<f64>,
     tol: Vec<f64>,
+    /// Per state entry, the bounds of the limit in force on it (drawn red, dashed).
+    limits: Vec<(Option<f64>, Option<f64>)>,
 }
 
 fn label(name: &str, unit: &str) -> String {
@@ -156,6 +158,16 @@ fn panel<DB: DrawingBackend>(
     vals.extend(band.iter().flat_map(|b| [b.1, b.2]));
     if is_state {
         vals.push(d.target[k]);
+        // a limit near the data is in view (one far beyond it would squash the plot)
+        let (lo0, hi0) = range(vals.iter().copied(), 0.0);
+        let span = (hi0 - lo0).max(1e-9);
+        let (a, b) = d.limits[k];
+        vals.extend(
+            [a, b]
+                .into_iter()
+                .flatten()
+                .filter(|x| *x > lo0 - span && *x < hi0 + span),
+        );
     }
     let (lo, hi) = range(vals.into_iter(), 0.06);
     let name = if is_state {
@@ -187,6 +199,20 @@ fn panel<DB: DrawingBackend>(
             GREEN.mix(0.8).stroke_width(1),
         ))
         .map_err(e)?;
+        let (a, b) = d.limits[k];
+        for y in [a, b]
+            .into_iter()
+            .flatten()
+            .filter(|y| *y >= lo && *y <= hi)
+        {
+            c.draw_series(DashedLineSeries::new(
+                vec![(0.0, y), (tmax, y)],
+                6,
+                4,
+                RED.mix(0.9).stroke_width(2),
+            ))
+            .map_err(e)?;
+        }
     }
     if !band.is_empty() {
         let poly: Vec<(f64, f64)> = band
@@ -221,7 +247,7 @@ fn states_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, d: &Data) -> R
     let last = d.episodes.iter().rev().find(|ep| ep.learned.is_some());
     let area = root
         .titled(
-            "Every episode (blue: early, red: late); target region green; the last learning episode's prediction, mean (dashed) ± 2 std (grey)",
+            "Every episode (blue: early, red: late); target region green; limits red dashed; the last learning episode's prediction, mean (dashed) ± 2 std (grey)",
             ("sans-serif", 16),
         )
         .map_err(e)?;
@@ -279,6 +305,15 @@ pub fn write(study: &Study, dir: &std::path::Path) -> Result<()> {
             .collect(),
         target: study.task.target.clone(),
         tol: study.tolerance.clone(),
+        limits: (0..study.task.target.len())
+            .map(|k| {
+                study
+                    .limits
+                    .iter()
+                    .find(|l| l.limit.entry == k)
+                    .map_or((None, None), |l| (l.limit.lower, l.limit.upper))
+            })
+            .collect(),
     };
     crate::draw_both!(dir, "cost", (900, 560), &d, cost_chart);
     let rows = d.state_names.len() + d.control_names.len();

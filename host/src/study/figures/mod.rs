@@ -88,7 +88,9 @@ pub fn write_all(study: &Study) -> Result<()> {
     let staged = pilco_files::Staged::new(&study.folder.dir.join("figures"))?;
     let dir = staged.path().to_path_buf();
     generic::write(study, &dir)?;
-    if let Some(o) = &study.optimum {
+    // the motion next to the optimum: for a plant whose declared model has the
+    // double-integrator form (two states, one control)
+    if let Some(o) = study.optimum.as_ref().filter(|o| o.params.is_some()) {
         crate::scenario::figures::write(study, o, &dir)?;
     }
     staged.commit()?;
