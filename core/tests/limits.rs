@@ -55,6 +55,8 @@ fn options(lambda: f64) -> Options {
     for l in &mut pen.lambda {
         l.iter_mut().for_each(|x| *x = lambda);
     }
+    // the speed's predicted variance widened by what the model missed (a constant)
+    pen.extra_var = vec![1e-3, 0.0];
     Options {
         gamma: 1.0,
         risk: 0.0,
@@ -127,7 +129,7 @@ fn each_steps_probability_is_that_of_the_predicted_marginals() {
     for t in 1..=15 {
         let (m, s) = (&pred.means[t], &pred.covs[t]);
         let want = [
-            outside(m[1], s[(1, 1)], Some(-1.2), Some(1.2)).0,
+            outside(m[1], s[(1, 1)] + 1e-3, Some(-1.2), Some(1.2)).0,
             outside(m[0], s[(0, 0)], None, Some(5.2)).0,
         ];
         assert_eq!(pred.violation[t - 1], want, "step {t}");
@@ -144,12 +146,12 @@ fn each_steps_probability_is_that_of_the_predicted_marginals() {
         + 1;
     let (m, s) = (&pred.means[t], &pred.covs[t]);
     let n = 100_000;
-    let sd = s[(1, 1)].sqrt();
+    let sd = (s[(1, 1)] + 1e-3).sqrt();
     let hits = (0..n)
         .filter(|_| (m[1] + sd * rng.normal()).abs() > 1.2)
         .count() as f64
         / n as f64;
-    let p1 = outside(m[1], s[(1, 1)], Some(-1.2), Some(1.2)).0;
+    let p1 = outside(m[1], s[(1, 1)] + 1e-3, Some(-1.2), Some(1.2)).0;
     assert!(
         (hits - p1).abs() < 5.0 * (p1 * (1.0 - p1) / n as f64).sqrt() + 1e-4,
         "{hits} vs {p1}"

@@ -332,3 +332,66 @@ fn a_secret_read_from_a_file_is_never_printed() {
         "{err}"
     );
 }
+
+#[test]
+fn an_address_space_too_small_for_the_run_is_refused_not_aborted() {
+    // under `ulimit -v 400000` the matrix kernels' buffers (twice the L3 cache per thread) do
+    // not fit: the run refuses with the numbers instead of aborting in an allocation
+    let dir = scratch_dir("ulimit");
+    let out = dir.join("run");
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 400000 && exec {} run --plant {} --episodes 1 --quiet --out {}",
+            pilco_tests::host_bin().display(),
+            plugin("double_integrator").display(),
+            out.display()
+        ))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the address-space limit (ulimit -v 400000 KiB)"),
+        "{err}"
+    );
+    assert!(!err.contains("memory allocation of"), "{err}");
+}
+
+#[test]
+fn a_fifo_given_as_a_configuration_is_refused_at_once() {
+    let dir = scratch_dir("fifo-config");
+    let fifo = dir.join("run.toml");
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let plant = plugin("double_integrator");
+    for args in [
+        vec![
+            "run",
+            "--plant",
+            plant.to_str().unwrap(),
+            "--config",
+            fifo.to_str().unwrap(),
+        ],
+        vec![
+            "sweep",
+            "--plant",
+            plant.to_str().unwrap(),
+            "--config",
+            fifo.to_str().unwrap(),
+        ],
+        vec![
+            "conform",
+            plant.to_str().unwrap(),
+            "--cases",
+            fifo.to_str().unwrap(),
+        ],
+    ] {
+        refused(&args, &["FIFO"]);
+    }
+}

@@ -28,6 +28,8 @@ impl Daemon {
             start: p.start,
             target: p.target,
             backend: b.name().into(),
+            e_stop: Some(p.e_stop),
+            back_limit: Some(p.back_limit),
         }
     }
 

@@ -6,7 +6,7 @@
 //!
 //! | request | reply | meaning |
 //! |---|---|---|
-//! | `HELLO 1 [token=<t>]` | `HELLO 1 dt=0.1 u-min=-2 u-max=2 start=1.8 target=0.5 backend=sim` | version handshake (with the pre-shared token when the daemon has one); limits of the car |
+//! | `HELLO 1 [token=<t>]` | `HELLO 1 dt=0.1 u-min=-2 u-max=2 start=1.8 target=0.5 backend=sim e-stop=0.15 back-limit=0.3` | version handshake (with the pre-shared token when the daemon has one); limits of the car (the emergency stop's distances from the wall and behind the start are optional: older daemons leave them out) |
 //! | `RESET <seed>` | `STATE seq=0 t=0 x=… v=… range=… duty=0 [true-x=… true-v=…]` | return slowly to the start, wait until still, start an episode |
 //! | `STEP <seq> <u>` | `STATE seq=<seq+1> t=… x=… v=… range=… duty=… [estop=1]` | apply control u (clipped to [u-min, u-max]) for one control period |
 //! | `STOP` | `OK stopped` | stop the motors, end the episode |
@@ -92,6 +92,10 @@ pub struct Limits {
     pub start: f64,
     pub target: f64,
     pub backend: String,
+    /// The emergency stop's distances (m): from the wall, and behind the start (optional in
+    /// the reply; daemons before them did not send them).
+    pub e_stop: Option<f64>,
+    pub back_limit: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -262,6 +266,16 @@ impl Reply {
                         .find(|(k, _)| k == "backend")
                         .map(|(_, v)| v.clone())
                         .unwrap_or_default(),
+                    e_stop: kv
+                        .iter()
+                        .any(|(k, _)| k == "e-stop")
+                        .then(|| get(&kv, "e-stop"))
+                        .transpose()?,
+                    back_limit: kv
+                        .iter()
+                        .any(|(k, _)| k == "back-limit")
+                        .then(|| get(&kv, "back-limit"))
+                        .transpose()?,
                 }))
             }
             Some("STATE") => {
@@ -322,11 +336,20 @@ impl Reply {
 impl fmt::Display for Reply {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Reply::Hello(l) => write!(
-                f,
-                "HELLO {} dt={} u-min={} u-max={} start={} target={} backend={}",
-                l.version, l.dt, l.u_min, l.u_max, l.start, l.target, l.backend
-            ),
+            Reply::Hello(l) => {
+                write!(
+                    f,
+                    "HELLO {} dt={} u-min={} u-max={} start={} target={} backend={}",
+                    l.version, l.dt, l.u_min, l.u_max, l.start, l.target, l.backend
+                )?;
+                if let Some(e) = l.e_stop {
+                    write!(f, " e-stop={e}")?;
+                }
+                if let Some(b) = l.back_limit {
+                    write!(f, " back-limit={b}")?;
+                }
+                Ok(())
+            }
             Reply::State(s) => {
                 write!(
                     f,
@@ -408,8 +431,18 @@ mod tests {
             start: 1.8,
             target: 0.5,
             backend: "sim".into(),
+            e_stop: Some(0.15),
+            back_limit: Some(0.3),
         });
         assert_eq!(Reply::parse(&h.to_string()).unwrap(), h);
+        // an older daemon's reply, without the emergency stop's distances
+        let Reply::Hello(old) =
+            Reply::parse("HELLO 1 dt=0.1 u-min=-2 u-max=2 start=1.8 target=0.5 backend=sim")
+                .unwrap()
+        else {
+            panic!()
+        };
+        assert_eq!((old.e_stop, old.back_limit), (None, None));
         assert_eq!(
             Reply::parse("ERR e-stop too close to the wall").unwrap(),
             Reply::Err {

@@ -128,7 +128,7 @@ impl Chain {
         // the limits: p_tℓ and ψ(p_tℓ − δ_ℓ), undiscounted (a limit holds at every step)
         let limit = self.penalty.as_ref().map(|pen| {
             let t = self.violation.len() + 1;
-            let v = violations(&pen.limits, m.as_slice(), s);
+            let v = violations(&pen.limits, &pen.extra_var, m.as_slice(), s);
             let terms: Vec<(f64, f64)> = v
                 .iter()
                 .enumerate()

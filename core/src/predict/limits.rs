@@ -62,12 +62,22 @@ pub fn outside(m: f64, v: f64, lower: Option<f64>, upper: Option<f64>) -> (f64, 
     (p, dm, dv)
 }
 
-/// Per limit, the probability that x ~ N(m, s) leaves it and its derivatives with respect to
-/// m_k and s_kk of the limit's entry k: (p, dp/dm_k, dp/ds_kk).
-pub fn violations(limits: &[StateLimit], m: &[f64], s: &DMatrix<f64>) -> Vec<(f64, f64, f64)> {
+/// Per limit, the probability that x ~ N(m, s) leaves it — its entry's variance widened by the
+/// limit's `extra` variance — and its derivatives with respect to m_k and s_kk of the limit's
+/// entry k: (p, dp/dm_k, dp/ds_kk).
+pub fn violations(
+    limits: &[StateLimit],
+    extra: &[f64],
+    m: &[f64],
+    s: &DMatrix<f64>,
+) -> Vec<(f64, f64, f64)> {
     limits
         .iter()
-        .map(|l| outside(m[l.entry], s[(l.entry, l.entry)], l.lower, l.upper))
+        .enumerate()
+        .map(|(i, l)| {
+            let e = extra.get(i).copied().unwrap_or(0.0);
+            outside(m[l.entry], s[(l.entry, l.entry)] + e, l.lower, l.upper)
+        })
         .collect()
 }
 
@@ -78,16 +88,21 @@ pub struct Penalty {
     pub limits: Vec<StateLimit>,
     pub lambda: Vec<Vec<f64>>,
     pub rho: f64,
+    /// Per limit, a variance added to the predicted one of its entry: what the model's
+    /// predictions have missed of the plant so far (0: trust the prediction).
+    pub extra_var: Vec<f64>,
 }
 
 impl Penalty {
     /// A penalty with every multiplier 0 over `horizon` steps.
     pub fn new(limits: Vec<StateLimit>, horizon: usize, rho: f64) -> Self {
         let lambda = vec![vec![0.0; horizon]; limits.len()];
+        let extra_var = vec![0.0; limits.len()];
         Penalty {
             limits,
             lambda,
             rho,
+            extra_var,
         }
     }
 

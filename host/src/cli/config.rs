@@ -62,6 +62,13 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
                 "the plant's target region: {} (override with [target-region] tolerance)",
                 task.region_text(&task.tolerance)
             ));
+            for l in &task.limits {
+                plant_notes.push(format!(
+                    "the plant's limit: {} (kept with [constraints] risk; a [[limit]] on `{}` replaces it)",
+                    l.text(&task.names[l.entry], &task.units[l.entry]),
+                    task.names[l.entry]
+                ));
+            }
         }
         found.push(("plant", title(&i.name, &i.version, p), i.settings));
     }

@@ -37,11 +37,38 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
             Role::Plant => {
                 let p = PlantPlugin::new(&rt, &file, sb.clone())?;
                 let i = p.info();
-                let region = crate::task::Task::from_info(i)
+                let task = crate::task::Task::from_info(i).ok();
+                let region = task
+                    .as_ref()
                     .map(|t| t.region_text(&t.tolerance))
                     .unwrap_or_default();
+                let limits: Vec<String> = task
+                    .as_ref()
+                    .map(|t| {
+                        t.limits
+                            .iter()
+                            .map(|l| l.text(&t.names[l.entry], &t.units[l.entry]))
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                let linear = task.as_ref().and_then(|t| t.linear.as_ref()).map(|l| {
+                    format!(
+                        "{} A ({}x{}), B ({}x{})",
+                        if l.continuous {
+                            "continuous"
+                        } else {
+                            "discrete"
+                        },
+                        l.a.nrows(),
+                        l.a.ncols(),
+                        l.b.nrows(),
+                        l.b.ncols()
+                    )
+                });
                 json!({
                     "target_region": region,
+                    "limits": limits,
+                    "linear_model": linear,
                     "role": "plant", "name": i.name, "version": i.version, "description": i.description,
                     "state": i.state.iter().map(|v| format!("{} [{}]{}, scale {}", v.name, v.unit, if v.angle { " (angle)" } else { "" }, v.scale)).collect::<Vec<_>>(),
                     "control": i.control.iter().map(|v| format!("{} [{}]", v.name, v.unit)).collect::<Vec<_>>(),
@@ -127,12 +154,14 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
             "initial_mean",
             "target",
             "target_region",
+            "limits",
+            "linear_model",
             "horizon",
             "suggested",
             "range",
             "note",
         ] {
-            if !v[key].is_null() {
+            if !v[key].is_null() && v[key].as_array().is_none_or(|a| !a.is_empty()) {
                 println!("  {key:<12} {}", v[key]);
             }
         }

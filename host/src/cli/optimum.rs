@@ -122,8 +122,8 @@ fn for_plant(a: &OptimumArgs, plant: &std::path::Path) -> anyhow::Result<i32> {
     use crate::plugin::{PlantPlugin, Role, Sandbox};
     let cfg = match &a.config {
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("--config {}: {e}", p.display()))?;
+            let text = pilco_files::read_regular_text(p, crate::study::runfolder::MAX_META_BYTES)
+                .map_err(|e| anyhow::anyhow!("--config: {e}"))?;
             crate::study::StudyConfig::from_toml(&text, &p.display().to_string())
                 .map_err(anyhow::Error::msg)?
         }

@@ -84,6 +84,9 @@ struct Source {
     length: f64,
     dt: f64,
     plant: Option<PathBuf>,
+    /// From a run: the best episode's own motion — its velocity over time, the time it
+    /// reached the target region, the largest control it used, and the limits it learned under.
+    learned: Option<(Points, Option<f64>, f64, Vec<String>)>,
 }
 
 fn from_run(dir: &std::path::Path) -> Result<Source> {
@@ -133,7 +136,28 @@ fn from_run(dir: &std::path::Path) -> Result<Source> {
     let man: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap_or_default())
             .unwrap_or(Value::Null);
+    let trace: Points = times.iter().copied().zip(v.iter().copied()).collect();
+    let reached = ep["steps_to_target"]
+        .as_u64()
+        .and_then(|k| times.get(k as usize).copied());
+    let max_u = ep["controls"]
+        .as_array()
+        .map(|us| {
+            us.iter()
+                .filter_map(|u| u[0].as_f64())
+                .fold(0.0, |m: f64, x| m.max(x.abs()))
+        })
+        .unwrap_or(0.0);
+    let limits: Vec<String> = summary["optimum"]["limits"]
+        .as_array()
+        .map(|l| {
+            l.iter()
+                .filter_map(|x| x.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
     Ok(Source {
+        learned: Some((trace, reached, max_u, limits)),
         kind: "run",
         points: vec![(0.0, 0.0), (fit.t_switch, fit.peak), (fit.t_travel, 0.0)],
         fit: Some(fit),
@@ -183,6 +207,7 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
                 length: a.length,
                 dt: a.dt,
                 plant: None,
+                learned: None,
             }
         }
         (None, false) => {
@@ -241,6 +266,16 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         })
     };
     let input_row = describe("input", &src.points, None);
+    // the run's own motion, next to the rescaled profiles and the optimum under the same limit
+    let learned_row = src.learned.as_ref().map(|(trace, reached, max_u, limits)| {
+        let peak = trace.iter().fold(0.0, |m: f64, p| m.max(p.1.abs()));
+        json!({
+            "label": if limits.is_empty() { "learned motion (best episode)".to_string() } else { format!("learned under the limits ({})", limits.join("; ")) },
+            "reached_region_s": reached, "peak_speed": peak, "max_force": max_u,
+            "followable_within_u_max": true,
+            "time_above_friction_optimum_s": reached.map(|t| t - opt_t),
+        })
+    });
     let mut failed = 0usize;
     for (k, req) in requests.iter().enumerate() {
         let settings = parse_request(req)?;
@@ -275,6 +310,9 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
             },
         }
     }
+    if let Some((trace, ..)) = &src.learned {
+        drawn.push(("learned motion (best episode)".into(), trace.clone()));
+    }
     drawn.push((
         format!(
             "time optimum with friction{}",
@@ -284,7 +322,7 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
     ));
     crate::scenario::figures::profile_figure(&out_dir, &drawn, a.v_max)?;
     let result = json!({
-        "source": src.kind, "fit": src.fit, "input": input_row,
+        "source": src.kind, "fit": src.fit, "input": input_row, "learned": learned_row,
         "plant": {"m": src.m, "c": src.c, "u_max": src.u, "length": src.length, "a_max": src.u / src.m},
         "v_max": a.v_max, "friction_optimum": {"duration_s": opt_t, "peak_speed": opt_peak},
         "profiles": rows, "rescaler": file.path, "figure": out_dir.join("profiles.svg"),
@@ -326,6 +364,22 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         opt_t,
         opt_peak
     );
+    if let Some(l) = &learned_row {
+        println!(
+            "  {:<40} reached the region at {} s ({}), peak {:.4} m/s, force used {:.3} N (the plant drove it)",
+            l["label"].as_str().unwrap_or(""),
+            l["reached_region_s"]
+                .as_f64()
+                .map(|t| format!("{t:.4}"))
+                .unwrap_or("-".into()),
+            l["time_above_friction_optimum_s"]
+                .as_f64()
+                .map(|d| format!("{d:+.4} s vs optimum"))
+                .unwrap_or("never".into()),
+            l["peak_speed"].as_f64().unwrap_or(0.0),
+            l["max_force"].as_f64().unwrap_or(0.0)
+        );
+    }
     for r in &rows {
         if let Some(why) = r.get("failed") {
             println!(

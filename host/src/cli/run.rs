@@ -218,7 +218,7 @@ fn finish(study: &Study) -> Result<i32> {
 pub fn run(a: RunArgs) -> Result<i32> {
     let mut cfg = match &a.config {
         Some(p) => StudyConfig::from_toml(
-            &std::fs::read_to_string(p)
+            &pilco_files::read_regular_text(p, crate::study::runfolder::MAX_META_BYTES)
                 .with_context(|| format!("cannot read the configuration {}", p.display()))?,
             &p.display().to_string(),
         )

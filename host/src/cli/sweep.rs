@@ -77,7 +77,7 @@ pub fn run(a: SweepArgs) -> Result<i32> {
     }
     let base: toml::Table = match &a.config {
         Some(p) => {
-            let text = std::fs::read_to_string(p)
+            let text = pilco_files::read_regular_text(p, crate::study::runfolder::MAX_META_BYTES)
                 .with_context(|| format!("cannot read the configuration {}", p.display()))?;
             crate::study::StudyConfig::from_toml(&text, &p.display().to_string())
                 .map_err(anyhow::Error::msg)?;

@@ -231,8 +231,8 @@ impl Cases {
     /// Read case data from a TOML file over the built-in cases; unknown fields are errors
     /// naming the field.
     pub fn from_file(path: &std::path::Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let text = pilco_files::read_regular_text(path, crate::study::runfolder::MAX_META_BYTES)
+            .map_err(|e| anyhow::anyhow!("cannot read the cases: {e}"))?;
         let over: toml::Value =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let mut base: toml::Value = toml::from_str(DEFAULT).expect("built-in cases");

@@ -19,6 +19,10 @@ pub const MAX_D: u32 = 64;
 /// Most pairs in one call (the output pairs of 64 GP outputs): bounds the work per call also
 /// for many tiny pairs.
 pub const MAX_PAIRS: usize = 64 * 65 / 2;
+/// Largest Σ n² d over the pairs of one call (the kernel's work grows with d too: 2080 pairs of
+/// n = 44 at d = 64 are within the entry limit but take seconds); 2^27 is one pair of 2048
+/// points at d = 32.
+pub const MAX_WORK: u64 = 1 << 27;
 
 /// One pair's matrices, checked and shaped.
 struct Shaped {
@@ -55,6 +59,28 @@ fn shape(k: usize, p: &mut PairInput) -> Result<Shaped, String> {
     for (what, m) in [("u", &p.u), ("xi", &p.xi), ("nu", &p.nu)] {
         length(k, what, m.len(), n * d)?;
     }
+    for (what, v) in [
+        ("alpha", &p.alpha),
+        ("gamma", &p.gamma),
+        ("wa", &p.wa),
+        ("wb", &p.wb),
+        ("u", &p.u),
+        ("xi", &p.xi),
+        ("nu", &p.nu),
+    ] {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(format!(
+                "pairs[{k}].{what}[{i}] is {}, not a finite number",
+                v[i]
+            ));
+        }
+    }
+    if let Some(i) =
+        p.ik.as_ref()
+            .and_then(|v| v.iter().position(|x| !x.is_finite()))
+    {
+        return Err(format!("pairs[{k}].ik[{i}] is not a finite number"));
+    }
     if let Some(ik) = &p.ik {
         if !p.symmetric {
             return Err(format!(
@@ -84,6 +110,16 @@ pub fn pair_kernels(mut pairs: Vec<PairInput>) -> Result<Vec<PairOutput>, String
     if entries > MAX_ENTRIES {
         return Err(format!(
             "{entries} n² entries in {} pairs is above the host's limit of {MAX_ENTRIES} per call",
+            pairs.len()
+        ));
+    }
+    let work: u64 = pairs
+        .iter()
+        .map(|p| (p.alpha.len() as u64).pow(2) * p.d.clamp(1, MAX_D) as u64)
+        .sum();
+    if work > MAX_WORK {
+        return Err(format!(
+            "{work} n² d in {} pairs is above the host's limit of {MAX_WORK} per call",
             pairs.len()
         ));
     }
@@ -271,6 +307,14 @@ mod tests {
             "pairs[1].nu has 9 entries, expected 8"
         );
         assert_eq!(refused(&|p| p.d = 0), "pairs[1].d is 0, expected 1..=64");
+        assert_eq!(
+            refused(&|p| p.xi[3] = f64::NAN),
+            "pairs[1].xi[3] is NaN, not a finite number"
+        );
+        assert_eq!(
+            refused(&|p| p.wb[0] = f64::INFINITY),
+            "pairs[1].wb[0] is inf, not a finite number"
+        );
         assert_eq!(refused(&|p| p.d = 65), "pairs[1].d is 65, expected 1..=64");
         assert_eq!(
             refused(&|p| p.alpha.clear()),
@@ -286,6 +330,13 @@ mod tests {
                 p.ik = Some(vec![0.0; 15]);
             })
             .contains("pairs[1].ik has 15 entries, expected 16")
+        );
+        // the work grows with d: a pair within the entry limit at a large d is refused
+        let wide = input(&mut rng, 2048, 64, true, false);
+        let e = pair_kernels(vec![wide]).unwrap_err();
+        assert!(
+            e.contains("n² d in 1 pairs is above the host's limit"),
+            "{e}"
         );
         // the limits are checked before anything is shaped
         let many: Vec<PairInput> = (0..=MAX_PAIRS)

@@ -1,6 +1,7 @@
 //! The wasmtime embedding: loading components, the sandbox, one generic plugin wrapper, and per
 //! role the calls and the checks of every output against the contract.
 
+pub mod address_space;
 pub mod cost;
 pub mod error;
 pub mod file;

@@ -222,7 +222,8 @@ impl Runtime {
         }
         // deep enough to recognise a runaway recursion (frame-pointer walks are cheap)
         cfg.wasm_backtrace_max_frames(std::num::NonZeroUsize::new(BACKTRACE_FRAMES));
-        if let Some(limit) = address_space_limit()
+        super::address_space::check().map_err(anyhow::Error::msg)?;
+        if let Some(limit) = super::address_space::limit()
             && limit < 64 << 30
         {
             // Under an address-space limit (`ulimit -v`) the default reservation of 4 GiB + guard
@@ -381,14 +382,4 @@ fn write_atomic(path: &Path, data: &[u8]) -> std::io::Result<()> {
         std::fs::create_dir_all(dir)?;
     }
     pilco_files::write_atomic(path, data).map_err(std::io::Error::other)
-}
-
-/// The process's address-space limit (`ulimit -v`), bytes, if there is one (Linux).
-fn address_space_limit() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/self/limits").ok()?;
-    let line = text.lines().find(|l| l.starts_with("Max address space"))?;
-    let soft = line["Max address space".len()..]
-        .split_whitespace()
-        .next()?;
-    soft.parse().ok()
 }

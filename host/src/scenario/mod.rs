@@ -4,7 +4,9 @@
 //! (`optimum`), the bang-bang classification of a learned input (`bang_bang`), the velocity
 //! profile of a run and its rescaling (`profile`), and the figures that draw the learned motion
 //! next to the optimum (`figures`). The learning loop, the summary and the generic figures work
-//! for any plant; they call in here when [`detect`] recognises the plant.
+//! for any plant; they call in here when the plant's declared linear model has the
+//! double-integrator form (`crate::linear::di_params`) — by what the plant declares, never by its
+//! name.
 
 pub mod bang_bang;
 pub mod figures;

@@ -21,6 +21,15 @@ const RHO_MAX: f64 = 1e5;
 /// fraction of δ.
 const EXCESS_TOL: f64 = 0.1;
 
+/// How much stiffer the first penalty is with a hard limit in force.
+const HARD_RHO_FACTOR: f64 = 10.0;
+
+/// Earlier learned policies a search that keeps no hard limit may fall back to.
+const FALLBACK_POLICIES: usize = 5;
+
+/// Learning episodes whose prediction errors widen the limits' predicted variances.
+pub const CALIBRATION_EPISODES: usize = 2;
+
 impl Study {
     /// The penalty the episode's searches add: the multipliers carried from the last learning
     /// episode (or the run's first ones); None without limits or with `[constraints]` off.
@@ -29,10 +38,17 @@ impl Study {
             return None;
         }
         if let Some(p) = &self.search_penalty {
-            return Some(p.clone());
+            let mut p = p.clone();
+            p.extra_var = self.missed_variance();
+            return Some(p);
         }
         let limits = self.limits.iter().map(|l| l.state_limit()).collect();
-        let mut pen = Penalty::new(limits, self.horizon, self.cfg.constraints.rho);
+        // a hard limit (a wall) must hold from the first learning episode on: its penalty
+        // starts stiffer than a soft one's
+        let hard = self.limits.iter().any(|l| l.limit.hard);
+        let rho = self.cfg.constraints.rho * if hard { HARD_RHO_FACTOR } else { 1.0 };
+        let mut pen = Penalty::new(limits, self.horizon, rho);
+        pen.extra_var = self.missed_variance();
         let stored = self
             .episodes
             .iter()
@@ -45,6 +61,66 @@ impl Study {
             pen.rho = m.rho;
         }
         Some(pen)
+    }
+
+    /// Per limit in force, the variance the model's predictions missed on its entry near the
+    /// limit over the last [`CALIBRATION_EPISODES`] learning episodes: the mean of
+    /// (x_t − m_t)² − s_t (x the noise-free state where the plant reports it, m_t, s_t the
+    /// prediction the episode's policy was searched on), at least 0, over the steps whose
+    /// predicted mean was within one task scale of a bound and that the policy drove (before
+    /// the stabiliser took over: its controls are not the prediction's). A prediction sure of a
+    /// plant it does not know (a mass that changes from episode to episode) would otherwise
+    /// keep its limits only on paper.
+    pub(super) fn missed_variance(&self) -> Vec<f64> {
+        let recent: Vec<_> = self
+            .episodes
+            .iter()
+            .rev()
+            .filter(|e| e.learned.is_some())
+            .take(CALIBRATION_EPISODES)
+            .collect();
+        self.limits
+            .iter()
+            .map(|l| {
+                let k = l.limit.entry;
+                let scale = self.task.scales[k];
+                let near = |m: f64| {
+                    [l.limit.lower, l.limit.upper]
+                        .into_iter()
+                        .flatten()
+                        .any(|b| (m - b).abs() <= scale)
+                };
+                let (mut sum, mut n) = (0.0, 0usize);
+                for e in &recent {
+                    let lr = e.learned.as_ref().expect("filtered");
+                    let xs = e.truth.as_ref().unwrap_or(&e.states);
+                    let steps = xs
+                        .len()
+                        .min(lr.predicted_mean.len())
+                        .min(lr.predicted_var.len());
+                    for t in 1..steps {
+                        if e.stabilized.get(t - 1).copied().unwrap_or(true) {
+                            break;
+                        }
+                        let m = lr.predicted_mean[t][k];
+                        if near(m) {
+                            let d = xs[t][k] - m;
+                            sum += d * d - lr.predicted_var[t][k];
+                            n += 1;
+                        }
+                    }
+                }
+                if n > 0 {
+                    (sum / n as f64).max(0.0)
+                } else if l.limit.hard {
+                    // nothing to calibrate against yet (the first learning episode, on a model
+                    // of one random episode): keep a hard limit a task scale further in
+                    scale * scale
+                } else {
+                    0.0
+                }
+            })
+            .collect()
     }
 
     /// The prediction's probability of leaving each limit at each step under `pen`.
@@ -78,8 +154,9 @@ impl Study {
     }
 
     /// After the episode's search `out`: update the multipliers and search again while a
-    /// constraint is violated (at most `[constraints] rounds` times); returns the final
-    /// outcome, and keeps the multipliers for the next episode.
+    /// constraint is violated (at most `[constraints] rounds` times, twice that with a hard
+    /// limit in force); returns the round's outcome whose prediction leaves the limits least
+    /// (the last one when several keep them), and keeps the multipliers for the next episode.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn constrained_rounds(
         &mut self,
@@ -93,16 +170,25 @@ impl Study {
         let Some(mut pen) = self.search_penalty.clone() else {
             return Ok(out);
         };
+        let hard = self.limits.iter().any(|l| l.limit.hard);
+        let rounds = self.cfg.constraints.rounds * if hard { 2 } else { 1 };
         let mut last_excess = f64::INFINITY;
-        for round in 0..=self.cfg.constraints.rounds {
+        // the least violating outcome so far: (its excess, its x)
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for round in 0..=rounds {
             let pred = self.violations(&out.x, dynamics, m0, s0, risk, &pen)?;
             let excess = pen.worst_excess(&pred.violation);
+            if best.as_ref().is_none_or(|(e, _)| {
+                excess.max(EXCESS_TOL) < e.max(EXCESS_TOL) || excess <= EXCESS_TOL
+            }) {
+                best = Some((excess, out.x.clone()));
+            }
             // the multipliers learn from every search, also a feasible one (they fall back
             // towards 0 where a constraint is slack)
             pen.update(&pred.violation);
             // met to a tenth of δ: a search cannot place a probability on δ more finely than
             // its own tolerances, and a ρ grown for such a miss only stiffens later searches
-            if excess <= EXCESS_TOL || round == self.cfg.constraints.rounds {
+            if excess <= EXCESS_TOL || round == rounds {
                 break;
             }
             if excess > 0.25 * last_excess {
@@ -128,8 +214,46 @@ impl Study {
             out.x = next.x;
             out.stop = next.stop;
         }
+        if let Some((excess, x)) = best {
+            out.x = x;
+            if hard && excess > EXCESS_TOL {
+                // no search kept a hard limit: an earlier policy that the new model predicts
+                // to keep it better runs instead
+                if let Some(x) = self.safer_policy(excess, dynamics, m0, s0, risk, &pen)? {
+                    out.x = x;
+                }
+            }
+        }
         self.search_penalty = Some(pen);
         Ok(out)
+    }
+
+    /// Among the last [`FALLBACK_POLICIES`] learned policies, the one the new model predicts
+    /// to leave the limits least, if it does so by less than `excess`.
+    fn safer_policy(
+        &mut self,
+        excess: f64,
+        dynamics: &Dynamics,
+        m0: &DVector<f64>,
+        s0: &DMatrix<f64>,
+        risk: f64,
+        pen: &Penalty,
+    ) -> Result<Option<Vec<f64>>> {
+        let earlier: Vec<Vec<f64>> = self
+            .episodes
+            .iter()
+            .rev()
+            .filter_map(|e| e.learned.as_ref().map(|l| l.policy_params.clone()))
+            .take(FALLBACK_POLICIES)
+            .collect();
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for x in earlier {
+            let e = pen.worst_excess(&self.violations(&x, dynamics, m0, s0, risk, pen)?.violation);
+            if e < excess && best.as_ref().is_none_or(|(b, _)| e < *b) {
+                best = Some((e, x));
+            }
+        }
+        Ok(best.map(|(_, x)| x))
     }
 
     /// The multipliers to record with the episode.

@@ -186,6 +186,19 @@ pub fn in_force(
         });
     }
     out.sort_by_key(|x| x.limit.entry);
+    // a limit the target itself leaves cannot be kept by reaching it
+    if let Some(l) = out
+        .iter()
+        .find(|l| l.limit.outside(task.target[l.limit.entry]))
+    {
+        return Err(format!(
+            "the limit {} (from the {}) excludes the target ({} = {}): widen the limit or move the target",
+            l.limit.text(&l.name, &l.unit),
+            l.source,
+            l.name,
+            task.target[l.limit.entry]
+        ));
+    }
     Ok(out)
 }
 

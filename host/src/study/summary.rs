@@ -15,7 +15,7 @@ pub struct EpisodeSummary {
     pub predicted_cost: Option<f64>,
     pub steps_to_target: Option<usize>,
     pub settle_step: Option<usize>,
-    /// For the double integrator's scenario: control saturation switches before reaching the
+    /// For a plant whose declared model has the double-integrator form (no limits): control saturation switches before reaching the
     /// target, and whether the input was bang-bang with one switch.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switches: Option<usize>,
@@ -83,7 +83,7 @@ pub fn build(
     let eps: Vec<EpisodeSummary> = episodes
         .iter()
         .map(|e| {
-            // the bang-bang shape is the double integrator's optimum; other plants skip it
+            // the bang-bang shape is the optimum of the double-integrator form; other plants skip it
             let shape = optimum
                 .as_ref()
                 .filter(|o| o.params.is_some() && o.limits.is_empty())

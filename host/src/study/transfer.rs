@@ -36,10 +36,11 @@ pub fn from_run(dir: &Path) -> Result<InitPolicy> {
         )
     })?;
     let episodes = folder.load_episodes()?;
-    let best = std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str::<Summary>(&s).ok())
-        .and_then(|s| s.best_episode);
+    let best =
+        super::runfolder::read_own(&dir.join("summary.json"), super::runfolder::MAX_META_BYTES)
+            .ok()
+            .and_then(|s| serde_json::from_str::<Summary>(&s).ok())
+            .and_then(|s| s.best_episode);
     let chosen = best
         .and_then(|b| {
             episodes
@@ -100,7 +101,7 @@ impl InitPolicy {
         if !p.exists() {
             return Ok(None);
         }
-        let s = std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+        let s = super::runfolder::read_own(&p, super::runfolder::MAX_META_BYTES)?;
         Ok(Some(
             serde_json::from_str(&s).with_context(|| format!("{} is damaged", p.display()))?,
         ))

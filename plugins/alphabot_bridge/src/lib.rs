@@ -29,6 +29,13 @@ struct Bridge {
     dt: f64,
     u_max: f64,
     distance: f64,
+    /// The track as the daemon has it: the wall's distance from the start, the emergency
+    /// stop's distances from the wall and behind the start, and the margin the learner keeps
+    /// inside them (m).
+    wall: f64,
+    e_stop: f64,
+    back_limit: f64,
+    wall_margin: f64,
     initial_std: [f64; 2],
     scales: [f64; 2],
     tolerance: [f64; 2],
@@ -97,6 +104,10 @@ impl Default for Bridge {
             dt: 0.1,
             u_max: 2.0,
             distance: 1.3,
+            wall: 1.8,
+            e_stop: 0.15,
+            back_limit: 0.3,
+            wall_margin: 0.1,
             initial_std: [0.005, 0.005],
             scales: [0.25, 0.25],
             tolerance: [0.1, 0.1],
@@ -180,6 +191,8 @@ impl Bridge {
             start: 0.0,
             target: 0.0,
             backend: String::new(),
+            e_stop: None,
+            back_limit: None,
         };
         self.conn = Some(Conn {
             stream,
@@ -217,6 +230,26 @@ impl Bridge {
                 l.start,
                 l.target,
                 self.distance
+            )));
+        }
+        // the limits the plugin declares come from the track: it must be the daemon's
+        let track = [
+            ("wall", l.start, Some(self.wall)),
+            ("e-stop", l.e_stop.unwrap_or(self.e_stop), Some(self.e_stop)),
+            (
+                "back-limit",
+                l.back_limit.unwrap_or(self.back_limit),
+                Some(self.back_limit),
+            ),
+        ];
+        if let Some((key, theirs, ours)) = track
+            .iter()
+            .find(|(_, theirs, ours)| ours.is_some_and(|o| (o - theirs).abs() > 1e-6))
+        {
+            self.conn = None;
+            return Err(io(format!(
+                "car daemon at {addr} has {key} = {theirs} m, the plugin's {key} is {} m: set [plant] {key} = {theirs} (the limits the learner keeps come from it)",
+                ours.unwrap_or(f64::NAN)
             )));
         }
         if let Some(c) = self.conn.as_mut() {
@@ -258,7 +291,17 @@ impl Plant for Bridge {
             control_min: vec![-self.u_max],
             control_max: vec![self.u_max],
             initial_state: diag_gaussian(&[0.0, 0.0], &[self.initial_std[0].powi(2), self.initial_std[1].powi(2)]),
-            task: task(&[self.distance, 0.0], &self.tolerance),
+            task: Task {
+                // the emergency stop's distances with a margin inside: the learner keeps the
+                // car from them (hard limits — crossing them halts the car)
+                limits: vec![limit(
+                    0,
+                    Some(-(self.back_limit - self.wall_margin)),
+                    Some(self.wall - self.e_stop - self.wall_margin),
+                    true,
+                )],
+                ..task(&[self.distance, 0.0], &self.tolerance)
+            },
             horizon: self.horizon,
             // the host gives `reset` as long as the bridge waits for the car to return
             reset_limit_ms: self.reset_timeout_ms,
@@ -271,6 +314,10 @@ impl Plant for Bridge {
                 settings::number("dt", 0.1, "s", "control period; must match the daemon's"),
                 settings::number("u-max", 2.0, "", "control bound |u| <= u-max; must match the daemon's"),
                 settings::number("distance", 1.3, "m", "start-to-target distance; must match the daemon's track"),
+                settings::number("wall", 1.8, "m", "the wall's distance from the start; must match the daemon's (its `start`)"),
+                settings::number("e-stop", 0.15, "m", "the daemon's emergency stop distance from the wall; must match the daemon's"),
+                settings::number("back-limit", 0.3, "m", "the daemon's emergency stop distance behind the start; must match the daemon's"),
+                settings::number("wall-margin", 0.1, "m", "how far inside the emergency stops the learner keeps the car (the position limit), >= 0"),
                 settings::numbers("initial-std", &[0.005, 0.005], "m, m/s", "std of the start state for the predictions"),
                 settings::numbers("scales", &[0.25, 0.25], "m, m/s", "the task's characteristic scales [position, velocity], each > 0"),
                 settings::numbers("tolerance", &[0.1, 0.1], "m, m/s", "the target region's half-widths, each > 0 (the car stops with the dead zone holding it)"),
@@ -311,6 +358,10 @@ impl Plant for Bridge {
             "dt" => self.dt = v.positive()?,
             "u-max" => self.u_max = v.positive()?,
             "distance" => self.distance = v.positive()?,
+            "wall" => self.wall = v.positive()?,
+            "e-stop" => self.e_stop = v.non_negative()?,
+            "back-limit" => self.back_limit = v.non_negative()?,
+            "wall-margin" => self.wall_margin = v.non_negative()?,
             "scales" | "tolerance" => {
                 let s = v.numbers()?;
                 if s.len() != 2 || s.iter().any(|x| !(*x > 0.0)) {

@@ -2,8 +2,8 @@
 //! `cost` (actual and predicted cost per episode), `states` (every state entry and the control
 //! over time, every episode, with the target region and the last learning episode's predicted
 //! mean ± 2 std) and `episode-NNN` (each learning episode's states and control next to what the
-//! model predicted for it, SVG only). For the double integrator's scenario also the study's
-//! Figs. 3–4 (`crate::scenario::figures`).
+//! model predicted for it, SVG only). For a plant whose declared linear model has the
+//! double-integrator form also the study's Figs. 3–4 (`crate::scenario::figures`).
 
 mod generic;
 

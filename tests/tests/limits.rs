@@ -1,0 +1,260 @@
+//! Limits the learner knows, end to end: a plant declares a speed limit (the double
+//! integrator's `v-max`), the configuration adds or replaces limits by entry name and a bad
+//! table is refused naming the key, the constrained study keeps the speed and records its
+//! multipliers, predicted violations and exits, its summary carries the references under the
+//! limit, a resumed constrained run ends bit for bit as an uninterrupted one, and `optimum`
+//! computes the minimum under the limit from what a plant declares.
+
+use pilco_tests::{plugin, run_host, scratch_dir};
+use serde_json::Value;
+use std::path::Path;
+
+const V4: &str = r#"
+seed = 7
+learning-episodes = 3
+[plant]
+v-max = 4.0
+[policy]
+basis = 30
+[learning]
+max-evals = 60
+max-iters = 60
+"#;
+
+fn run(out: &Path, cfg: &str, extra: &[&str]) -> (i32, String, String) {
+    let c = out.with_extension("toml");
+    std::fs::write(&c, cfg).unwrap();
+    let mut args = vec![
+        "run",
+        "--plant",
+        plugin("double_integrator")
+            .to_str()
+            .unwrap()
+            .to_string()
+            .leak(),
+        "--config",
+        c.to_str().unwrap().to_string().leak(),
+        "--out",
+        out.to_str().unwrap().to_string().leak(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    run_host(&args)
+}
+
+fn read(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn episodes(dir: &Path) -> Vec<Value> {
+    let mut out = Vec::new();
+    for i in 0.. {
+        let p = dir.join(format!("episodes/ep-{i:03}.json"));
+        if !p.exists() {
+            break;
+        }
+        let mut v = read(&p);
+        for k in ["wall_seconds", "rollout_seconds"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
+            for k in [
+                "gp_seconds",
+                "opt_seconds",
+                "policy_call_seconds",
+                "cost_call_seconds",
+            ] {
+                l.remove(k);
+            }
+        }
+        out.push(v);
+    }
+    out
+}
+
+#[test]
+fn a_constrained_study_keeps_the_speed_limit_and_reports_it() {
+    let dir = scratch_dir("limits-study");
+    let out = dir.join("run");
+    let (code, _o, err) = run(&out, V4, &[]);
+    assert_eq!(code, 0, "{err}");
+    let s = read(&out.join("summary.json"));
+    let o = &s["optimum"];
+    // the references under the limit, from the declared linear model
+    assert_eq!(o["discrete_min_steps_region"], 16, "{o}");
+    assert_eq!(o["limited_min_steps_region"], 17, "{o}");
+    assert_eq!(o["limited_min_steps"], 18, "{o}");
+    assert!(
+        (o["limited_t_star"].as_f64().unwrap() - 1.7508).abs() < 1e-3,
+        "{o}"
+    );
+    assert!(
+        o["limits"][0]
+            .as_str()
+            .unwrap()
+            .contains("|velocity| <= 4 m/s"),
+        "{o}"
+    );
+    let eps = episodes(&out);
+    for e in &eps[1..] {
+        let l = &e["learned"];
+        let pv = l["predicted_violation"]
+            .as_array()
+            .expect("predicted violation per step");
+        assert_eq!(pv.len(), 40);
+        let m = &l["multipliers"];
+        assert_eq!(m["lambda"].as_array().unwrap().len(), 1, "one limit");
+        assert!(m["rho"].as_f64().unwrap() > 0.0);
+        assert!(e["limit_exits"].is_array(), "exits recorded");
+    }
+    // the learned motion keeps the limit (to a few cm/s on the noise-free speed)
+    let last = eps.last().unwrap();
+    let peak = last["truth"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x[1].as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
+    assert!(peak < 4.05, "peak speed {peak}");
+    assert!(
+        peak > 3.0,
+        "it moves near the limit, not at a crawl: {peak}"
+    );
+    for e in s["episodes"].as_array().unwrap().iter().skip(1) {
+        assert!(e["max_predicted_violation"].as_f64().is_some(), "{e}");
+        assert!(e["limit_exits"].is_array(), "{e}");
+    }
+    assert!(
+        std::fs::metadata(out.join("figures/states.svg"))
+            .unwrap()
+            .len()
+            > 1000
+    );
+    // the unconstrained study reports no limits at all
+    let free = dir.join("free");
+    let (code, _o, err) = run(&free, &V4.replace("v-max = 4.0", "v-max = 0.0"), &[]);
+    assert_eq!(code, 0, "{err}");
+    let s = read(&free.join("summary.json"));
+    assert!(s["optimum"]["limited_min_steps_region"].is_null());
+    assert!(s["episodes"][1].get("max_predicted_violation").is_none());
+    assert!(episodes(&free)[1]["learned"].get("multipliers").is_none());
+}
+
+#[test]
+fn a_resumed_constrained_run_ends_as_an_uninterrupted_one() {
+    let dir = scratch_dir("limits-resume");
+    let whole = dir.join("whole");
+    let (code, _o, err) = run(&whole, V4, &[]);
+    assert_eq!(code, 0, "{err}");
+    // the same run stopped after two learning episodes, then resumed with the rest
+    let part = dir.join("part");
+    let (code, _o, err) = run(
+        &part,
+        &V4.replace("learning-episodes = 3", "learning-episodes = 2"),
+        &[],
+    );
+    assert_eq!(code, 0, "{err}");
+    let cfg = part.join("config.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(
+        &cfg,
+        text.replacen("learning-episodes = 2", "learning-episodes = 3", 1),
+    )
+    .unwrap();
+    let man = part.join("run.json");
+    let mut m = read(&man);
+    m["config"]["learning-episodes"] = 3.into();
+    m.as_object_mut().unwrap().remove("config_sha256");
+    std::fs::write(&man, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let (code, _o, err) = run_host(&["resume", part.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        episodes(&part),
+        episodes(&whole),
+        "the multipliers were read back"
+    );
+}
+
+#[test]
+fn limits_in_the_configuration_are_checked_against_the_plant() {
+    let dir = scratch_dir("limits-config");
+    for (extra, want) in [
+        (
+            "[[limit]]\nentry = \"speed\"\nupper = 3.0\n",
+            "limit[0].entry: `speed` is not a state entry of the plant (position, velocity)",
+        ),
+        (
+            "[[limit]]\nentry = \"velocity\"\nlower = 3.0\nupper = 1.0\n",
+            "limit[0] (`velocity`): the bounds are not ordered",
+        ),
+        (
+            "[[limit]]\nentry = \"velocity\"\nupper = 3.0\nrisk = 0.9\n",
+            "limit[0] (`velocity`).risk must be in (0, 0.5], got 0.9",
+        ),
+        (
+            "[[limit]]\nentry = \"position\"\nupper = 4.0\n",
+            "excludes the target (position = 5)",
+        ),
+        (
+            "[constraints]\nrisk = 0\n",
+            "constraints.risk must be in (0, 0.5], got 0",
+        ),
+    ] {
+        let out = dir.join("x");
+        let (code, _o, err) = run(&out, &format!("learning-episodes = 0\n{extra}"), &[]);
+        assert_eq!(code, 1, "{extra}: {err}");
+        assert!(err.contains(want), "{extra}: {err}");
+    }
+    // a [[limit]] replaces the plant's own on the same entry
+    let out = dir.join("replaced");
+    let (code, _o, err) = run(
+        &out,
+        "learning-episodes = 0\n[plant]\nv-max = 4.0\n[[limit]]\nentry = \"velocity\"\nlower = -3.0\nupper = 3.0\nrisk = 0.02\n",
+        &[],
+    );
+    assert_eq!(code, 0, "{err}");
+    let o = &read(&out.join("summary.json"))["optimum"];
+    assert_eq!(o["limits"].as_array().unwrap().len(), 1, "{o}");
+    assert!(
+        o["limits"][0]
+            .as_str()
+            .unwrap()
+            .contains("|velocity| <= 3 m/s (risk 0.02, from the configuration)"),
+        "{o}"
+    );
+    assert_eq!(o["limited_min_steps_region"], 20, "{o}");
+}
+
+#[test]
+fn optimum_under_a_speed_limit_and_from_a_plugin() {
+    let (code, out, err) = run_host(&["optimum", "--v-max", "4", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let l = &v["speed_limit"];
+    assert_eq!(l["discrete_min_steps_region"], 17, "{l}");
+    assert_eq!(l["discrete_min_steps"], 18, "{l}");
+    assert!(
+        (l["t_star"].as_f64().unwrap() - 1.750837).abs() < 1e-5,
+        "{l}"
+    );
+    // any plant that declares a linear model: here the mass-spring-damper, with a limit
+    let dir = scratch_dir("optimum-plant");
+    let cfg = dir.join("msd.toml");
+    std::fs::write(&cfg, "[plant]\nv-max = 0.5\n").unwrap();
+    let (code, out, err) = run_host(&[
+        "optimum",
+        "--plant",
+        plugin("mass_spring_damper").to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["discrete_min_steps_region"], 9, "{v}");
+    assert_eq!(v["limited_min_steps_region"], 21, "{v}");
+    // a plant without a linear model has none
+    let (code, _o, err) = run_host(&["optimum", "--plant", plugin("pendulum").to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("declares no linear model"), "{err}");
+}
