@@ -28,14 +28,23 @@ pub fn numbers(key: &str, default: &[f64], unit: &str, doc: &str) -> SettingSpec
     spec(key, SettingValue::Numbers(default.to_vec()), unit, doc)
 }
 
-/// Declare a setting with any default.
+/// Declare a setting with any default (observable: a change of it shows in the description or
+/// the trajectories, which `conform` checks; see [`unobserved`]).
 pub fn spec(key: &str, default: SettingValue, unit: &str, doc: &str) -> SettingSpec {
     SettingSpec {
         key: key.to_string(),
         default,
         unit: unit.to_string(),
         doc: doc.to_string(),
+        observable: true,
     }
+}
+
+/// The same setting declared as one no description or trajectory shows (an address, a
+/// timeout, a token): `conform` does not expect a change of it to change anything.
+pub fn unobserved(mut spec: SettingSpec) -> SettingSpec {
+    spec.observable = false;
+    spec
 }
 
 /// Short name of a value's kind, for messages.

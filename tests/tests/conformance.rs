@@ -207,6 +207,16 @@ fn the_grids_find_faults_off_the_default_inputs() {
         (
             Role::Plant,
             "plant",
+            "unapplied-setting",
+            "configure.settings-observable",
+            vec![
+                "setting `gain` is accepted as 1.1",
+                "validated but never applied",
+            ],
+        ),
+        (
+            Role::Plant,
+            "plant",
             "ignores-seed",
             "reset.seed",
             vec![

@@ -265,6 +265,17 @@ pub fn suite(
         }
         Ok("a deterministic plant (no initial spread declared): every seed gives the same trajectory".into())
     });
+    s.check("configure.settings-observable", || {
+        observable_settings(
+            &info_c.settings,
+            &cs,
+            &info_c,
+            &make,
+            &rollout,
+            cases.seed,
+            short,
+        )
+    });
     s.check("step.wrong-length", || {
         p.reset(cases.seed, 0).map_err(|e| e.to_string())?;
         expect_guest_error(
@@ -314,4 +325,109 @@ fn first_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> Option<String> {
         }
     }
     None
+}
+
+/// Nearby values of a setting to try (none for text: no nearby text is meaningful).
+fn perturbations(
+    v: &crate::bindings::types::SettingValue,
+) -> Vec<crate::bindings::types::SettingValue> {
+    use crate::bindings::types::SettingValue as V;
+    let num = |x: f64| -> Vec<f64> {
+        if x == 0.0 {
+            vec![0.1, -0.1, 1.0]
+        } else {
+            vec![x * 1.1, x * 0.9, x + 0.1, x - 0.1]
+        }
+    };
+    match v {
+        V::Number(x) => num(*x).into_iter().map(V::Number).collect(),
+        V::Integer(n) => vec![V::Integer(n + 1), V::Integer(n - 1)],
+        V::Flag(b) => vec![V::Flag(!b)],
+        V::Numbers(xs) if !xs.is_empty() => (0..4)
+            .map(|k| {
+                V::Numbers(
+                    xs.iter()
+                        .map(|x| num(*x)[k.min(num(*x).len() - 1)])
+                        .collect(),
+                )
+            })
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Every observable setting, moved to a nearby value the plant accepts, changes its
+/// description or a trajectory of the same seed and controls; the error names the first that
+/// changes nothing (validated, never applied).
+#[allow(clippy::too_many_arguments)]
+fn observable_settings(
+    specs: &[crate::bindings::types::SettingSpec],
+    cs: &[crate::bindings::types::Setting],
+    info_c: &crate::bindings::plant::PlantInfo,
+    make: &dyn Fn() -> Result<PlantPlugin, LoadError>,
+    rollout: &dyn Fn(&mut PlantPlugin, u64, &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String>,
+    seed: u64,
+    us: &[Vec<f64>],
+) -> Result<String, String> {
+    use crate::bindings::types::Setting;
+    let fresh =
+        |settings: &[Setting]| -> Result<(PlantPlugin, crate::bindings::plant::PlantInfo), String> {
+            let mut q = make().map_err(|e| e.to_string())?;
+            let i = q.configure(settings).map_err(|e| e.to_string())?;
+            Ok((q, i))
+        };
+    let (mut base, _) = fresh(cs)?;
+    let base_traj = rollout(&mut base, seed, us)?;
+    let (mut checked, mut skipped) = (Vec::new(), Vec::new());
+    for spec in specs.iter().filter(|s| s.observable) {
+        let value = cs
+            .iter()
+            .find(|c| c.key == spec.key)
+            .map(|c| c.value.clone())
+            .unwrap_or_else(|| spec.default.clone());
+        let tries = perturbations(&value);
+        if tries.is_empty() {
+            skipped.push(format!("`{}` (text or an empty list)", spec.key));
+            continue;
+        }
+        let (mut accepted, mut changed) = (Vec::new(), false);
+        for v in tries {
+            let mut settings: Vec<Setting> =
+                cs.iter().filter(|c| c.key != spec.key).cloned().collect();
+            settings.push(Setting {
+                key: spec.key.clone(),
+                value: v.clone(),
+            });
+            let Ok((mut q, i)) = fresh(&settings) else {
+                continue;
+            };
+            accepted.push(crate::settings::show(&v));
+            if &i != info_c || rollout(&mut q, seed, us)? != base_traj {
+                changed = true;
+                break;
+            }
+        }
+        match (accepted.is_empty(), changed) {
+            (true, _) => skipped.push(format!("`{}` (no nearby value accepted)", spec.key)),
+            (false, true) => checked.push(spec.key.clone()),
+            (false, false) => {
+                return Err(format!(
+                    "setting `{}` is accepted as {} (it was {}) but changes nothing: the description and a trajectory of the same seed and controls are identical — it is validated but never applied (if it only says how to reach or pace the plant, declare it with settings::unobserved)",
+                    spec.key,
+                    accepted.join(", "),
+                    crate::settings::show(&value)
+                ));
+            }
+        }
+    }
+    Ok(format!(
+        "{} settings each change the description or a trajectory ({}){}",
+        checked.len(),
+        checked.join(", "),
+        if skipped.is_empty() {
+            String::new()
+        } else {
+            format!("; not tried: {}", skipped.join(", "))
+        }
+    ))
 }

@@ -156,18 +156,21 @@ mod tests {
                 default: SettingValue::Number(0.5),
                 unit: "kg".into(),
                 doc: "the mass".into(),
+                observable: true,
             },
             SettingSpec {
                 key: "odd key".into(),
                 default: SettingValue::Numbers(vec![1.0, 2.5]),
                 unit: String::new(),
                 doc: "a doc\nmass = 9\r\nlabel = 1 and \u{1b}[2J an escape".into(),
+                observable: true,
             },
             SettingSpec {
                 key: "label".into(),
                 default: SettingValue::Text("a \"quoted\" text".into()),
                 unit: String::new(),
                 doc: String::new(),
+                observable: true,
             },
         ];
         let text = reference(&[PluginSection {

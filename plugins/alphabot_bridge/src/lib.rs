@@ -306,9 +306,9 @@ impl Plant for Bridge {
             // the host gives `reset` as long as the bridge waits for the car to return
             reset_limit_ms: self.reset_timeout_ms,
             settings: vec![
-                settings::text("address", "127.0.0.1:7777", "host:port of the car daemon (grant it in [sandbox.plant] network)"),
-                settings::text("token", "", "the daemon's pre-shared token, if it has one (16 to 128 printable characters; best given as { file = \"...\" })"),
-                settings::integer("timeout-ms", 2000, "longest wait for a reply to a step (ms), >= 1"),
+                settings::unobserved(settings::text("address", "127.0.0.1:7777", "host:port of the car daemon (grant it in [sandbox.plant] network)")),
+                settings::unobserved(settings::text("token", "", "the daemon's pre-shared token, if it has one (16 to 128 printable characters; best given as { file = \"...\" })")),
+                settings::unobserved(settings::integer("timeout-ms", 2000, "longest wait for a reply to a step (ms), >= 1")),
                 settings::integer("reset-timeout-ms", 60000, "longest wait for the car to return to the start (ms), >= 1"),
                 settings::integer("horizon", 40, "episode length in steps, >= 1"),
                 settings::number("dt", 0.1, "s", "control period; must match the daemon's"),
