@@ -7,7 +7,9 @@ core/benches/common/mod.rs (the objective and fitc_accuracy benches).
 
 usage: tools/bench/objective_fixture.py RUN_DIR OUT.json
 (the committed core/benches/data/study-seed1.json: `pilco-host run --plant
-target/plugins/double_integrator.wasm --seed 1 --out RUN_DIR`, 2026-12-15)
+target/plugins/double_integrator.wasm --seed 1 --out RUN_DIR`, regenerated 2026-12-24: the
+study of 2026-12-15 it was made from no longer produced it — 560 of its 600 transitions differ
+from today's default study)
 """
 import glob, json, os, sys
 

@@ -1,4 +1,6 @@
-% The objective side by side (issue 13): one J + dJ/dθ of pilco-matlab's value.m on the same data
+% The objective side by side (issue 13; issue 37: the dynamics predicted with gp1d, as every
+% pilco-matlab scenario does — gp2d is its policy's function): one J + dJ/dθ of pilco-matlab's
+% value.m on the same data
 % as pilco-core's `objective_real_episode` bench — the default study's last policy search
 % (core/benches/data/study-seed1.json: its transitions and starting policy) — at its first 200,
 % 400 and all 600 transitions, full GP and FITC with 200 inducing inputs (pilco's train.m:
@@ -40,22 +42,33 @@ K = exp(-((C(:,1) - C(:,1)').^2 / ell(1)^2 + (C(:,2) - C(:,2)').^2 / ell(2)^2) /
 policy.p.targets = (K + 0.01^2 * eye(nb)) * w;       % nb x 1
 cost.fcn = @lossSat; cost.z = [5; 0]; cost.W = eye(2); cost.gamma = 1;
 m0 = [0; 0]; S0 = 1e-4 * eye(2); H = 40;
-printf('case            n   J        median of 5 (ms)\n');
+printf('case            n   J          median of 5 (ms)\n');
+cases = {};
 for n = [200 400 600]
   for sparse = [0 200]
     if sparse > 0 && n <= sparse, continue; end
     dyn = struct();
-    dyn.fcn = @gp2d; dyn.train = @train;
+    % every pilco-matlab scenario predicts the dynamics with gp1d (gp0d without inducing
+    % inputs; FITC with them): the work pilco-host's objective does
+    dyn.fcn = @gp1d; dyn.train = @train;
     dyn.inputs = X(1:n, :); dyn.targets = Y(1:n, :);
     if sparse > 0, dyn.induce = zeros(sparse, 0, 1); else dyn.induce = zeros(0, 0, 1); end
     % the training is not what is timed: few iterations, its chatter captured
     evalc('dyn = train(dyn, plant, [100 100]);');
-    if sparse > 0, dyn.fcn = @gp1d; end              % pilco's FITC predictions
     t = zeros(1, 5);
     for k = 1:5
       t0 = tic; [J, dJ] = value(policy.p, m0, S0, dyn, policy, plant, cost, H); t(k) = toc(t0);
     end
     label = 'full'; if sparse > 0, label = sprintf('fitc%d', sparse); end
-    printf('%-10s %6d   %-8.3f %8.1f\n', label, n, J, 1000 * median(t));
+    printf('%-10s %6d   %-8.6f %8.1f\n', label, n, J, 1000 * median(t));
+    if sparse == 0
+      % pilco's trained hyper-parameters and its J, for pilco-host's evaluation of the same J
+      % (core/examples/peer_j.rs)
+      cases{end + 1} = struct('n', n, 'hyp', dyn.hyp, 'J', J, 'ms', 1000 * median(t));
+    end
   end
+end
+out = getenv('HYP_OUT');
+if ~isempty(out)
+  f = fopen(out, 'w'); fprintf(f, '%s', jsonencode(cases)); fclose(f);
 end
