@@ -145,8 +145,11 @@ pub enum Cause {
 /// An error from one plugin call.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CallError {
-    /// Plugin name (file stem of the component).
+    /// Plugin name: the name it declares (the component's file stem before it has described
+    /// itself).
     pub plugin: String,
+    /// The component's file name, when it differs from the declared name.
+    pub file: Option<String>,
     pub role: Role,
     /// The WIT function that failed.
     pub func: &'static str,
@@ -185,11 +188,18 @@ pub fn describe_guest_error(e: &WitError) -> String {
 
 impl fmt::Display for CallError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "plugin `{}` ({}) failed in `{}`: ",
-            self.plugin, self.role, self.func
-        )?;
+        match &self.file {
+            Some(file) => write!(
+                f,
+                "plugin `{}` ({}, {file}) failed in `{}`: ",
+                self.plugin, self.role, self.func
+            ),
+            None => write!(
+                f,
+                "plugin `{}` ({}) failed in `{}`: ",
+                self.plugin, self.role, self.func
+            ),
+        }?;
         match &self.cause {
             Cause::Guest(e) => write!(f, "{}", describe_guest_error(e)),
             Cause::Timeout { limit, blocked } => {

@@ -29,6 +29,9 @@ pub struct Slot<G: RoleGuest> {
     pub call_seconds: f64,
     /// Number of calls made.
     pub calls: u64,
+    /// How errors name the plugin: its declared name once it has described itself (the file
+    /// stem before), and the file when the two differ.
+    label: (String, Option<String>),
 }
 
 fn instantiate<G: RoleGuest>(
@@ -94,6 +97,7 @@ impl<G: RoleGuest> Slot<G> {
             traps: 0,
             call_seconds: 0.0,
             calls: 0,
+            label: (file.name.clone(), None),
         })
     }
 
@@ -107,15 +111,33 @@ impl<G: RoleGuest> Slot<G> {
         self.store.data().rbf_calls
     }
 
-    /// The plugin's name.
+    /// The plugin's name: the one it declares once it has described itself.
     pub fn name(&self) -> &str {
-        &self.file.name
+        &self.label.0
+    }
+
+    /// Name the plugin by its declared `name` from now on (the file named beside it when the
+    /// file's stem differs).
+    pub(crate) fn set_declared_name(&mut self, name: &str) {
+        let name = sanitize(name, 120);
+        if name.is_empty() {
+            return;
+        }
+        let file = (name != self.file.name).then(|| {
+            self.file
+                .path
+                .file_name()
+                .map(|f| sanitize(&f.to_string_lossy(), 120))
+                .unwrap_or_else(|| self.file.name.clone())
+        });
+        self.label = (name, file);
     }
 
     /// An error of this plugin in `func`.
     pub fn error(&self, func: &'static str, cause: Cause) -> CallError {
         CallError {
-            plugin: self.file.name.clone(),
+            plugin: self.label.0.clone(),
+            file: self.label.1.clone(),
             role: G::ROLE,
             func,
             cause,

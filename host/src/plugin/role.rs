@@ -273,6 +273,7 @@ impl<G: RoleGuest> Plugin<G> {
                 path: file.path.clone(),
                 detail,
             })?;
+        slot.set_declared_name(G::identity(&info)[0].1);
         Ok(Plugin {
             slot,
             info,
