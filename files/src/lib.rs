@@ -109,6 +109,10 @@ fn text(bytes: Vec<u8>, path: &Path) -> Result<String, FileError> {
     })
 }
 
+/// Largest configuration-like text file (a run's `config.toml` or `run.json`, a case file, a
+/// sweep's configuration) the project reads: 16 MiB.
+pub const MAX_CONFIG_BYTES: u64 = 16 << 20;
+
 /// A regular file the user named (links followed), at most `max` bytes.
 pub fn read_regular(path: &Path, max: u64) -> Result<Vec<u8>, FileError> {
     read_bounded(open_read(path, true)?, path, max)

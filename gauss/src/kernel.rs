@@ -247,8 +247,8 @@ fn row_blocks(inp: &KernelInput<'_>) -> Vec<std::ops::Range<usize>> {
 /// Below this many n² entries (summed over the pairs) the blocks run on the calling thread.
 /// Where they run does not change a bit. 60 000 puts FITC's 200 inducing points (120 000) and
 /// full GPs from n = 142 on both threads: since a block's accumulators hold only what it
-/// writes, that pays (kernel bench n = 160 / 200: 159 / 257 µs → 100 / 187 µs; J + dJ/dθ,
-/// FITC 200 at n = 640: 15.7 → 15.2 ms, BENCHMARKS.md), where it did not with 150 000.
+/// writes, that pays where 150 000 did not (the kernel bench at n = 160 and 200; the history in
+/// docs/benchmarks-history.md).
 #[cfg(feature = "parallel")]
 const PARALLEL_ENTRIES: usize = 60_000;
 

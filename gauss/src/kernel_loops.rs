@@ -1,7 +1,7 @@
 //! The n² kernel's pass as separate simple loops over a row's tile (exponents, exp, weights,
 //! each reduction), for targets with 16 vector registers of two lanes (wasm SIMD): there the
-//! fused pass of [`crate::kernel_pass`] spills its 8-lane accumulators and is slower (the RBF
-//! policy's `moments` through the sandbox 158 µs with these loops, 217 µs fused). Both form
+//! fused pass of [`crate::kernel_pass`] spills its 8-lane accumulators and is slower (measured
+//! in docs/benchmarks-history.md, issue 13). Both form
 //! the same sums in the same order (the same bits; tested on x86 against the fused pass).
 
 use crate::fastexp;

@@ -7,8 +7,7 @@
 //! loop has no tests of them; [`flags::DYN`] reads them from the input instead. A full chunk's
 //! loads are unchecked: its caller promises that the chunk lies within the tile's width, and
 //! [`Tile::new`] has checked every slice the pass uses against that width. (The bounds checks
-//! and the tests of the terms were an eighth of the instructions: 29.2 → 25.6 per entry, the
-//! `kernel_calls` example under callgrind at n = 640.)
+//! and the tests of the terms were an eighth of the pass's instructions.)
 
 /// The optional terms of a pass, as bits of a const generic.
 pub(crate) mod flags {

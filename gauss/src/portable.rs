@@ -1,7 +1,7 @@
 //! Computing natively with the bits a plugin gets: [`as_plugin`] runs a closure so that the
 //! Gaussian blocks inside it give, on this CPU, the bits the same blocks give in the sandbox
 //! (wasm32). The host runs a policy's whole RBF call this way on the plugin's behalf
-//! (`pilco:plugin/kernels` `rbf-moments`, `host/src/plugin/kernels_rbf.rs`).
+//! (`pilco:plugin/kernels` `rbf-moments`, `host/src/plugin/kernels/rbf.rs`).
 //!
 //! Natively and in wasm the blocks run the same Rust; only two things differ:
 //! * nalgebra hands products whose rows, inner dimension and columns all exceed 5 to

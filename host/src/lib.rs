@@ -7,11 +7,9 @@
 pub mod bindings;
 pub mod cli;
 pub mod conform;
-pub mod declared;
 pub mod linear;
 pub mod plugin;
 pub mod scenario;
 pub mod settings;
 pub mod study;
 pub mod sweep;
-pub mod task;

@@ -73,8 +73,8 @@ fn main() {
             ..Sandbox::default()
         };
         let mut c = CostPlugin::new(&rt, &file, sb).unwrap();
-        let ctx =
-            pilco_host::task::Task::plain(vec![0.0, 0.0], vec![0.1, 0.1], 1).cost_context(1.0);
+        let ctx = pilco_host::plugin::task::Task::plain(vec![0.0, 0.0], vec![0.1, 0.1], 1)
+            .cost_context(1.0);
         c.configure(&ctx, &[]).unwrap();
         let (mut over, mut recover) = (Vec::new(), Vec::new());
         for _ in 0..TRIALS {

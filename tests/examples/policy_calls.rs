@@ -8,7 +8,7 @@
 //! target/release/examples/policy_calls REPS [jac] [native]` (only the calls are counted, not
 //! loading and compiling the component). To name the sandbox's functions in that profile, build
 //! with `--features pilco-host/perfmap` and run with `PILCO_PERFMAP=1`: wasmtime then writes
-//! `/tmp/perf-PID.map` (BENCHMARKS.md, issue 13, "counting a plugin call's instructions").
+//! `/tmp/perf-PID.map` (docs/benchmarks-history.md, issue 13, "counting a plugin call's instructions").
 //!
 //! `plugin=PATH` runs another build of the policy component (e.g. an older one, for A/B runs
 //! with the same host); `host-kernels=off` lets the plugin compute everything itself.

@@ -36,7 +36,7 @@ pub fn plugin(name: &str) -> PathBuf {
 /// A policy context for the double integrator's task (target x = 5, controls in [-4, 4], a
 /// narrow start at the origin), for tests and benches that bind a policy without a plant.
 pub fn policy_context() -> pilco_host::bindings::policy::PolicyContext {
-    pilco_host::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1).plain_policy_context(
+    pilco_host::plugin::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1).plain_policy_context(
         vec![-4.0],
         vec![4.0],
         pilco_host::bindings::types::Gaussian {

@@ -5,10 +5,10 @@ use pilco_host::bindings::cost::CostContext;
 use pilco_host::bindings::policy::PolicyContext;
 use pilco_host::bindings::profile::{Breakpoint, ProfileLimits, VelocityProfile};
 use pilco_host::bindings::types::Gaussian;
+use pilco_host::plugin::task::Task;
 use pilco_host::plugin::{
     CallError, Cause, CostPlugin, PlantPlugin, PolicyPlugin, ProfilePlugin, Role, Sandbox,
 };
-use pilco_host::task::Task;
 use pilco_tests::{plugin, runtime};
 use serde::Deserialize;
 use std::time::Duration;

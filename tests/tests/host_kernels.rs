@@ -150,7 +150,7 @@ fn wide_context() -> PolicyContext {
     for k in 0..d {
         cov[k + k * d] = 1e-3;
     }
-    pilco_host::task::Task::plain(vec![1.0; d], vec![0.1; d], 2).plain_policy_context(
+    pilco_host::plugin::task::Task::plain(vec![1.0; d], vec![0.1; d], 2).plain_policy_context(
         vec![-4.0, -2.0],
         vec![4.0, 2.0],
         Gaussian {

@@ -50,14 +50,15 @@ pub fn run(a: ConfigArgs) -> Result<i32> {
     if let Some(p) = &a.plant {
         let file = rt.load(p)?;
         file.expect_role(Role::Plant)?;
-        let i = PlantPlugin::new(&rt, &file, sb.clone())?.info().clone();
+        let plant = PlantPlugin::new(&rt, &file, sb.clone())?;
+        let (i, task) = (plant.info().clone(), plant.task());
         suggested = i
             .task
             .suggested
             .iter()
             .map(|s| (s.role, s.setting.clone()))
             .collect();
-        if let Ok(task) = crate::task::Task::from_info(&i) {
+        {
             plant_notes.push(format!(
                 "the plant's target region: {} (override with [target-region] tolerance)",
                 task.region_text(&task.tolerance)

@@ -37,21 +37,14 @@ pub fn run(a: InspectArgs) -> anyhow::Result<i32> {
             Role::Plant => {
                 let p = PlantPlugin::new(&rt, &file, sb.clone())?;
                 let i = p.info();
-                let task = crate::task::Task::from_info(i).ok();
-                let region = task
-                    .as_ref()
-                    .map(|t| t.region_text(&t.tolerance))
-                    .unwrap_or_default();
+                let task = p.task();
+                let region = task.region_text(&task.tolerance);
                 let limits: Vec<String> = task
-                    .as_ref()
-                    .map(|t| {
-                        t.limits
-                            .iter()
-                            .map(|l| l.text(&t.names[l.entry], &t.units[l.entry]))
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                let linear = task.as_ref().and_then(|t| t.linear.as_ref()).map(|l| {
+                    .limits
+                    .iter()
+                    .map(|l| l.text(&task.names[l.entry], &task.units[l.entry]))
+                    .collect();
+                let linear = task.linear.as_ref().map(|l| {
                     format!(
                         "{} A ({}x{}), B ({}x{})",
                         if l.continuous {

@@ -1,7 +1,8 @@
 //! `pilco-host optimum`: the time optimum of the double integrator with friction (also under a
 //! speed limit), or of any plant plugin that declares a linear model (`--plant`).
 
-use crate::scenario::optimum::{Params, bounded_min_steps, continuous, deviation_table};
+use crate::linear::closed_form::{Params, bounded_min_steps, continuous};
+use crate::scenario::table1::deviation_table;
 use clap::Args;
 
 #[derive(Args, Debug)]
@@ -50,12 +51,12 @@ pub struct OptimumArgs {
 
 /// `--v-max`: the LP minimum under |v| <= V and the friction-aware optimum (k = 0).
 fn under_speed_limit(p: &Params, v: f64, region: [f64; 2]) -> anyhow::Result<serde_json::Value> {
-    use crate::declared::DeclaredLimit;
     use crate::linear::steps::{End, StepProblem};
+    use crate::plugin::declared::DeclaredLimit;
     if !(v.is_finite() && v > 0.0) {
         anyhow::bail!("--v-max must be a finite number > 0, got {v}");
     }
-    let (a, b) = crate::scenario::optimum::zoh_matrices(p);
+    let (a, b) = crate::linear::closed_form::zoh_matrices(p);
     let ad = pilco_gauss::DMatrix::from_row_slice(2, 2, &[a[0][0], a[0][1], a[1][0], a[1][1]]);
     let bd = pilco_gauss::DMatrix::from_row_slice(2, 1, &b);
     let lim = [DeclaredLimit {
@@ -81,7 +82,7 @@ fn under_speed_limit(p: &Params, v: f64, region: [f64; 2]) -> anyhow::Result<ser
         .min_steps(End::Region(&region), max)
         .map_err(anyhow::Error::msg)?;
     let t = if p.k == 0.0 {
-        crate::scenario::profile::friction_optimum(p.m, p.c, p.u_max, p.length, Some(v))
+        crate::linear::speed_limit::friction_optimum(p.m, p.c, p.u_max, p.length, Some(v))
             .ok()
             .map(|(t, _, peak)| (t, peak))
     } else {
@@ -135,7 +136,7 @@ fn for_plant(a: &OptimumArgs, plant: &std::path::Path) -> anyhow::Result<i32> {
     let mut p = PlantPlugin::new(&rt, &file, Sandbox::default())?;
     let info =
         p.configure(&crate::settings::from_table(&cfg.plant).map_err(anyhow::Error::msg)?)?;
-    let task = crate::task::Task::from_info(&info).map_err(anyhow::Error::msg)?;
+    let task = p.task().clone();
     let limits = crate::study::limits::in_force(&task, &cfg.limits, &cfg.constraints)
         .map_err(anyhow::Error::msg)?;
     let tol = if cfg.target_region.tolerance.is_empty() {

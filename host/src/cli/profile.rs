@@ -3,10 +3,9 @@
 
 use crate::bindings::profile::{Breakpoint, ProfileLimits, VelocityProfile};
 use crate::bindings::types::{Setting, SettingValue};
+use crate::linear::speed_limit::friction_optimum;
 use crate::plugin::{Cause, ProfilePlugin, Sandbox};
-use crate::scenario::profile::{
-    Points, fit_triangle, friction_optimum, max_force, setpoint_count, setpoints, stats,
-};
+use crate::scenario::profile::{Points, fit_triangle, max_force, setpoint_count, setpoints, stats};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde_json::{Value, json};
@@ -185,7 +184,7 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
     let src = match (&a.run, a.optimum) {
         (Some(dir), _) => from_run(dir)?,
         (None, true) => {
-            crate::scenario::optimum::Params {
+            crate::linear::closed_form::Params {
                 k: 0.0,
                 m: a.m,
                 c: a.c,
@@ -320,7 +319,7 @@ pub fn run(a: ProfileArgs) -> Result<i32> {
         ),
         opt_pts.clone(),
     ));
-    crate::scenario::figures::profile_figure(&out_dir, &drawn, a.v_max)?;
+    crate::scenario::profile_figure::profile_figure(&out_dir, &drawn, a.v_max)?;
     let result = json!({
         "source": src.kind, "fit": src.fit, "input": input_row, "learned": learned_row,
         "plant": {"m": src.m, "c": src.c, "u_max": src.u, "length": src.length, "a_max": src.u / src.m},

@@ -40,7 +40,8 @@ pub struct SweepArgs {
     #[arg(long)]
     pub print_commands: bool,
     /// The bar: settled (in the target region to the end) within this many steps. Default: each
-    /// run's into-region discrete-time minimum + 1 where the plant's scenario knows it.
+    /// run's into-region discrete-time minimum + 1 (under the limits in force) where the plant
+    /// declares a linear model.
     #[arg(long, value_name = "STEPS")]
     pub settle_within: Option<usize>,
     /// ... by this learning episode, and in every learning episode after it.

@@ -55,13 +55,13 @@ pub struct Context {
     pub from_plant: Option<(PolicyContext, CostContext)>,
     /// Case data in that plant's range, on what the policy and the cost read.
     #[serde(skip)]
-    pub generated: Option<super::plant_cases::Generated>,
+    pub generated: Option<Generated>,
 }
 
 impl Context {
-    fn task(&self) -> crate::task::Task {
+    fn task(&self) -> crate::plugin::task::Task {
         let d = self.state_dim as usize;
-        crate::task::Task::plain(
+        crate::plugin::task::Task::plain(
             self.target.clone().unwrap_or_else(|| vec![0.0; d]),
             vec![0.1; d],
             self.control_min.len(),
@@ -139,6 +139,15 @@ impl Context {
 pub struct GaussianCase {
     pub mean: Vec<f64>,
     pub cov: Vec<f64>,
+}
+
+/// States and Gaussian inputs (generated from a plant's task by `plant_cases`) for the cost (augmented state) and the policy (its inputs).
+#[derive(Clone, Debug, Default)]
+pub struct Generated {
+    pub cost_states: Vec<Vec<f64>>,
+    pub cost_inputs: Vec<GaussianCase>,
+    pub policy_states: Vec<Vec<f64>>,
+    pub policy_inputs: Vec<GaussianCase>,
 }
 
 /// Tolerances of the numerical checks.
@@ -231,7 +240,7 @@ impl Cases {
     /// Read case data from a TOML file over the built-in cases; unknown fields are errors
     /// naming the field.
     pub fn from_file(path: &std::path::Path) -> anyhow::Result<Self> {
-        let text = pilco_files::read_regular_text(path, crate::study::runfolder::MAX_META_BYTES)
+        let text = pilco_files::read_regular_text(path, pilco_files::MAX_CONFIG_BYTES)
             .map_err(|e| anyhow::anyhow!("cannot read the cases: {e}"))?;
         let over: toml::Value =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;

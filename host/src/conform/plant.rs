@@ -14,10 +14,7 @@ pub fn context_from_plant(
 ) -> Result<Context, LoadError> {
     let p = PlantPlugin::new(rt, file, sandbox.clone())?;
     let i = p.info();
-    let task = crate::task::Task::from_info(i).map_err(|detail| LoadError::BadDescription {
-        path: file.path.clone(),
-        detail,
-    })?;
+    let task = p.task();
     let pc = task.policy_context(i);
     Ok(Context {
         state_dim: pc.state_dim,

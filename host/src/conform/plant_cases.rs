@@ -5,18 +5,9 @@
 //! its inputs. The built-in cases are a double integrator's; a plant with angles has an
 //! augmented state of another dimension, which they never fit.
 
-use super::cases::GaussianCase;
-use crate::task::Task;
+use super::cases::{GaussianCase, Generated};
+use crate::plugin::task::Task;
 use pilco_gauss::{DMatrix, DVector};
-
-/// States and Gaussian inputs for the cost (augmented state) and the policy (its inputs).
-#[derive(Clone, Debug, Default)]
-pub struct Generated {
-    pub cost_states: Vec<Vec<f64>>,
-    pub cost_inputs: Vec<GaussianCase>,
-    pub policy_states: Vec<Vec<f64>>,
-    pub policy_inputs: Vec<GaussianCase>,
-}
 
 /// Points in the plant's state space: the initial mean, the target, their midpoint, and the
 /// target and the initial mean moved by half a scale per entry (alternating signs).

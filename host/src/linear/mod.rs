@@ -6,11 +6,13 @@
 //! parameters, from which the closed-form continuous optimum (bang-bang, one switch; with a
 //! speed limit: accelerate, cruise, brake) follows.
 
+pub mod closed_form;
+pub mod speed_limit;
 pub mod steps;
 
-use crate::declared::DeclaredLimit;
-use crate::scenario::optimum::{Params, continuous};
-use crate::task::Task;
+use crate::plugin::declared::DeclaredLimit;
+use crate::plugin::task::Task;
+use closed_form::{Params, continuous};
 use serde::{Deserialize, Serialize};
 use steps::{End, StepProblem};
 
@@ -113,7 +115,7 @@ pub fn summary(
         .and_then(|l| l.upper);
     let limited_t_star = match (params, speed_limit) {
         (Some(p), Some(v)) if p.k == 0.0 => {
-            crate::scenario::profile::friction_optimum(p.m, p.c, p.u_max, p.length, Some(v))
+            speed_limit::friction_optimum(p.m, p.c, p.u_max, p.length, Some(v))
                 .ok()
                 .map(|(t, _, _)| t)
         }

@@ -5,7 +5,7 @@
 //! feasibility problem in the N·U controls (x_k is linear in them), solved with `microlp`
 //! (a maintained pure-Rust simplex); N is searched upwards.
 
-use crate::declared::DeclaredLimit;
+use crate::plugin::declared::DeclaredLimit;
 use microlp::{ComparisonOp, OptimizationDirection, Problem};
 use pilco_gauss::{DMatrix, DVector};
 
@@ -104,7 +104,7 @@ impl StepProblem<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::optimum::{Params, discrete_min_steps, zoh_matrices};
+    use crate::linear::closed_form::{Params, discrete_min_steps, zoh_matrices};
 
     fn problem<'a>(
         ad: &'a DMatrix<f64>,

@@ -1,11 +1,19 @@
 //! A cost plugin behind the sandbox, returning the numerical core's one-output [`Moments`].
 
 use super::error::CallError;
+use super::error::Role;
+use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
+use super::runtime::HostState;
 use super::validate;
+use crate::bindings::cost;
 use crate::bindings::cost::{CostContext, CostInfo, Guest};
 use crate::bindings::types::{Gaussian, Setting};
+use crate::bindings::types::{PluginError as WitError, SettingSpec};
 use pilco_gauss::{DMatrix, DVector, Jacobians, Moments};
+use std::future::Future;
+use wasmtime::Store;
+use wasmtime::component::{Instance, InstancePre};
 
 /// A cost instance.
 pub type CostPlugin = Plugin<Guest>;
@@ -110,5 +118,25 @@ impl CostPlugin {
             })
         };
         check().map_err(|e| self.invalid("expected", e))
+    }
+}
+
+impl RoleGuest for cost::Guest {
+    const ROLE: Role = Role::Cost;
+    type Indices = cost::GuestIndices;
+    type Info = cost::CostInfo;
+    type Context = cost::CostContext;
+    role_glue!(cost, cost::CostInfo);
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        ctx: &Self::Context,
+        settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        self.call_configure(store, ctx, settings)
+    }
+    type Parsed = ();
+    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String> {
+        check_info(info, ctx)
     }
 }

@@ -4,8 +4,8 @@
 
 use super::error::{CallError, Cause, LoadError};
 use super::file::PluginFile;
+use super::guest::RoleGuest;
 use super::pipe::{MAX_MESSAGE, sanitize};
-use super::role::RoleGuest;
 use super::runtime::{HostState, Runtime, Sandbox};
 use crate::bindings::types::PluginError as WitError;
 use std::sync::Arc;

@@ -1,10 +1,19 @@
 //! A plant plugin behind the sandbox, with its outputs checked against its own description.
 
 use super::error::CallError;
+use super::error::Role;
+use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
+use super::runtime::HostState;
+use super::task::Task;
 use super::validate;
+use crate::bindings::plant;
 use crate::bindings::plant::{Guest, Observation, PlantInfo};
 use crate::bindings::types::Setting;
+use crate::bindings::types::{PluginError as WitError, SettingSpec};
+use std::future::Future;
+use wasmtime::Store;
+use wasmtime::component::{Instance, InstancePre};
 
 /// A plant instance.
 pub type PlantPlugin = Plugin<Guest>;
@@ -15,8 +24,8 @@ pub const MAX_CONTROL_BOUND: f64 = 1e9;
 /// Longest episode a plant may declare (steps).
 pub const MAX_HORIZON: u32 = 10_000;
 
-/// Check a plant's description for internal consistency.
-pub fn check_info(info: &PlantInfo) -> Result<(), String> {
+/// Check a plant's description for internal consistency; returns its parsed task.
+pub fn check_info(info: &PlantInfo) -> Result<Task, String> {
     let (d, u) = (info.state.len(), info.control.len());
     if d == 0 {
         return Err("describe().state is empty".into());
@@ -53,17 +62,22 @@ pub fn check_info(info: &PlantInfo) -> Result<(), String> {
         }
     }
     validate::gaussian("describe().initial-state", &info.initial_state, d)?;
-    crate::task::Task::from_info(info)?;
+    let task = Task::from_info(info)?;
     if info.horizon == 0 || info.horizon > MAX_HORIZON {
         return Err(format!(
             "describe().horizon must be in 1..={MAX_HORIZON}, got {}",
             info.horizon
         ));
     }
-    Ok(())
+    Ok(task)
 }
 
 impl PlantPlugin {
+    /// The task of the plant's current description (parsed once, when it was checked).
+    pub fn task(&self) -> &Task {
+        self.parsed()
+    }
+
     /// Apply settings; on success the new description is kept.
     pub fn configure(&mut self, settings: &[Setting]) -> Result<PlantInfo, CallError> {
         self.configure_with(&(), settings)
@@ -98,5 +112,25 @@ impl PlantPlugin {
     /// End the episode.
     pub fn stop(&mut self) -> Result<(), CallError> {
         self.call("stop", async |g, s| g.call_stop(s).await)
+    }
+}
+
+impl RoleGuest for plant::Guest {
+    const ROLE: Role = Role::Plant;
+    type Indices = plant::GuestIndices;
+    type Info = plant::PlantInfo;
+    type Context = ();
+    role_glue!(plant, plant::PlantInfo);
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        _ctx: &(),
+        settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        self.call_configure(store, settings)
+    }
+    type Parsed = Task;
+    fn check(info: &Self::Info, _ctx: Option<&()>) -> Result<Task, String> {
+        check_info(info)
     }
 }

@@ -3,11 +3,19 @@
 //! core's [`Moments`].
 
 use super::error::CallError;
+use super::error::Role;
+use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
+use super::runtime::HostState;
 use super::validate;
+use crate::bindings::policy;
 use crate::bindings::policy::{Guest, PolicyContext, PolicyInfo, PolicyMoments};
 use crate::bindings::types::{Gaussian, Setting};
+use crate::bindings::types::{PluginError as WitError, SettingSpec};
 use pilco_gauss::{DMatrix, DVector, Jacobians, Moments};
+use std::future::Future;
+use wasmtime::Store;
+use wasmtime::component::{Instance, InstancePre};
 
 /// A policy instance.
 pub type PolicyPlugin = Plugin<Guest>;
@@ -232,4 +240,24 @@ pub fn convert(
         c: DMatrix::from_column_slice(d, u, &out.c),
         jac,
     })
+}
+
+impl RoleGuest for policy::Guest {
+    const ROLE: Role = Role::Policy;
+    type Indices = policy::GuestIndices;
+    type Info = policy::PolicyInfo;
+    type Context = policy::PolicyContext;
+    role_glue!(policy, policy::PolicyInfo);
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        ctx: &Self::Context,
+        settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        self.call_configure(store, ctx, settings)
+    }
+    type Parsed = ();
+    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String> {
+        check_info(info, ctx)
+    }
 }

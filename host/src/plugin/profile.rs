@@ -1,9 +1,17 @@
 //! A velocity-profile transform plugin behind the sandbox.
 
 use super::error::CallError;
+use super::error::Role;
+use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
+use super::runtime::HostState;
+use crate::bindings::profile;
 use crate::bindings::profile::{Guest, ProfileLimits, VelocityProfile};
 use crate::bindings::types::Setting;
+use crate::bindings::types::{PluginError as WitError, SettingSpec};
+use std::future::Future;
+use wasmtime::Store;
+use wasmtime::component::{Instance, InstancePre};
 
 /// A profile-transform instance.
 pub type ProfilePlugin = Plugin<Guest>;
@@ -118,4 +126,26 @@ pub fn check_against(
         }
     }
     Ok(())
+}
+
+impl RoleGuest for profile::Guest {
+    const ROLE: Role = Role::Profile;
+    type Indices = profile::GuestIndices;
+    type Info = profile::ProfileInfo;
+    type Context = ();
+    role_glue!(profile, profile::ProfileInfo);
+    /// Profile transforms take their settings with each request: configuring one describes it.
+    fn configure(
+        &self,
+        store: &mut Store<HostState>,
+        _ctx: &(),
+        _settings: &[Setting],
+    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
+        let f = self.call_describe(store);
+        async move { f.await.map(Ok) }
+    }
+    type Parsed = ();
+    fn check(_info: &Self::Info, _ctx: Option<&()>) -> Result<(), String> {
+        Ok(())
+    }
 }

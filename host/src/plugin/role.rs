@@ -1,84 +1,17 @@
 //! The one plugin wrapper: what every role shares — describe, configure (with the list of known
 //! settings on an unknown key), replay of the configuration on a fresh instance after a trap,
-//! call statistics — written once over [`RoleGuest`], the glue to each role's generated bindings.
-//! The role files (`plant.rs`, `policy.rs`, `cost.rs`, `profile.rs`) add only their own calls
-//! and output checks.
+//! call statistics — written once over [`RoleGuest`] (`guest.rs`), the glue to each role's generated bindings.
+//! The role files (`plant.rs`, `policy.rs`, `cost.rs`, `profile.rs`) implement it for their
+//! bindings and add only their own calls and output checks.
 
-use super::error::{CallError, Cause, LoadError, Role};
+use super::error::{CallError, Cause, LoadError};
 use super::file::PluginFile;
+use super::guest::RoleGuest;
 use super::instance::Slot;
 use super::runtime::{HostState, Runtime, Sandbox};
 use crate::bindings::types::{PluginError as WitError, Setting, SettingSpec};
-use crate::bindings::{cost, plant, policy, profile};
-use std::future::Future;
 use std::sync::Arc;
 use wasmtime::Store;
-use wasmtime::component::{Instance, InstancePre};
-
-/// A role's generated guest bindings and the shape of its `describe` / `configure`.
-pub trait RoleGuest: Sized {
-    const ROLE: Role;
-    type Indices: Clone;
-    /// The role's description record (`plant-info`, `policy-info`, ...).
-    type Info: Clone;
-    /// What `configure` takes besides the settings (the policy's and the cost's context; `()`
-    /// for plants and profile transforms).
-    type Context: Clone;
-
-    fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices>;
-    fn load(
-        ix: &Self::Indices,
-        store: &mut Store<HostState>,
-        inst: &Instance,
-    ) -> wasmtime::Result<Self>;
-    fn describe(
-        &self,
-        store: &mut Store<HostState>,
-    ) -> impl Future<Output = wasmtime::Result<Self::Info>>;
-    fn configure(
-        &self,
-        store: &mut Store<HostState>,
-        ctx: &Self::Context,
-        settings: &[Setting],
-    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>>;
-    /// The settings a description documents.
-    fn settings(info: &Self::Info) -> &[SettingSpec];
-    /// The description's name, version and description, with their field names.
-    fn identity(info: &Self::Info) -> [(&'static str, &str); 3];
-    /// Checks of a description on its own, and against the context it was configured for.
-    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String>;
-}
-
-macro_rules! role_glue {
-    ($m:ident, $info:ty) => {
-        fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices> {
-            $m::GuestIndices::new(pre)
-        }
-        fn load(
-            ix: &Self::Indices,
-            store: &mut Store<HostState>,
-            inst: &Instance,
-        ) -> wasmtime::Result<Self> {
-            ix.load(store, inst)
-        }
-        fn describe(
-            &self,
-            store: &mut Store<HostState>,
-        ) -> impl Future<Output = wasmtime::Result<$info>> {
-            self.call_describe(store)
-        }
-        fn settings(info: &$info) -> &[SettingSpec] {
-            &info.settings
-        }
-        fn identity(info: &$info) -> [(&'static str, &str); 3] {
-            [
-                ("name", &info.name),
-                ("version", &info.version),
-                ("description", &info.description),
-            ]
-        }
-    };
-}
 
 /// The largest description the host takes: a plugin describing itself with a 64 MiB name or
 /// 200 000 settings is refused, not carried into every message and file.
@@ -167,89 +100,13 @@ pub(crate) fn check_common<G: RoleGuest>(info: &G::Info) -> Result<(), String> {
     Ok(())
 }
 
-impl RoleGuest for plant::Guest {
-    const ROLE: Role = Role::Plant;
-    type Indices = plant::GuestIndices;
-    type Info = plant::PlantInfo;
-    type Context = ();
-    role_glue!(plant, plant::PlantInfo);
-    fn configure(
-        &self,
-        store: &mut Store<HostState>,
-        _ctx: &(),
-        settings: &[Setting],
-    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
-        self.call_configure(store, settings)
-    }
-    fn check(info: &Self::Info, _ctx: Option<&()>) -> Result<(), String> {
-        super::plant::check_info(info)
-    }
-}
-
-impl RoleGuest for policy::Guest {
-    const ROLE: Role = Role::Policy;
-    type Indices = policy::GuestIndices;
-    type Info = policy::PolicyInfo;
-    type Context = policy::PolicyContext;
-    role_glue!(policy, policy::PolicyInfo);
-    fn configure(
-        &self,
-        store: &mut Store<HostState>,
-        ctx: &Self::Context,
-        settings: &[Setting],
-    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
-        self.call_configure(store, ctx, settings)
-    }
-    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String> {
-        super::policy::check_info(info, ctx)
-    }
-}
-
-impl RoleGuest for cost::Guest {
-    const ROLE: Role = Role::Cost;
-    type Indices = cost::GuestIndices;
-    type Info = cost::CostInfo;
-    type Context = cost::CostContext;
-    role_glue!(cost, cost::CostInfo);
-    fn configure(
-        &self,
-        store: &mut Store<HostState>,
-        ctx: &Self::Context,
-        settings: &[Setting],
-    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
-        self.call_configure(store, ctx, settings)
-    }
-    fn check(info: &Self::Info, ctx: Option<&Self::Context>) -> Result<(), String> {
-        super::cost::check_info(info, ctx)
-    }
-}
-
-impl RoleGuest for profile::Guest {
-    const ROLE: Role = Role::Profile;
-    type Indices = profile::GuestIndices;
-    type Info = profile::ProfileInfo;
-    type Context = ();
-    role_glue!(profile, profile::ProfileInfo);
-    /// Profile transforms take their settings with each request: configuring one describes it.
-    fn configure(
-        &self,
-        store: &mut Store<HostState>,
-        _ctx: &(),
-        _settings: &[Setting],
-    ) -> impl Future<Output = wasmtime::Result<Result<Self::Info, WitError>>> {
-        let f = self.call_describe(store);
-        async move { f.await.map(Ok) }
-    }
-    fn check(_info: &Self::Info, _ctx: Option<&()>) -> Result<(), String> {
-        Ok(())
-    }
-}
-
 /// A plugin in one role: a sandboxed instance, its description, and the configuration to
 /// replay on a fresh instance after a trap.
 pub struct Plugin<G: RoleGuest> {
     slot: Slot<G>,
     info: G::Info,
+    /// What the checks parsed out of `info`.
+    parsed: G::Parsed,
     config: Option<(G::Context, Vec<Setting>)>,
 }
 
@@ -267,7 +124,7 @@ impl<G: RoleGuest> Plugin<G> {
                 path: file.path.clone(),
                 source,
             })?;
-        check_common::<G>(&info)
+        let parsed = check_common::<G>(&info)
             .and_then(|()| G::check(&info, None))
             .map_err(|detail| LoadError::BadDescription {
                 path: file.path.clone(),
@@ -277,6 +134,7 @@ impl<G: RoleGuest> Plugin<G> {
         Ok(Plugin {
             slot,
             info,
+            parsed,
             config: None,
         })
     }
@@ -313,6 +171,10 @@ impl<G: RoleGuest> Plugin<G> {
     /// The description after the last successful `configure`.
     pub fn info(&self) -> &G::Info {
         &self.info
+    }
+    /// What the checks parsed out of that description.
+    pub fn parsed(&self) -> &G::Parsed {
+        &self.parsed
     }
     /// The context of the last successful `configure`.
     pub fn context(&self) -> Option<&G::Context> {
@@ -401,13 +263,17 @@ impl<G: RoleGuest> Plugin<G> {
                 g.configure(s, ctx, settings).await
             })
             .map_err(|e| with_known_settings(e, G::settings(&self.info)))?;
-        if let Err(d) = check_common::<G>(&info).and_then(|()| G::check(&info, Some(ctx))) {
-            // the instance now holds a configuration the host refused: start afresh (the
-            // previous configuration is replayed) on the next call
-            self.slot.poison();
-            return Err(self.invalid("configure", d));
-        }
+        let parsed = match check_common::<G>(&info).and_then(|()| G::check(&info, Some(ctx))) {
+            Ok(p) => p,
+            Err(d) => {
+                // the instance now holds a configuration the host refused: start afresh (the
+                // previous configuration is replayed) on the next call
+                self.slot.poison();
+                return Err(self.invalid("configure", d));
+            }
+        };
         self.info = info.clone();
+        self.parsed = parsed;
         self.config = Some((ctx.clone(), settings.to_vec()));
         Ok(info)
     }

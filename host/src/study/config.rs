@@ -54,7 +54,7 @@ pub struct Learning {
     /// Largest change of any one policy parameter in one L-BFGS iteration (0: no bound).
     pub max_step: f64,
     /// When a quasi-Newton step of the policy search fails, reset the L-BFGS memory and try
-    /// steepest descent before stopping (see BENCHMARKS.md, issue 12).
+    /// steepest descent before stopping (see docs/benchmarks-history.md, issue 12).
     pub retry_steepest: bool,
     /// The warm-up stage: while the policy has not yet reached the target region, a first
     /// optimisation (with half the evaluations) runs under a wider cost — the task's scales in
@@ -195,7 +195,7 @@ impl Default for StudyConfig {
     }
 }
 
-/// Default bound on a policy parameter's change per iteration (see BENCHMARKS.md).
+/// Default bound on a policy parameter's change per iteration (see docs/benchmarks-history.md).
 pub const DEFAULT_MAX_STEP: f64 = 0.0;
 
 /// Default bound on the stabiliser's linear-model error, relative to the target region.

@@ -226,7 +226,7 @@ impl Episode {
 /// target ± `tol` (angles around the circle).
 pub fn region_steps(
     states: &[Vec<f64>],
-    task: &crate::task::Task,
+    task: &crate::plugin::task::Task,
     tol: &[f64],
 ) -> (Option<usize>, Option<usize>) {
     let inside: Vec<bool> = states.iter().map(|x| task.in_region(x, tol)).collect();
@@ -260,7 +260,7 @@ mod tests {
     fn region_metrics() {
         let s = |v: &[f64]| v.iter().map(|x| vec![*x, 0.0]).collect::<Vec<_>>();
         let (t, tol) = (
-            crate::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1),
+            crate::plugin::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1),
             [0.1, 0.3],
         );
         assert_eq!(

@@ -4,8 +4,8 @@
 //! may accept per predicted step (`risk`, default `[constraints] risk`); and the
 //! `[constraints]` section that tunes the constrained policy search.
 
-use crate::declared::{DeclaredLimit, check_bounds};
-use crate::task::Task;
+use crate::plugin::declared::{DeclaredLimit, check_bounds};
+use crate::plugin::task::Task;
 use pilco_core::predict::StateLimit;
 use serde::{Deserialize, Serialize};
 

@@ -1,6 +1,7 @@
 //! The learning loop end to end, for any plant: configuration, episodes, the run folder, the
 //! summary and the generic figures (what only fits the double integrator is in `scenario`).
 
+mod bang_bang;
 pub mod config;
 mod constrained;
 pub mod episode;

@@ -1,4 +1,4 @@
-//! The model check (`learning.model-check`, BENCHMARKS.md issue 12): once the target has been
+//! The model check (`learning.model-check`, docs/benchmarks-history.md, issue 12): once the target has been
 //! reached, a newly trained model must reproduce what the last episode showed — its J of the
 //! policy that episode ran may not exceed `model-check` times the cost the episode actually had.
 //! A warm-started fit that fails is fitted again from pilco's initial values; if that one fails

@@ -9,8 +9,8 @@ use super::runfolder::{Manifest, PluginChange, PluginRecord, RunFolder};
 use super::summary::OptimumSummary;
 use super::transfer::{self, InitPolicy};
 use crate::bindings::plant::PlantInfo;
+use crate::plugin::task::Task;
 use crate::plugin::{CostPlugin, PlantPlugin, PolicyPlugin, Runtime};
-use crate::task::Task;
 use anyhow::{Context, Result, anyhow, bail};
 use std::path::Path;
 use std::sync::Arc;
@@ -117,7 +117,7 @@ impl Study {
         if let Some(limit) = limit {
             plant.set_limit("reset", limit);
         }
-        let task = Task::from_info(&info).map_err(anyhow::Error::msg)?;
+        let task = plant.task().clone();
         let d = info.state.len();
         let horizon = if cfg.learning.horizon > 0 {
             cfg.learning.horizon

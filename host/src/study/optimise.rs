@@ -6,8 +6,8 @@
 use super::config::{Learning, StudyConfig};
 use super::open::settings;
 use super::twin::Split;
+use crate::plugin::task::Task;
 use crate::plugin::{CostPlugin, PolicyPlugin};
-use crate::task::Task;
 use anyhow::{Context, Result, anyhow};
 use pilco_core::optim::{LbfgsParams, minimize};
 use pilco_core::predict::{Dynamics, Layout, Options, Penalty, value_with};

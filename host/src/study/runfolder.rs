@@ -94,7 +94,7 @@ pub fn write_atomic(path: &Path, data: &[u8]) -> Result<()> {
 }
 
 /// Largest `config.toml` or `run.json` a run folder may hold.
-pub const MAX_META_BYTES: u64 = 16 << 20;
+pub const MAX_META_BYTES: u64 = pilco_files::MAX_CONFIG_BYTES;
 /// Largest episode file (a 40-step episode of the study is about 60 KB; a car run's or a
 /// large policy's a few MB).
 pub const MAX_EPISODE_BYTES: u64 = 64 << 20;

@@ -1,8 +1,8 @@
 //! `summary.json`: per-episode results next to the time optimum.
 
+use super::bang_bang::bang_bang_switches;
 use super::episode::{Controller, Episode};
 pub use crate::linear::OptimumSummary;
-use crate::scenario::bang_bang::bang_bang_switches;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -1,13 +1,13 @@
 //! The warm-up stage of a policy search, while the target has not been reached: minimise J
 //! under a cost widened by `learning.warmup-scale`, widen further while J is flat, and restart
 //! from random policies (always, or only when the search stalls: `learning.restart-always`),
-//! keeping the lowest J (BENCHMARKS.md, issue 12).
+//! keeping the lowest J (docs/benchmarks-history.md, issue 12).
 
 use super::config::StudyConfig;
 use super::learn::Study;
 use super::optimise::{Problem, configure_cost, optimise};
+use crate::plugin::task::Task;
 use crate::plugin::{CostPlugin, PolicyPlugin};
-use crate::task::Task;
 use anyhow::Result;
 use pilco_core::optim::{Outcome, Stop};
 use pilco_core::predict::{Dynamics, value};

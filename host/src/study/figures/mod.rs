@@ -3,9 +3,10 @@
 //! over time, every episode, with the target region and the last learning episode's predicted
 //! mean ± 2 std) and `episode-NNN` (each learning episode's states and control next to what the
 //! model predicted for it, SVG only). For a plant whose declared linear model has the
-//! double-integrator form also the study's Figs. 3–4 (`crate::scenario::figures`).
+//! double-integrator form also the study's Figs. 3–4 (`optimum`).
 
 mod generic;
+mod optimum;
 
 use super::Study;
 use super::episode::Episode;
@@ -91,7 +92,7 @@ pub fn write_all(study: &Study) -> Result<()> {
     // the motion next to the optimum: for a plant whose declared model has the
     // double-integrator form (two states, one control)
     if let Some(o) = study.optimum.as_ref().filter(|o| o.params.is_some()) {
-        crate::scenario::figures::write(study, o, &dir)?;
+        optimum::write(study, o, &dir)?;
     }
     staged.commit()?;
     Ok(())

@@ -25,9 +25,9 @@ pub struct Task {
     /// The augmented state's entries (D + 2A).
     pub entries: Vec<AugmentedEntry>,
     /// The limits the plant declares (before the run configuration's `[[limit]]`).
-    pub limits: Vec<crate::declared::DeclaredLimit>,
+    pub limits: Vec<crate::plugin::declared::DeclaredLimit>,
     /// The plant's linear model, if it declares one.
-    pub linear: Option<crate::declared::Linear>,
+    pub linear: Option<crate::plugin::declared::Linear>,
 }
 
 fn indices(what: &str, v: &Option<Vec<u32>>, default: &[usize]) -> Vec<usize> {
@@ -117,7 +117,7 @@ impl Task {
                 });
             }
         }
-        let (limits, linear) = crate::declared::from_info(info)?;
+        let (limits, linear) = crate::plugin::declared::from_info(info)?;
         Ok(Task {
             limits,
             linear,

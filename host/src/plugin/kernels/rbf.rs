@@ -10,8 +10,8 @@
 //! the SDK then computes the moments itself. Nothing here traps or panics on what a plugin
 //! sends: the computation runs under `catch_unwind` as a last guard.
 
+use super::MAX_ENTRIES;
 use crate::bindings::kernels::{RbfJacobians, RbfNetwork, RbfOutput};
-use crate::plugin::kernels::MAX_ENTRIES;
 use pilco_gauss::gp::GpSet;
 use pilco_gauss::rbf::{Parametrization, Prepared, RbfController};
 use pilco_gauss::{DMatrix, DVector, Moments};
@@ -187,5 +187,5 @@ fn output(mo: Moments) -> RbfOutput {
 }
 
 #[cfg(test)]
-#[path = "kernels_rbf_tests.rs"]
+#[path = "rbf_tests.rs"]
 mod tests;

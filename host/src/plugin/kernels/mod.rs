@@ -12,6 +12,8 @@ use crate::plugin::runtime::HostState;
 use pilco_gauss::DMatrix;
 use pilco_gauss::kernel::KernelInput;
 
+pub mod rbf;
+
 /// Largest sum of n² over the pairs of one call (2^22, e.g. one pair of 2048 points: about 10 ms of native work on a fast core).
 pub const MAX_ENTRIES: u64 = 1 << 22;
 /// Largest input dimension d.
@@ -185,7 +187,7 @@ impl Host for HostState {
             return Err("the host's kernels are off for this plugin (host-kernels = false)".into());
         }
         self.rbf_calls += 1;
-        crate::plugin::kernels_rbf::rbf_moments(net, m, s, want_jacobians)
+        rbf::rbf_moments(net, m, s, want_jacobians)
     }
 }
 

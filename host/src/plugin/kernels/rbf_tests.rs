@@ -1,4 +1,4 @@
-//! Tests of the host's `rbf-moments` (`kernels_rbf.rs`): its answers, its refusals, and the
+//! Tests of the host's `rbf-moments` (`kernels/rbf.rs`): its answers, its refusals, and the
 //! largest calls its limits let through (their times printed).
 use super::*;
 use pilco_gauss::rng::Rng;
@@ -101,7 +101,7 @@ fn largest(d: usize, e: usize, pseudo: bool) -> usize {
 /// The largest networks the limits let through are served and one centre more is refused
 /// by its limit, for shapes at each limit (the n² entries; the chain rule through s, through
 /// the parameters, through (K + sn² I)⁻¹ with pseudo-targets). Each call's time is printed
-/// (`cargo test --release -p pilco-host --lib kernels_rbf -- --nocapture`; `RBF_CASE=k` for
+/// (`cargo test --release -p pilco-host --lib kernels::rbf -- --nocapture`; `RBF_CASE=k` for
 /// one case): each must stay short, since the plugin's time limit cannot cut it off.
 #[test]
 fn serves_the_largest_networks_its_limits_allow() {
