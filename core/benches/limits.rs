@@ -7,7 +7,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use pilco_core::gp::GpConfig;
 use pilco_core::predict::synthetic::{dynamics, policy};
-use pilco_core::predict::{Layout, Options, Penalty, StateLimit, Threads, value_with};
+use pilco_core::predict::{Layout, Objective, Options, Penalty, StateLimit, Threads};
 use std::hint::black_box;
 
 #[allow(dead_code)] // not every bench uses every fixture
@@ -60,19 +60,17 @@ fn limits(c: &mut Criterion) {
             g.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
                 b.iter(|| {
                     black_box(
-                        value_with(
-                            &p,
-                            &m0,
-                            &s0,
-                            &Layout::plain(2, 1),
-                            &dyn_,
-                            &mut pol,
-                            &mut cost,
-                            40,
-                            &opts,
-                            true,
-                            Threads::One,
-                        )
+                        Objective {
+                            m0: &m0,
+                            s0: &s0,
+                            layout: &Layout::plain(2, 1),
+                            dynamics: &dyn_,
+                            policy: &mut pol,
+                            cost: &mut cost,
+                            horizon: 40,
+                            options: opts.clone(),
+                        }
+                        .eval(&p, true, Threads::One)
                         .unwrap()
                         .objective(),
                     )

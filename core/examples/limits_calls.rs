@@ -11,7 +11,7 @@
 use pilco_core::gp::GpConfig;
 use pilco_core::predict::synthetic::{dynamics, policy};
 use pilco_core::predict::{
-    Layout, NativeSaturating, Options, Penalty, StateLimit, Threads, value_with,
+    Layout, NativeSaturating, Objective, Options, Penalty, StateLimit, Threads,
 };
 use pilco_gauss::{DMatrix, DVector};
 
@@ -65,19 +65,17 @@ fn main() {
     };
     let mut j = 0.0;
     for _ in 0..n {
-        let pred = value_with(
-            &p,
-            &m0,
-            &s0,
-            &Layout::plain(2, 1),
-            &dyn_,
-            &mut pol,
-            &mut cost,
-            40,
-            &opts,
-            true,
-            Threads::One,
-        )
+        let pred = Objective {
+            m0: &m0,
+            s0: &s0,
+            layout: &Layout::plain(2, 1),
+            dynamics: &dyn_,
+            policy: &mut pol,
+            cost: &mut cost,
+            horizon: 40,
+            options: opts.clone(),
+        }
+        .eval(&p, true, Threads::One)
         .unwrap();
         j += pred.objective();
     }

@@ -3,11 +3,11 @@
 //! against Monte Carlo, and the cost on the augmented state chained back to the state.
 
 use pilco_core::gp::GpConfig;
+use pilco_core::predict::cost_at::cost_at;
 use pilco_core::predict::synthetic::{pendulum_dynamics, pendulum_layout, pendulum_policy};
-use pilco_core::predict::value::cost_at;
 use pilco_core::predict::{
-    CostModel, Dynamics, NativeRbf, NativeSaturating, PolicyMismatch, PolicyModel, Threads,
-    propagate, value, value_risk_with,
+    CostModel, Dynamics, NativeRbf, NativeSaturating, Objective, Options, PolicyMismatch,
+    PolicyModel, Threads, propagate, value,
 };
 use pilco_gauss::Moments;
 use pilco_gauss::rng::Rng;
@@ -329,9 +329,21 @@ fn the_pipelined_chain_rule_has_the_serial_bits() {
     let (m0, s0) = start();
     let mut c = cost();
     let mut run = |threads: Threads<'_>| {
-        value_risk_with(
-            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 0.97, 0.5, true, threads,
-        )
+        Objective {
+            m0: &m0,
+            s0: &s0,
+            layout: &layout,
+            dynamics: &dynamics,
+            policy: &mut pol,
+            cost: &mut c,
+            horizon: 15,
+            options: Options {
+                gamma: 0.97,
+                risk: 0.5,
+                penalty: None,
+            },
+        }
+        .eval(&p, true, threads)
         .unwrap()
     };
     let serial = run(Threads::One);
@@ -393,9 +405,21 @@ fn a_twin_whose_values_depend_on_the_jacobians_is_caught() {
         Threads::TwoWithTwin(&mut twin),
         Threads::TwinServes(&mut twin2),
     ] {
-        let err = value_risk_with(
-            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 0.97, 0.0, true, threads,
-        )
+        let err = Objective {
+            m0: &m0,
+            s0: &s0,
+            layout: &layout,
+            dynamics: &dynamics,
+            policy: &mut pol,
+            cost: &mut c,
+            horizon: 15,
+            options: Options {
+                gamma: 0.97,
+                risk: 0.0,
+                penalty: None,
+            },
+        }
+        .eval(&p, true, threads)
         .expect_err("the mismatch");
         let mismatch = err
             .downcast_ref::<PolicyMismatch>()
@@ -451,9 +475,21 @@ fn a_failing_cost_is_reported_from_the_pipelined_chain_rule() {
             calls: 0,
             fail_at: 6,
         };
-        let err = value_risk_with(
-            &p, &m0, &s0, &layout, &dynamics, &mut pol, &mut c, 15, 1.0, 0.0, true, threads,
-        )
+        let err = Objective {
+            m0: &m0,
+            s0: &s0,
+            layout: &layout,
+            dynamics: &dynamics,
+            policy: &mut pol,
+            cost: &mut c,
+            horizon: 15,
+            options: Options {
+                gamma: 1.0,
+                risk: 0.0,
+                penalty: None,
+            },
+        }
+        .eval(&p, true, threads)
         .expect_err("the cost's error");
         assert!(
             err.to_string().contains("fails at call 6"),

@@ -7,8 +7,7 @@ use pilco_core::gp::GpConfig;
 use pilco_core::predict::limits::outside;
 use pilco_core::predict::synthetic::policy;
 use pilco_core::predict::{
-    Dynamics, Layout, NativeSaturating, Options, Penalty, StateLimit, Threads, value_risk,
-    value_with,
+    Dynamics, Layout, NativeSaturating, Objective, Options, Penalty, StateLimit, Threads,
 };
 use pilco_gauss::{DMatrix, DVector, fd};
 
@@ -76,19 +75,17 @@ fn eval(
         DVector::from_vec(vec![0.0, 0.0]),
         DMatrix::identity(2, 2) * 1e-2,
     );
-    value_with(
-        p,
-        &m0,
-        &s0,
-        &Layout::plain(2, 1),
-        &dynamics(),
-        &mut pol,
-        &mut c,
-        15,
-        opts,
-        want,
-        threads,
-    )
+    Objective {
+        m0: &m0,
+        s0: &s0,
+        layout: &Layout::plain(2, 1),
+        dynamics: &dynamics(),
+        policy: &mut pol,
+        cost: &mut c,
+        horizon: 15,
+        options: opts.clone(),
+    }
+    .eval(p, want, threads)
     .unwrap()
 }
 
@@ -180,19 +177,21 @@ fn the_same_bits_on_two_threads_and_nothing_changed_without_limits() {
     let a = eval(&p, &plain, true, Threads::One);
     let (mut pol, _) = policy(15, 5);
     let mut c = cost();
-    let b = value_risk(
-        &p,
-        &DVector::from_vec(vec![0.0, 0.0]),
-        &(DMatrix::identity(2, 2) * 1e-2),
-        &Layout::plain(2, 1),
-        &dynamics(),
-        &mut pol,
-        &mut c,
-        15,
-        1.0,
-        0.0,
-        true,
-    )
+    let b = Objective {
+        m0: &DVector::from_vec(vec![0.0, 0.0]),
+        s0: &(DMatrix::identity(2, 2) * 1e-2),
+        layout: &Layout::plain(2, 1),
+        dynamics: &dynamics(),
+        policy: &mut pol,
+        cost: &mut c,
+        horizon: 15,
+        options: Options {
+            gamma: 1.0,
+            risk: 0.0,
+            penalty: None,
+        },
+    }
+    .value_and_grad(&p)
     .unwrap();
     assert_eq!(a.j.to_bits(), b.j.to_bits());
     assert_eq!(a.djdp, b.djdp);

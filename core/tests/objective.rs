@@ -4,7 +4,9 @@
 
 use pilco_core::gp::GpConfig;
 use pilco_core::predict::synthetic::policy;
-use pilco_core::predict::{Dynamics, Layout, NativeSaturating, propagate, value, value_risk};
+use pilco_core::predict::{
+    Dynamics, Layout, NativeSaturating, Objective, Options, propagate, value,
+};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, fd};
 
@@ -49,19 +51,21 @@ fn gradient_matches_finite_differences_with(risk: f64, target: f64, var0: f64) {
         DVector::from_vec(vec![0.0, 0.0]),
         DMatrix::identity(2, 2) * var0,
     );
-    let pred = value_risk(
-        &p,
-        &m0,
-        &s0,
-        &Layout::plain(2, 1),
-        &dynamics,
-        &mut pol,
-        &mut cost,
-        15,
-        1.0,
-        risk,
-        true,
-    )
+    let pred = Objective {
+        m0: &m0,
+        s0: &s0,
+        layout: &Layout::plain(2, 1),
+        dynamics: &dynamics,
+        policy: &mut pol,
+        cost: &mut cost,
+        horizon: 15,
+        options: Options {
+            gamma: 1.0,
+            risk: risk,
+            penalty: None,
+        },
+    }
+    .value_and_grad(&p)
     .unwrap();
     let plain = value(
         &p,
@@ -99,19 +103,21 @@ fn gradient_matches_finite_differences_with(risk: f64, target: f64, var0: f64) {
     let j = |q: &[f64]| {
         let (pol, cost) = &mut *cell.borrow_mut();
         vec![
-            value_risk(
-                q,
-                &m0,
-                &s0,
-                &Layout::plain(2, 1),
-                &dynamics,
-                pol,
+            Objective {
+                m0: &m0,
+                s0: &s0,
+                layout: &Layout::plain(2, 1),
+                dynamics: &dynamics,
+                policy: pol,
                 cost,
-                15,
-                1.0,
-                risk,
-                false,
-            )
+                horizon: 15,
+                options: Options {
+                    gamma: 1.0,
+                    risk: risk,
+                    penalty: None,
+                },
+            }
+            .value(q)
             .unwrap()
             .j,
         ]

@@ -1,10 +1,10 @@
 //! The negative log marginal likelihood of one GP output and its gradient with respect to
 //! `lh = [log l_1..log l_D; log sf; log sn]` (pilco's `gpr.m`), in buffers reused across a
 //! training run. With α = K⁻¹y and W = K⁻¹ − ααᵀ: `nlml = ½ yᵀα + ½ log|K| + (n/2) log 2π`,
-//! `∂nlml/∂θ = ½ tr(W ∂K/∂θ)`; the curbs are [`super::train`]'s.
+//! `∂nlml/∂θ = ½ tr(W ∂K/∂θ)`; the curbs are [`super::curb`]'s.
 
+use super::curb::{Curb, curb_terms};
 use super::linalg::{LltWork, LowerCols};
-use super::train::{Curb, curb_terms};
 use pilco_gauss::{DMatrix, DVector, GaussError, fastexp};
 
 /// Negative log marginal likelihood of one output (plus curbs if given) and its gradient

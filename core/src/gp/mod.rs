@@ -1,6 +1,7 @@
 //! The GP dynamics model: training (marginal likelihood with pilco's curbs), the full and the
 //! sparse (FITC) model, and the dense linear algebra behind them.
 
+pub mod curb;
 pub mod likelihood;
 pub mod linalg;
 pub mod model;

@@ -2,13 +2,17 @@
 //! ([`Trajectory`]) and the discounted cost with its chain rule ([`Chain`]), on whichever thread
 //! runs them.
 
+use super::cost_at::{CostAt, cost_at};
 use super::layout::Layout;
 use super::limits::{Penalty, violations};
 use super::models::CostModel;
-use super::propagate::{Step, StepJac};
-use super::value::{CostAt, cost_at};
+use super::propagate::{Step, StepJac, StepRecord};
 use anyhow::Result;
 use pilco_gauss::{DMatrix, DVector};
+
+/// A step's record and moments, on their way to the chain rule (from the moments' thread to
+/// the chain rule's, in the pipelined schedules).
+pub(super) type Message = (StepRecord, DVector<f64>, DMatrix<f64>);
 
 /// The predicted state moments (t = 0..) and control moments (t = 0..) so far.
 pub(super) struct Trajectory {

@@ -2,18 +2,20 @@
 //! Jacobians) chained by a propagate step over the horizon.
 
 mod chain;
+pub mod cost_at;
 pub mod joint;
 pub mod layout;
 pub mod limits;
 pub mod models;
+pub mod objective;
 pub mod propagate;
-mod served;
+mod schedule;
 pub mod synthetic;
-pub mod value;
 pub mod wide;
 
 pub use layout::{Augmented, Layout};
 pub use limits::{Penalty, StateLimit};
 pub use models::{CostModel, Dynamics, DynamicsModel, NativeRbf, NativeSaturating, PolicyModel};
+pub use objective::{Objective, Options, Prediction, value};
 pub use propagate::{PolicyMismatch, Record, Step, StepJac, propagate};
-pub use value::{Options, Prediction, Threads, value, value_risk, value_risk_with, value_with};
+pub use schedule::Threads;

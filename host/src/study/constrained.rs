@@ -11,7 +11,7 @@ use super::episode::Multipliers;
 use super::learn::Study;
 use anyhow::Result;
 use pilco_core::optim::Outcome;
-use pilco_core::predict::{Dynamics, Options, Penalty, value_with};
+use pilco_core::predict::{Dynamics, Objective, Options, Penalty};
 use pilco_gauss::{DMatrix, DVector};
 
 /// The largest ρ the updates reach.
@@ -138,19 +138,17 @@ impl Study {
             risk,
             penalty: Some(pen.clone()),
         };
-        value_with(
-            x,
+        Objective {
             m0,
             s0,
-            &self.task.layout,
+            layout: &self.task.layout,
             dynamics,
-            &mut self.policy,
-            &mut self.cost,
-            self.horizon,
-            &opts,
-            false,
-            pilco_core::predict::Threads::One,
-        )
+            policy: &mut self.policy,
+            cost: &mut self.cost,
+            horizon: self.horizon,
+            options: opts.clone(),
+        }
+        .eval(x, false, pilco_core::predict::Threads::One)
     }
 
     /// After the episode's search `out`: update the multipliers and search again while a

@@ -11,7 +11,7 @@ use super::learn::Study;
 use anyhow::Result;
 use pilco_core::gp::FitReport;
 use pilco_core::optim::{Outcome, Stop};
-use pilco_core::predict::{Dynamics, value_risk};
+use pilco_core::predict::{Dynamics, Objective, Options};
 use pilco_gauss::gp::GpSet;
 use pilco_gauss::{DMatrix, DVector};
 
@@ -88,19 +88,21 @@ impl Study {
         }
         let last_cost = last.cost;
         let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
-        let j_last = value_risk(
-            last_params,
+        let j_last = Objective {
             m0,
             s0,
-            &self.task.layout,
+            layout: &self.task.layout,
             dynamics,
-            &mut self.policy,
-            &mut self.cost,
-            h,
-            gamma,
-            risk,
-            false,
-        )?
+            policy: &mut self.policy,
+            cost: &mut self.cost,
+            horizon: h,
+            options: Options {
+                gamma: gamma,
+                risk: risk,
+                penalty: None,
+            },
+        }
+        .value(last_params)?
         .j;
         let ratio = j_last / last_cost;
         // (a J that is not finite is left to the search, which reports it)

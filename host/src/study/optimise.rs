@@ -10,7 +10,7 @@ use crate::plugin::task::Task;
 use crate::plugin::{CostPlugin, PolicyPlugin};
 use anyhow::{Context, Result, anyhow};
 use pilco_core::optim::{LbfgsParams, minimize};
-use pilco_core::predict::{Dynamics, Layout, Options, Penalty, value_with};
+use pilco_core::predict::{Dynamics, Layout, Objective, Options, Penalty};
 use pilco_gauss::{DMatrix, DVector};
 use std::io::{IsTerminal, Write};
 
@@ -104,13 +104,7 @@ pub(super) fn optimise(
     label: &str,
     risk: f64,
 ) -> Result<(pilco_core::optim::Outcome, f64)> {
-    let (h, index) = (pr.horizon, pr.index);
-    let opts = Options {
-        gamma: pr.learning.gamma,
-        risk,
-        penalty: pr.penalty.clone(),
-    };
-    let (m0, s0, layout, dynamics) = (pr.m0, pr.s0, pr.layout, pr.dynamics);
+    let index = pr.index;
     let mut last_err: Option<anyhow::Error> = None;
     let prm = LbfgsParams {
         max_iters: pr.learning.max_iters,
@@ -134,12 +128,22 @@ pub(super) fn optimise(
     // The search runs on one of rayon's threads, so that the kernel's parallel blocks
     // start there (a join) instead of being handed over from this thread and waited for.
     let out = rayon::scope(|_| {
+        let mut objective = Objective {
+            m0: pr.m0,
+            s0: pr.s0,
+            layout: pr.layout,
+            dynamics: pr.dynamics,
+            policy,
+            cost,
+            horizon: pr.horizon,
+            options: Options {
+                gamma: pr.learning.gamma,
+                risk,
+                penalty: pr.penalty.clone(),
+            },
+        };
         minimize(
-            |p, g| match split.evaluate(p, |p, threads| {
-                value_with(
-                    p, m0, s0, layout, dynamics, policy, cost, h, &opts, true, threads,
-                )
-            }) {
+            |p, g| match split.evaluate(p, |p, threads| objective.eval(p, true, threads)) {
                 Ok(pred) => {
                     if j_start.is_nan() {
                         j_start = pred.j;

@@ -7,7 +7,7 @@ use super::learn::Study;
 use super::model_check::unmoved;
 use super::optimise::{Problem, configure_cost, optimise};
 use anyhow::{Result, anyhow};
-use pilco_core::predict::Dynamics;
+use pilco_core::predict::{Dynamics, Objective};
 use pilco_gauss::{DMatrix, DVector};
 use std::time::Instant;
 
@@ -128,19 +128,17 @@ impl Study {
             risk,
             penalty: self.search_penalty.clone(),
         };
-        let pred = pilco_core::predict::value_with(
-            &out.x,
-            &m0,
-            &s0,
-            &self.task.layout,
-            &dynamics,
-            &mut self.policy,
-            &mut self.cost,
-            h,
-            &opts,
-            false,
-            pilco_core::predict::Threads::One,
-        )?;
+        let pred = Objective {
+            m0: &m0,
+            s0: &s0,
+            layout: &self.task.layout,
+            dynamics: &dynamics,
+            policy: &mut self.policy,
+            cost: &mut self.cost,
+            horizon: h,
+            options: opts.clone(),
+        }
+        .eval(&out.x, false, pilco_core::predict::Threads::One)?;
         let learned = Learned {
             gp_hyp: rep.hyp.clone(),
             gp_nlml: rep.nlml.clone(),

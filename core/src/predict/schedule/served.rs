@@ -1,13 +1,12 @@
-//! The prediction with the policy's Jacobians served from a twin ([`super::Threads::TwinServes`]):
+//! The schedule with the policy's Jacobians served from a twin ([`super::Threads::TwinServes`]):
 //! the moments' thread asks the policy for values only and hands each input to a second thread,
 //! where a second instance of the policy gives the moments with their Jacobians; the chain rule
 //! stays on the moments' thread, one step behind.
 
-use super::chain::{Chain, Trajectory};
-use super::layout::Layout;
-use super::models::{CostModel, DynamicsModel, PolicyModel};
-use super::propagate::{Record, propagate_values};
-use super::value::Message;
+use crate::predict::chain::{Chain, Message, Trajectory};
+use crate::predict::layout::Layout;
+use crate::predict::models::{CostModel, DynamicsModel, PolicyModel};
+use crate::predict::propagate::{Record, propagate_values};
 use anyhow::Result;
 use pilco_gauss::{DMatrix, DVector, Moments};
 
