@@ -15,13 +15,13 @@
 mod common;
 
 use common::step;
+use pilco_gauss::kernel::offload::pair_kernels_serial;
 use pilco_gauss::kernel::{KernelInput, pair_kernels};
-use pilco_gauss::kernel_offload::pair_kernels_serial;
 use std::hint::black_box;
 use std::time::Instant;
 
 /// Floating-point operations per visited entry at D = 3 with the model-variance term iK and
-/// all reductions, counted from `kernel_tile.rs` and `lanes.rs` (every lane-wise `add`, `sub`,
+/// all reductions, counted from `kernel/tile.rs` and `kernel/lanes.rs` (every lane-wise `add`, `sub`,
 /// `mul`, `min`, `max`; the exp's integer steps and the table lookup not counted):
 /// the exponent 1 + 2D = 7; the exp 25 (clamp 2, reduction 7, the degree-7 polynomial by
 /// Estrin 14, scaling 2); W and G, iK∘Q 4; the row or column sum of G 1; `G ν` and `Gᵀ ν`

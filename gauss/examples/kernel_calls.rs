@@ -2,14 +2,14 @@
 //! all reductions) on the calling thread, repeated: prints the outputs' checksum and the time
 //! per step. For counting instructions per visited entry, which this VM's timings are too noisy
 //! to compare: `cargo build --release -p pilco-gauss --example kernel_calls`, then
-//! `valgrind --tool=callgrind --toggle-collect='*kernel_pass*' target/release/examples/kernel_calls N REPS [PAIRS]`
+//! `valgrind --tool=callgrind --toggle-collect='*kernel::pass*' target/release/examples/kernel_calls N REPS [PAIRS]`
 //! (instructions divided by REPS times the entries printed).
 
 #[path = "../benches/common/mod.rs"]
 mod common;
 
 use pilco_gauss::kernel::KernelInput;
-use pilco_gauss::kernel_offload::pair_kernels_serial;
+use pilco_gauss::kernel::offload::pair_kernels_serial;
 use std::time::Instant;
 
 /// Argument `i` parsed, `default` when absent; a bad one ends the program with its name.

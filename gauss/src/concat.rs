@@ -2,12 +2,12 @@
 //! the unsquashed control v = con(x) is joined with x into a (D+E)-dimensional Gaussian
 //! [x; v] (cross covariance s·C), then squashed by [`crate::squash::gsat`] to u ∈ [−u_max, u_max].
 //! The chain rule runs through both steps, including the controller's parameters (the products
-//! with the wide parameter Jacobians skip their structural zeros: [`crate::small`]).
+//! with the wide parameter Jacobians skip their structural zeros: [`crate::bits::small`]).
 
+use crate::bits::portable::mul;
+use crate::bits::small;
 use crate::layout::{column as col, sym_cols, vec_index};
 use crate::moments::{Jacobians, Moments};
-use crate::portable::mul;
-use crate::small;
 use crate::squash::gsat;
 use nalgebra::{DMatrix, DVector};
 

@@ -11,51 +11,40 @@
 //! * derivatives with respect to a covariance are *symmetric-split*: dX/ds_ab = dX/ds_ba.
 //!
 //! Blocks: [`gp_moments`] (a GP at a Gaussian input, with or without model uncertainty —
-//! pilco's gp0d and gp2d), [`gp_params`] (its Jacobians w.r.t. training inputs, targets and
+//! pilco's gp0d and gp2d), [`gp_moments::params`] (its Jacobians w.r.t. training inputs, targets and
 //! hyper-parameters, for RBF policies), [`squash`] (gSin/gSat), [`linear`] (conlin),
 //! [`concat`] (conCat: controller then squash), [`loss_sat`] (lossSat), [`rbf`] (the squashed RBF
 //! controller in pilco's parameter layout), and [`fd`], a finite-difference checker used by the
-//! tests of every block and by plugin authors. [`portable::as_plugin`] runs the blocks natively
-//! with the bits they have inside a plugin (wasm32), for the host's `pilco:plugin/kernels`.
+//! tests of every block and by plugin authors.
+//!
+//! Beneath the blocks: [`kernel`] (the n² kernel of moment matching: its pass, tiles, SIMD lanes,
+//! exp, loops and offload to the host) and [`bits`] (what keeps the same bits everywhere — the
+//! ordered sums, the small products, FMA detection and [`bits::portable::as_plugin`], which runs
+//! the blocks natively with the bits they have inside a plugin, for the host's
+//! `pilco:plugin/kernels`). The process-wide switches that change results are listed once, in
+//! [`bits`].
 
 // The only unsafe code is the run-time CPU dispatch on x86-64: the n² kernel's SIMD (the
-// intrinsics of `lanes`, the dispatch in `kernel_pass`, the chunk's loads in `kernel_tile`
-// after its checks) and `fused`'s FMA (each allowed there, with its safety argument).
+// intrinsics of `kernel::lanes`, the dispatch in `kernel::pass`, the chunk's loads in
+// `kernel::tile` after its checks) and `bits::fused`'s FMA (each allowed there, with its safety
+// argument).
 #![deny(unsafe_code)]
 
+pub mod bits;
 pub mod concat;
 pub mod error;
-pub mod fastexp;
 pub mod fd;
-#[allow(unsafe_code)]
-pub mod fused;
 pub mod gp;
 pub mod gp_moments;
-mod gp_pairs;
-pub mod gp_params;
 pub mod kernel;
-mod kernel_loops;
-pub mod kernel_offload;
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-mod kernel_pass;
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-mod kernel_tile;
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-mod lanes;
 pub mod layout;
 pub mod linear;
 pub mod loss_sat;
 pub mod math;
 pub mod moments;
-mod ordered;
-pub mod portable;
 pub mod rbf;
 pub mod rng;
 pub mod select;
-pub mod small;
 pub mod squash;
 pub mod trig;
 

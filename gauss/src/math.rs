@@ -3,7 +3,7 @@
 //! (wasi-libc, musl's code of another vintage) then compute the same bits from the same inputs,
 //! which is what lets the host check a plugin's policy against its own (`tests/tests/
 //! host_kernels.rs`) — glibc's and musl's `exp`, `sin` and `cos` differ in the last bit for some
-//! arguments. The n² kernel has its own [`crate::fastexp`]; `sqrt` is exact everywhere.
+//! arguments. The n² kernel has its own [`crate::kernel::exp`]; `sqrt` is exact everywhere.
 
 /// e^x.
 #[inline]

@@ -22,6 +22,7 @@ use crate::gp_moments::{MomentOptions, gp_moments};
 use crate::moments::Moments;
 use crate::squash::sat;
 use nalgebra::{DMatrix, DVector};
+use std::sync::OnceLock;
 
 /// How the parameter vector describes the network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -241,18 +242,35 @@ impl Prepared {
     }
 
     /// Squashed controller moments (pilco `conCat(@congp, @gSat)`). An installed offload
-    /// (`kernel_offload::set_rbf_offload`: a plugin's host) is tried first.
+    /// ([`set_rbf_offload`]: a plugin's host) is tried first.
     pub fn moments(
         &self,
         m: &DVector<f64>,
         s: &DMatrix<f64>,
         want_jac: bool,
     ) -> Result<Moments, GaussError> {
-        if let Some(mo) = crate::kernel_offload::rbf_offload().and_then(|f| f(self, m, s, want_jac))
-        {
+        if let Some(mo) = rbf_offload().and_then(|f| f(self, m, s, want_jac)) {
             return Ok(mo);
         }
         let con = self.congp(m, s, want_jac)?;
         Ok(concat_squash(&con, m, s, &self.ctrl.umax, want_jac))
     }
+}
+/// The moments of a whole network computed elsewhere (a plugin's SDK installs it: the host
+/// computes them inside [`crate::bits::portable::as_plugin`], so with the bits they get here),
+/// tried first by [`Prepared::moments`].
+/// Computes a prepared network's moments at N(m, s) (with Jacobians when asked) elsewhere, or
+/// returns `None` to have them computed here.
+pub type RbfOffload = fn(&Prepared, &DVector<f64>, &DMatrix<f64>, bool) -> Option<Moments>;
+
+static RBF_OFFLOAD: OnceLock<RbfOffload> = OnceLock::new();
+
+/// Install `f` for the rest of the process (the first call wins; returns whether this one did).
+pub fn set_rbf_offload(f: RbfOffload) -> bool {
+    RBF_OFFLOAD.set(f).is_ok()
+}
+
+/// The installed RBF offload, if any.
+pub(crate) fn rbf_offload() -> Option<RbfOffload> {
+    RBF_OFFLOAD.get().copied()
 }

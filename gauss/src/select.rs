@@ -4,7 +4,7 @@
 //! [`Select::right`] visit only the non-zeros and give **nalgebra's bits, −0 included**:
 //!
 //! * nalgebra sums each entry over the inner index l in ascending order from its first product
-//!   (`crate::small`). Leaving out the terms with a +0 coefficient changes no sum that ends
+//!   (`crate::bits::small`). Leaving out the terms with a +0 coefficient changes no sum that ends
 //!   non-zero: once a partial sum is non-zero, adding ±0 leaves it as it is.
 //! * An entry that ends zero is −0 in nalgebra's sum exactly when every term is −0. A term
 //!   `0·x` or `c·x` (c ≥ 1) has the sign of x and underflows never, so with a zero result that
@@ -12,9 +12,9 @@
 //!   for X S): one flag per column or row.
 //! * X with a non-finite entry (where `0·∞` is NaN) goes to nalgebra, and so does a product that
 //!   nalgebra hands to matrixmultiply with fused multiply-adds or blocked sums
-//!   ([`crate::fused`]; natively only, for large squashes).
+//!   ([`crate::bits::fused`]; natively only, for large squashes).
 
-use crate::fused;
+use crate::bits::fused;
 use nalgebra::DMatrix;
 
 /// A selection matrix S (rows x cols) by its non-zeros.
@@ -79,7 +79,7 @@ impl Select {
         let (k, p) = x.shape();
         let xs = x.as_slice();
         if !sparse_bits(self.rows, k, p) || !xs.iter().all(|v| v.is_finite()) {
-            return crate::portable::mul(&self.dense, x);
+            return crate::bits::portable::mul(&self.dense, x);
         }
         let mut out = DMatrix::zeros(self.rows, p);
         for (xj, oj) in xs
@@ -104,7 +104,7 @@ impl Select {
         let (m, k) = x.shape();
         let xs = x.as_slice();
         if !sparse_bits(m, k, self.cols) || !xs.iter().all(|v| v.is_finite()) {
-            return crate::portable::mul(x, &self.dense);
+            return crate::bits::portable::mul(x, &self.dense);
         }
         let neg: Vec<bool> = (0..m)
             .map(|i| (0..k).all(|l| xs[i + l * m].is_sign_negative()))
@@ -122,7 +122,7 @@ impl Select {
 /// Whether nalgebra sums an (m x k)(k x p) product as one chain of rounded terms, which the
 /// sparse sums reproduce.
 fn sparse_bits(m: usize, k: usize, p: usize) -> bool {
-    k > 0 && fused::one_chain(m, k, p) && !fused::product_fuses(m, k, p)
+    k > 0 && fused::one_chain(m, k, p) && !crate::bits::portable::product_fuses(m, k, p)
 }
 
 fn nz(v: f64, l: usize) -> Option<(usize, f64)> {

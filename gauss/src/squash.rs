@@ -4,10 +4,10 @@
 //! Both act on selected entries `idx` (I of them) of a D-dimensional Gaussian; outputs M (I),
 //! S (I x I), C = inv(s) cov[x, y] (D x I) and the usual Jacobians (no parameters).
 
+use crate::bits::portable::mul;
 use crate::layout::{sym_cols, vec_index};
 use crate::math;
 use crate::moments::{Jacobians, Moments};
-use crate::portable::mul;
 use crate::select::Select;
 use nalgebra::{DMatrix, DVector};
 use std::cell::RefCell;

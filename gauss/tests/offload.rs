@@ -3,8 +3,8 @@
 //! offload is installed for the whole process.
 
 use pilco_gauss::DMatrix;
+use pilco_gauss::kernel::offload::{pair_kernels_serial, set_offload};
 use pilco_gauss::kernel::{KernelInput, KernelOutput, pair_kernels};
-use pilco_gauss::kernel_offload::{pair_kernels_serial, set_offload};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 static ASKED: AtomicUsize = AtomicUsize::new(0);

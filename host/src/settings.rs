@@ -123,8 +123,8 @@ mod tests {
 
     #[test]
     fn a_text_setting_can_come_from_a_file() {
-        let dir = std::env::temp_dir().join(format!("pilco-settings-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
         let f = dir.join("token");
         std::fs::write(&f, "  s3cret-token-0123456789\n").unwrap();
         let t: toml::Table = toml::from_str(&format!(

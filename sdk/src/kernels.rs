@@ -2,7 +2,7 @@
 //! blocks: [`install`] hands the blocks' n² kernel calls, and a whole RBF network's moments,
 //! to the host when the plugin runs in the sandbox (wasm32), where it would compute with two
 //! f64 lanes. The host computes them as the plugin would (one block of rows per pair; the
-//! plugin's rounding, `pilco_gauss::portable`), so the results have the same bits either way;
+//! plugin's rounding, `pilco_gauss::bits::portable`), so the results have the same bits either way;
 //! when the host declines (above its size limit) or answers out of shape, the work runs here.
 //! Natively (a plugin's own `cargo test`) nothing is installed.
 
@@ -10,8 +10,8 @@
 pub fn install() {
     #[cfg(target_arch = "wasm32")]
     {
-        pilco_gauss::kernel_offload::set_offload(guest::offload);
-        pilco_gauss::kernel_offload::set_rbf_offload(guest::rbf_offload);
+        pilco_gauss::kernel::offload::set_offload(guest::offload);
+        pilco_gauss::rbf::set_rbf_offload(guest::rbf_offload);
     }
 }
 

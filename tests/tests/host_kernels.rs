@@ -4,7 +4,7 @@
 //! declines the network) or nothing (`host-kernels = false`); and the plugin does hand its work
 //! to the host when allowed. The study's shape (D = 2, E = 1) also has the bits of the same
 //! policy run natively; a larger one (D = 6, E = 2, products nalgebra would fuse on a CPU with
-//! FMA) has them only as the host runs it for a plugin (`pilco_gauss::portable::as_plugin`).
+//! FMA) has them only as the host runs it for a plugin (`pilco_gauss::bits::portable::as_plugin`).
 
 use pilco_gauss::rbf::{Parametrization, RbfController};
 use pilco_gauss::rng::Rng;
@@ -200,7 +200,7 @@ fn a_network_the_host_computes_has_the_plugins_bits_where_native_products_fuse()
             umax: vec![4.0, 2.0],
             param: parametrization,
         };
-        let native = pilco_gauss::portable::as_plugin(|| ctrl.prepare(&p)).unwrap();
+        let native = pilco_gauss::bits::portable::as_plugin(|| ctrl.prepare(&p)).unwrap();
         let mut differs = false;
         for (m, s) in wide_inputs() {
             for want in [false, true] {
@@ -214,7 +214,8 @@ fn a_network_the_host_computes_has_the_plugins_bits_where_native_products_fuse()
                     DMatrix::from_column_slice(6, 6, &s),
                 );
                 let plugin_bits =
-                    pilco_gauss::portable::as_plugin(|| native.moments(&mv, &sm, want)).unwrap();
+                    pilco_gauss::bits::portable::as_plugin(|| native.moments(&mv, &sm, want))
+                        .unwrap();
                 // the policy adds the middle of the control bounds (0 for both here)
                 let mut shifted = plugin_bits;
                 shifted.m.iter_mut().for_each(|x| *x += 0.0);
@@ -226,7 +227,11 @@ fn a_network_the_host_computes_has_the_plugins_bits_where_native_products_fuse()
         }
         // Where nalgebra's large products fuse, the host's own bits differ (which is why it
         // computes as a plugin does); elsewhere they are the same.
-        assert_eq!(differs, pilco_gauss::fused::nalgebra_fuses(), "{param}");
+        assert_eq!(
+            differs,
+            pilco_gauss::bits::fused::nalgebra_fuses(),
+            "{param}"
+        );
         assert_eq!(on.rbf_calls(), 4);
         assert_eq!((off.rbf_calls(), off.kernel_calls()), (0, 0));
     }

@@ -206,23 +206,6 @@ pub fn run_error(q: &CarParams, run: &Run) -> (f64, f64) {
     (ex.sqrt(), ev.sqrt())
 }
 
-/// The fitted parameters by name, each with its unit and its standard deviation (left out
-/// where the data do not determine it).
-pub fn estimates(fit: &Fit) -> std::collections::BTreeMap<String, crate::calibration::Estimate> {
-    FITTED
-        .iter()
-        .enumerate()
-        .map(|(j, name)| {
-            let e = crate::calibration::Estimate {
-                value: fit.theta[j],
-                sd: fit.sd[j].is_finite().then_some(fit.sd[j]),
-                unit: UNITS[j].into(),
-            };
-            (name.to_string(), e)
-        })
-        .collect()
-}
-
 /// The fit: the car, θ with its standard deviations (NaN: not identified), and the rms
 /// residuals of x (m) and v (m/s).
 #[derive(Clone, Debug)]

@@ -70,7 +70,7 @@ impl Calibration {
             ultrasonic_dropout: dropout.clamp(0.0, 0.99),
             ..fit.car.clone()
         };
-        let estimates = crate::calibrate_fit::estimates(fit);
+        let estimates = estimates(fit);
         let speed_per_duty = rec
             .runs
             .iter()
@@ -123,4 +123,21 @@ pub fn params_from_toml(text: &str, origin: &str) -> Result<CarParams, String> {
         }
         _ => CarParams::from_toml(text, origin),
     }
+}
+
+/// The fitted parameters by name, each with its unit and its standard deviation (left out
+/// where the data do not determine it).
+pub fn estimates(fit: &Fit) -> std::collections::BTreeMap<String, Estimate> {
+    crate::calibrate_fit::FITTED
+        .iter()
+        .enumerate()
+        .map(|(j, name)| {
+            let e = Estimate {
+                value: fit.theta[j],
+                sd: fit.sd[j].is_finite().then_some(fit.sd[j]),
+                unit: crate::calibrate_fit::UNITS[j].into(),
+            };
+            (name.to_string(), e)
+        })
+        .collect()
 }

@@ -4,7 +4,7 @@
 //! start), reading the sensors itself when no STEP did in that period.
 
 use crate::car::{CarParams, Reading};
-use crate::server::{Daemon, Status};
+use crate::daemon::{Daemon, Status};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 

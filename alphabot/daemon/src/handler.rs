@@ -1,7 +1,7 @@
 //! Answering one request of the client that holds the car.
 
 use crate::car::DutyMode;
-use crate::server::Daemon;
+use crate::daemon::Daemon;
 use alphabot_protocol::{Limits, Reply, Request, State, VERSION, tokens_match};
 use std::time::{Duration, Instant};
 

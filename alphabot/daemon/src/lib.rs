@@ -9,6 +9,7 @@ pub mod calibration;
 pub mod car;
 pub mod car_params;
 pub mod control;
+pub mod daemon;
 pub mod gpio;
 pub mod handler;
 mod lines;
@@ -20,10 +21,13 @@ pub mod server;
 pub mod sim_pins;
 pub mod tasks;
 
+/// Largest calibration or episode file a command reads.
+pub const MAX_INPUT: u64 = 64 << 20;
+
 pub use backend::{Backend, SimBackend};
 pub use car::{CarParams, SimCar};
+pub use daemon::{Config, Daemon};
 pub use gpio::PinBackend;
-pub use server::{Config, Daemon};
 pub use sim_pins::SimPins;
 
 /// Start a simulated daemon on `addr` (e.g. 127.0.0.1:0) in a background thread; returns the

@@ -7,7 +7,7 @@
 
 use crate::calibrate::{Ending, Run};
 use crate::calibrate_fit::{fit_runs, run_error};
-use crate::calibration::{Estimate, FitQuality};
+use crate::calibration::{Estimate, FitQuality, estimates};
 use crate::car::{CarParams, DutyMode};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -47,7 +47,7 @@ pub const BRIDGE_NAME: &str = "alphabot-bridge";
 /// A run folder whose plant was the car (through the bridge); anything else is refused.
 pub fn check_car_run(run: &Path) -> Result<(), String> {
     let man = run.join("run.json");
-    let text = pilco_files::read_regular_text(&man, crate::tasks::MAX_INPUT)
+    let text = pilco_files::read_regular_text(&man, crate::MAX_INPUT)
         .map_err(|e| format!("--run {}: not a pilco-host run folder ({e})", run.display()))?;
     let v: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", man.display()))?;
@@ -77,8 +77,8 @@ pub fn episodes(run: &Path, daemon: &CarParams, u_max: f64) -> Result<Vec<(usize
     files.sort();
     let mut out = Vec::new();
     for f in files {
-        let text = pilco_files::read_regular_text(&f, crate::tasks::MAX_INPUT)
-            .map_err(|e| e.to_string())?;
+        let text =
+            pilco_files::read_regular_text(&f, crate::MAX_INPUT).map_err(|e| e.to_string())?;
         let v: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| format!("{}: {e}", f.display()))?;
         let num = |x: &serde_json::Value| {
@@ -158,7 +158,7 @@ pub fn refit(cal: &CarParams, eps: &[(usize, Run)]) -> Refit {
             rms_x: fit.rms_x,
             rms_v: fit.rms_v,
         },
-        estimates: crate::calibrate_fit::estimates(&fit),
+        estimates: estimates(&fit),
         episodes,
     }
 }

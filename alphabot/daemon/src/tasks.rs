@@ -16,7 +16,7 @@ pub fn refit(
     use crate::{calibration::params_from_toml, refit};
     check_out(out, "refit --out")?;
     refit::check_car_run(run)?;
-    let text = pilco_files::read_regular_text(calibration, MAX_INPUT)
+    let text = pilco_files::read_regular_text(calibration, crate::MAX_INPUT)
         .map_err(|e| format!("--calibration: {e}"))?;
     let cal = params_from_toml(&text, &calibration.display().to_string())?;
     let eps = refit::episodes(run, daemon, u_max)?;
@@ -49,9 +49,6 @@ pub fn refit(
     );
     Ok(())
 }
-
-/// Largest calibration or episode file a command reads.
-pub const MAX_INPUT: u64 = 64 << 20;
 
 /// Check before any work that `out` can be written: its folder exists, and it is not a
 /// directory, a FIFO or a device (an existing regular file is replaced).

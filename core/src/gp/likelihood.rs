@@ -5,7 +5,8 @@
 
 use super::curb::{Curb, curb_terms};
 use super::linalg::{LltWork, LowerCols};
-use pilco_gauss::{DMatrix, DVector, GaussError, fastexp};
+use pilco_gauss::kernel::exp_in_place;
+use pilco_gauss::{DMatrix, DVector, GaussError};
 
 /// Negative log marginal likelihood of one output (plus curbs if given) and its gradient
 /// with respect to `lh` (written to `grad` if given).
@@ -74,7 +75,7 @@ pub fn nlml_in(
 /// The lower triangle (i >= j) of K_f = sf² exp(−½ Σ_k (x_ik − x_jk)² / l_k²) (n x n,
 /// column-major), column by column (contiguous), into `kf`; the strict upper triangle is not
 /// written. Each entry's sum runs over k in order; the loops run over i innermost, so they
-/// vectorise, and so does the exp ([`fastexp::exp_in_place`], about 2 ulp; it gives the same
+/// vectorise, and so does the exp ([`exp_in_place`], about 2 ulp; it gives the same
 /// bits on every CPU).
 fn kernel_lower(kf: &mut [f64], x: &DMatrix<f64>, il2: &[f64], sf2: f64) {
     let n = x.nrows();
@@ -93,7 +94,7 @@ fn kernel_lower(kf: &mut [f64], x: &DMatrix<f64>, il2: &[f64], sf2: f64) {
             }
         }
         q.iter_mut().for_each(|qi| *qi *= -0.5);
-        fastexp::exp_in_place(q);
+        exp_in_place(q);
         q.iter_mut().for_each(|qi| *qi *= sf2);
     }
 }

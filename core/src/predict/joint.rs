@@ -8,7 +8,8 @@
 //! `sdp` F² x P. Rows of vec(s) are column-major (i + j F).
 
 use super::wide;
-use pilco_gauss::{DMatrix, DVector, Moments, small};
+use pilco_gauss::bits::small;
+use pilco_gauss::{DMatrix, DVector, Moments};
 
 pub struct Joint {
     pub f: usize,

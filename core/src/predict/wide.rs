@@ -3,7 +3,7 @@
 //! column-major F² x P matrices) is a contiguous column of its transpose, so every product below
 //! runs its terms along whole contiguous columns.
 //!
-//! * [`pilco_gauss::small::mul_t`]: (A B)ᵀ from A (m x k) and Bᵀ (P x k).
+//! * [`pilco_gauss::bits::small::mul_t`]: (A B)ᵀ from A (m x k) and Bᵀ (P x k).
 //! * [`dq_t`]: the cross covariance q = S_ji C (|j| x |k|) without its Kronecker matrices:
 //!   vec(q) = (I_k ⊗ S_ji) vec(C), so `dq = (I_k ⊗ S_ji) dC + (Cᵀ ⊗ I_j) d vec(S_ji)`. The two
 //!   factors are mostly zeros ((I_k ⊗ S_ji) has |k||j| x |k||i| entries of which |k||j||i| can be
@@ -13,7 +13,7 @@
 //! product (of the explicit matrices) adds them, ascending inner index, with the same rounding:
 //! nalgebra hands products whose rows, inner dimension and columns all exceed 5 to
 //! matrixmultiply, whose kernels fuse each multiply-add on CPUs with FMA; smaller products it
-//! sums with a rounded product and a rounded add ([`pilco_gauss::fused`] asks nalgebra once
+//! sums with a rounded product and a rounded add ([`pilco_gauss::bits::fused`] asks nalgebra once
 //! which of the two its big products do here). A term whose Kronecker entry is a structural zero
 //! adds `0·x`, which changes no finite sum, so the results are nalgebra's bits up to the sign of
 //! an exact zero (tests below).
@@ -22,7 +22,8 @@
 //! `a + b|j|` (b in k), C is |i| x |k|.
 
 use pilco_gauss::DMatrix;
-use pilco_gauss::fused::{ONE_BLOCK, axpy_term, product_fuses as fused};
+use pilco_gauss::bits::fused::{ONE_BLOCK, axpy_term};
+use pilco_gauss::bits::portable::product_fuses as fused;
 use pilco_gauss::layout::column as col;
 
 /// `(I_k ⊗ S_ji) dC + (Cᵀ ⊗ I_j) dS`, transposed (P x |k||j|), from `dct` = dCᵀ (P x |k||i|) and

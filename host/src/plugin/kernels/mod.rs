@@ -1,6 +1,6 @@
 //! The host's side of `pilco:plugin/kernels` (`wit/kernels.wit`): a plugin's n² kernels, run
 //! natively on copies of its arguments, with the bits the plugin would get itself
-//! ([`pilco_gauss::kernel_offload::pair_kernels_serial`]: one block of rows per pair).
+//! ([`pilco_gauss::kernel::offload::pair_kernels_serial`]: one block of rows per pair).
 //!
 //! Every argument is checked before the kernel runs (the kernel's SIMD loops index by n and
 //! d), and one call is bounded ([`MAX_ENTRIES`]), since the plugin's time limit cannot cut a
@@ -147,7 +147,7 @@ pub fn pair_kernels(mut pairs: Vec<PairInput>) -> Result<Vec<PairOutput>, String
             qb: p.qb,
         })
         .collect();
-    Ok(pilco_gauss::kernel_offload::pair_kernels_serial(&inputs)
+    Ok(pilco_gauss::kernel::offload::pair_kernels_serial(&inputs)
         .into_iter()
         .map(|o| {
             let (qb, qtb) =
@@ -194,7 +194,7 @@ impl Host for HostState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use pilco_gauss::kernel_offload::pair_kernels_serial;
+    use pilco_gauss::kernel::offload::pair_kernels_serial;
     use pilco_gauss::rng::Rng;
 
     fn input(rng: &mut Rng, n: usize, d: usize, symmetric: bool, ik: bool) -> PairInput {

@@ -1,7 +1,7 @@
 //! The host's side of `pilco:plugin/kernels` `rbf-moments` (`wit/kernels.wit`): a policy's
 //! whole squashed RBF network, its moments and Jacobians computed natively on copies of what
 //! the plugin sends, with the bits the plugin would get itself: the SDK's own
-//! [`Prepared::moments`] run inside [`pilco_gauss::portable::as_plugin`] (products rounded as
+//! [`Prepared::moments`] run inside [`pilco_gauss::bits::portable::as_plugin`] (products rounded as
 //! in wasm, the n² kernel in one block of rows per pair).
 //!
 //! Every field is checked before anything is computed (lengths against D, E and n_b, finite
@@ -157,7 +157,7 @@ pub fn rbf_moments(
     field("s", &s, d * d)?;
     let (m, s) = (DVector::from_vec(m), DMatrix::from_vec(d, d, s));
     let run = std::panic::AssertUnwindSafe(|| {
-        pilco_gauss::portable::as_plugin(|| prep.moments(&m, &s, want))
+        pilco_gauss::bits::portable::as_plugin(|| prep.moments(&m, &s, want))
     });
     match std::panic::catch_unwind(run) {
         Ok(Ok(mo)) => Ok(output(mo)),

@@ -34,7 +34,7 @@ fn refused(edit: impl FnOnce(&mut RbfNetwork, &mut Vec<f64>, &mut Vec<f64>)) -> 
 fn answers_with_the_moments_the_sdk_computes_as_a_plugin() {
     let (net, m, s) = call(30);
     let prep = prepared(net.clone(), true).unwrap();
-    let want = pilco_gauss::portable::as_plugin(|| {
+    let want = pilco_gauss::bits::portable::as_plugin(|| {
         prep.moments(
             &DVector::from_vec(m.clone()),
             &DMatrix::from_vec(2, 2, s.clone()),

@@ -7,11 +7,11 @@
 //! β_a = (K_a + sn_a² I)⁻¹ y_a: with w = (K_a+sn_a²I)⁻¹ ∂o/∂β_a, ∂o/∂y_a = w and
 //! ∂o/∂K_a = −w β_aᵀ, pushed to X, log l, log sf and log sn through dK.
 
+use crate::bits::portable::mul;
 use crate::error::GaussError;
 use crate::gp::GpSet;
 use crate::gp_moments::{First, Pair, PairGrams, pair_grams};
 use crate::layout::vec_index;
-use crate::portable::mul;
 use nalgebra::DMatrix;
 
 /// Jacobians with respect to the GP's training data and hyper-parameters. Rows as in

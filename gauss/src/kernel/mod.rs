@@ -7,15 +7,43 @@
 //! accumulators, so the compiler vectorises them (including the exponential); for a == b the
 //! pair is symmetric and only j >= i is visited; with the `parallel` feature row blocks run on
 //! rayon's threads, each block with its own accumulators, summed in block order.
+//!
+//! Its parts: `pass` (the fused pass over a row's tiles on x86-64) with `tile` (one chunk of
+//! columns) and `lanes` (eight f64 lanes as AVX-512, AVX2 or plain arrays, and the CPU's
+//! choice), `loops` (the same pass as separate simple loops, for wasm), [`exp`] (the exp every
+//! version shares, bit for bit) and [`offload`] (the kernel run by the host for a plugin).
+
+pub mod exp;
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+pub(crate) mod lanes;
+pub(crate) mod loops;
+pub mod offload;
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+pub(crate) mod pass;
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+pub(crate) mod tile;
 
 // The fused pass on x86-64 (AVX-512, AVX2 or plain arrays, picked at run time); the separate
 // loops elsewhere (the plugins' wasm SIMD) and with the `two-lanes` feature. All give the same
 // bits.
 #[cfg(any(not(target_arch = "x86_64"), feature = "two-lanes"))]
-pub(crate) use crate::kernel_loops::block;
+pub(crate) use crate::kernel::loops::block;
 #[cfg(all(target_arch = "x86_64", not(feature = "two-lanes")))]
-pub(crate) use crate::kernel_pass::block;
+pub(crate) use crate::kernel::pass::block;
 use nalgebra::{DMatrix, DVector};
+
+/// [`exp::exp`] of every entry, in place (the same bits), with the widest vectors the CPU has.
+pub fn exp_in_place(xs: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    crate::kernel::lanes::exp_slice(xs);
+    #[cfg(not(target_arch = "x86_64"))]
+    for x in xs.iter_mut() {
+        *x = exp::exp(*x);
+    }
+}
 
 /// Lanes of the chunked inner loop.
 pub const LANES: usize = 8;
@@ -153,15 +181,15 @@ pub fn pair_kernel(inp: &KernelInput<'_>) -> KernelOutput {
 
 /// Run the kernels of several pairs (the output pairs of one prediction step) in one parallel
 /// region: one hand-off to the threads instead of one per pair. Each pair's output has the bits
-/// [`pair_kernel`] gives it alone. An installed offload (`kernel_offload::set_offload`: a
+/// [`pair_kernel`] gives it alone. An installed offload (`offload::set_offload`: a
 /// plugin's host) is tried first.
 pub fn pair_kernels(inps: &[KernelInput<'_>]) -> Vec<KernelOutput> {
-    if let Some(out) = crate::kernel_offload::offload().and_then(|f| f(inps)) {
+    if let Some(out) = crate::kernel::offload::offload().and_then(|f| f(inps)) {
         return out;
     }
     #[cfg(feature = "parallel")]
-    if crate::portable::active() {
-        crate::kernel_offload::pair_kernels_serial(inps)
+    if crate::bits::portable::active() {
+        crate::kernel::offload::pair_kernels_serial(inps)
     } else {
         inps.iter()
             .zip(run_blocks(inps))
@@ -170,7 +198,7 @@ pub fn pair_kernels(inps: &[KernelInput<'_>]) -> Vec<KernelOutput> {
     }
     #[cfg(not(feature = "parallel"))]
     {
-        crate::kernel_offload::pair_kernels_serial(inps)
+        crate::kernel::offload::pair_kernels_serial(inps)
     }
 }
 

@@ -40,17 +40,6 @@ pub fn probe() -> (DMatrix<f64>, DMatrix<f64>) {
     (a, b)
 }
 
-/// How nalgebra's product of an `m` x `k` matrix with a `k` x `p` one rounds its terms: fused
-/// (true) or not. Only meaningful for k <= [`ONE_BLOCK`] when all three exceed [`SMALL_DIM`].
-/// Inside [`crate::portable::as_plugin`] the answer is a plugin's: never fused.
-pub fn product_fuses(m: usize, k: usize, p: usize) -> bool {
-    m > SMALL_DIM
-        && k > SMALL_DIM
-        && p > SMALL_DIM
-        && nalgebra_fuses()
-        && !crate::portable::active()
-}
-
 /// Whether a product of these sizes sums each entry as one chain over the inner index (nalgebra's
 /// own loop, or matrixmultiply within one block), which the sparse products reproduce.
 pub fn one_chain(m: usize, k: usize, p: usize) -> bool {
@@ -124,6 +113,8 @@ fn fma_row_term_x86(c: &mut [f64], m: usize, i: usize, b: &[f64], k: usize, l: u
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn one_rounding_per_term() {
         // (1+2⁻³⁰)(1−2⁻³⁰) − 1 = −2⁻⁶⁰ exactly; a rounded product would give 0.
@@ -136,5 +127,46 @@ mod tests {
         let mut c = vec![0.0, -1.0, 0.0, -1.0];
         super::fma_row_term(&mut c, 2, 1, &[1.0 - e, 7.0, 1.0 - e, 7.0], 2, 0, 1.0 + e);
         assert_eq!(c, vec![0.0, -(2f64.powi(-60)), 0.0, -(2f64.powi(-60))]);
+    }
+
+    /// The copied constants still describe the nalgebra and matrixmultiply in the lock file:
+    /// products up to [`SMALL_DIM`] in every dimension stay in nalgebra's own loop (the probe
+    /// rounds there even where larger products fuse), and matrixmultiply sums the inner
+    /// dimension in blocks of [`ONE_BLOCK`] (1 plus terms of 2⁻⁵³ stays 1 within a block, ties
+    /// to even; terms in a block of their own add up first and show).
+    #[test]
+    fn the_copied_constants_match_the_dependencies() {
+        let (a, b) = probe();
+        let small = |m: &DMatrix<f64>| m.view((0, 0), (SMALL_DIM, SMALL_DIM)).into_owned();
+        assert_eq!(
+            (&small(&a) * &small(&b))[(0, 0)],
+            0.0,
+            "a product of {SMALL_DIM} x {SMALL_DIM} fused"
+        );
+        assert_eq!((&a * &b)[(0, 0)] != 0.0, nalgebra_fuses());
+        let tiny = 2f64.powi(-53);
+        // 1 at l = 0 and 128 terms of 2⁻⁵³ at l in `from..from + 128`, in a 6 x 512 x 6 product
+        let entry = |from: usize| {
+            let k = 2 * ONE_BLOCK;
+            let mut a = DMatrix::<f64>::zeros(SMALL_DIM + 1, k);
+            let b = DMatrix::<f64>::from_element(k, SMALL_DIM + 1, 1.0);
+            a[(0, 0)] = 1.0;
+            for l in from..from + 128 {
+                a[(0, l)] = tiny;
+            }
+            (&a * &b)[(0, 0)]
+        };
+        // within the first block (a block of 128 or less would show them)
+        assert_eq!(
+            entry(ONE_BLOCK - 128),
+            1.0,
+            "matrixmultiply's block is shorter than {ONE_BLOCK}"
+        );
+        // in the second block (a block longer than ONE_BLOCK would swallow them)
+        assert_eq!(
+            entry(ONE_BLOCK),
+            1.0 + 128.0 * tiny,
+            "matrixmultiply's block is longer than {ONE_BLOCK}"
+        );
     }
 }

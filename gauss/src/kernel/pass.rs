@@ -9,10 +9,10 @@
 //! `G ν` stay in registers; dimensions beyond 8 are reduced in a second pass over the tile's
 //! stored G.
 
+use crate::kernel::lanes::{Avx2, Avx512, Lanes, Plain, Two, Version, version};
+use crate::kernel::loops::{axpy, dot};
+use crate::kernel::tile::{Sums, Tile, TileParts, flags, lanes};
 use crate::kernel::{Acc, KernelInput, LANES, RowSums, TILE};
-use crate::kernel_loops::{axpy, dot};
-use crate::kernel_tile::{Sums, Tile, TileParts, flags, lanes};
-use crate::lanes::{Avx2, Avx512, Lanes, Plain, Two};
 use crate::layout::column as col;
 
 type Rows = std::ops::Range<usize>;
@@ -61,34 +61,6 @@ fn terms(inp: &KernelInput<'_>) -> u8 {
         inp.reductions,
         inp.qb,
     )
-}
-
-/// The widest version this CPU runs, or a narrower one named by the environment variable
-/// `PILCO_LANES` (`avx2` or `plain`; for measuring what a CPU without AVX-512 gets). Every
-/// version gives the same bits.
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
-pub(crate) enum Version {
-    Avx512,
-    Avx2,
-    Plain,
-}
-
-pub(crate) fn version() -> Version {
-    static CHOSEN: std::sync::OnceLock<Version> = std::sync::OnceLock::new();
-    *CHOSEN.get_or_init(|| {
-        let widest = if std::is_x86_feature_detected!("avx512f") {
-            Version::Avx512
-        } else if std::is_x86_feature_detected!("avx2") {
-            Version::Avx2
-        } else {
-            Version::Plain
-        };
-        match std::env::var("PILCO_LANES").as_deref() {
-            Ok("avx2") if widest != Version::Plain => Version::Avx2,
-            Ok("plain") => Version::Plain,
-            _ => widest,
-        }
-    })
 }
 
 /// Rows `rows` of the pair into `acc`, with AVX-512, AVX2 or plain arrays as the CPU offers
@@ -337,7 +309,7 @@ mod tests {
                 by_dim!(rows_plain, d, flags::DYN)(&inp, 0..n, &mut b);
                 let mut versions = vec![
                     ("detected", block as fn(&KernelInput<'_>, Rows, &mut Acc)),
-                    ("separate loops", crate::kernel_loops::block),
+                    ("separate loops", crate::kernel::loops::block),
                 ];
                 {
                     if std::is_x86_feature_detected!("avx512f") {

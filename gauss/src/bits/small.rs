@@ -5,13 +5,13 @@
 //! nalgebra sums each entry of a product over the inner index in ascending order, starting from
 //! its first product: with a rounded product and a rounded add (matrices with a dimension of 5 or
 //! less, or CPUs without FMA), or with fused multiply-adds (matrixmultiply on CPUs with FMA;
-//! [`crate::fused`] tells which). [`mul`] and [`mul_t`] (B transposed) form the same sums
+//! [`crate::bits::fused`] tells which). [`mul`] and [`mul_t`] (B transposed) form the same sums
 //! in the same order with the same rounding but leave out the terms with a zero factor. Leaving
 //! out a term `a·0` or `0·b` does not change a finite sum; only an entry with no non-zero term at
 //! all is +0 where nalgebra may give −0. Where matrixmultiply would split the inner dimension
 //! into blocks (all dimensions above 5 and more than 256 inner terms), both call nalgebra.
 
-use crate::fused;
+use crate::bits::fused;
 use nalgebra::DMatrix;
 
 /// A B for A (m x k), B (k x p), skipping A's zeros and B's zero rows: for A with few non-zeros
@@ -23,7 +23,7 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     if !fused::one_chain(m, k, p) {
         return nalgebra_mul(a, b);
     }
-    let fuse = fused::product_fuses(m, k, p);
+    let fuse = crate::bits::portable::product_fuses(m, k, p);
     let mut c = DMatrix::zeros(m, p);
     if k == 0 || m == 0 || p == 0 {
         return c;
@@ -58,12 +58,12 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     c
 }
 
-/// nalgebra's own product (a plugin's, inside [`crate::portable::as_plugin`]), out of the hot
+/// nalgebra's own product (a plugin's, inside [`crate::bits::portable::as_plugin`]), out of the hot
 /// path.
 #[cold]
 #[inline(never)]
 fn nalgebra_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
-    crate::portable::mul(a, b)
+    crate::bits::portable::mul(a, b)
 }
 
 /// (A B)ᵀ (P x m) for A (m x k) and `bt` = Bᵀ (P x k), skipping A's zeros and B's zero rows
@@ -77,7 +77,7 @@ pub fn mul_t(a: &DMatrix<f64>, bt: &DMatrix<f64>) -> DMatrix<f64> {
     if !fused::one_chain(m, k, p) {
         return nalgebra_mul(a, &bt.transpose()).transpose();
     }
-    let fuse = fused::product_fuses(m, k, p);
+    let fuse = crate::bits::portable::product_fuses(m, k, p);
     let mut out = DMatrix::zeros(p, m);
     if p == 0 {
         return out;
@@ -120,7 +120,7 @@ pub fn mul_rows(a: &DMatrix<f64>, rows: &[Option<&[f64]>], p: usize) -> DMatrix<
         let b = DMatrix::from_fn(k, p, |l, j| rows[l].map_or(0.0, |r| r[j]));
         return nalgebra_mul(a, &b).transpose();
     }
-    let fuse = fused::product_fuses(m, k, p);
+    let fuse = crate::bits::portable::product_fuses(m, k, p);
     let mut out = DMatrix::zeros(p, m);
     if p == 0 {
         return out;

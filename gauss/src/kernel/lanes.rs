@@ -1,10 +1,10 @@
-//! Eight f64 lanes as one value, for the fused n² kernel ([`crate::kernel_pass`]): one trait,
+//! Eight f64 lanes as one value, for the fused n² kernel ([`crate::kernel::pass`]): one trait,
 //! [`Lanes`], implemented with AVX-512 (one zmm register), AVX2 (two ymm registers) and plain
 //! arrays. Every operation is lane-wise and IEEE-exact (no FMA, no
 //! reassociation), so they all give the same bits as each other and as the scalar code.
 //!
 //! Safety: the AVX-512 and AVX2 types are only created inside functions compiled with those
-//! target features, which [`crate::kernel_pass::block`] calls after detecting the features.
+//! target features, which [`crate::kernel::pass::block`] calls after detecting the features.
 
 /// W f64 lanes.
 pub(crate) trait Lanes: Copy {
@@ -42,14 +42,14 @@ pub(crate) trait Lanes: Copy {
     fn mul(self, o: Self) -> Self;
     /// `x.clamp(lo, hi)` per lane (a NaN stays NaN).
     fn clamp(self, lo: f64, hi: f64) -> Self;
-    /// [`crate::fastexp::scale_of_rounded`] per lane: 2^k · 2^(j/16) from the rounding trick
-    /// of [`crate::fastexp::exp`] (an exact table lookup and integer additions).
+    /// [`crate::kernel::exp::scale_of_rounded`] per lane: 2^k · 2^(j/16) from the rounding trick
+    /// of [`crate::kernel::exp::exp`] (an exact table lookup and integer additions).
     fn scale_of_rounded(self) -> Self;
 
-    /// [`crate::fastexp::exp`] per lane, the same operations in the same order.
+    /// [`crate::kernel::exp::exp`] per lane, the same operations in the same order.
     #[inline(always)]
     fn exp(self) -> Self {
-        use crate::fastexp::{INV_STEP, ROUND, STEP_HI, STEP_LO, TAYLOR as C};
+        use crate::kernel::exp::{INV_STEP, ROUND, STEP_HI, STEP_LO, TAYLOR as C};
         let s = Self::splat;
         let x = self.clamp(-708.0, 709.0);
         let t = x.mul(s(INV_STEP)).add(s(ROUND));
@@ -150,20 +150,47 @@ impl Lanes for Plain {
     }
     #[inline(always)]
     fn scale_of_rounded(self) -> Self {
-        Plain(self.0.map(crate::fastexp::scale_of_rounded))
+        Plain(self.0.map(crate::kernel::exp::scale_of_rounded))
     }
 }
 
-/// [`crate::fastexp::exp`] of every entry of xs, in place, W lanes at a time with the widest
-/// version the CPU has ([`crate::kernel_pass::version`]): the scalar function's bits.
+/// The widest version this CPU runs, or a narrower one named by the environment variable
+/// `PILCO_LANES` (`avx2` or `plain`; for measuring what a CPU without AVX-512 gets). Every
+/// version gives the same bits.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(crate) enum Version {
+    Avx512,
+    Avx2,
+    Plain,
+}
+
+pub(crate) fn version() -> Version {
+    static CHOSEN: std::sync::OnceLock<Version> = std::sync::OnceLock::new();
+    *CHOSEN.get_or_init(|| {
+        let widest = if std::is_x86_feature_detected!("avx512f") {
+            Version::Avx512
+        } else if std::is_x86_feature_detected!("avx2") {
+            Version::Avx2
+        } else {
+            Version::Plain
+        };
+        match std::env::var("PILCO_LANES").as_deref() {
+            Ok("avx2") if widest != Version::Plain => Version::Avx2,
+            Ok("plain") => Version::Plain,
+            _ => widest,
+        }
+    })
+}
+
+/// [`crate::kernel::exp::exp`] of every entry of xs, in place, W lanes at a time with the widest
+/// version the CPU has ([`version`]): the scalar function's bits.
 pub(crate) fn exp_slice(xs: &mut [f64]) {
-    use crate::kernel_pass::{Version, version};
     match version() {
         // SAFETY: the CPU has AVX-512F.
         Version::Avx512 => unsafe { exp_slice_avx512(xs) },
         // SAFETY: the CPU has AVX2.
         Version::Avx2 => unsafe { exp_slice_avx2(xs) },
-        Version::Plain => xs.iter_mut().for_each(|x| *x = crate::fastexp::exp(*x)),
+        Version::Plain => xs.iter_mut().for_each(|x| *x = crate::kernel::exp::exp(*x)),
     }
 }
 
@@ -194,7 +221,7 @@ pub(crate) use x86::{Avx2, Avx512};
 
 mod x86 {
     use super::Lanes;
-    use crate::fastexp::{MANTISSA, ROUND_BIAS};
+    use crate::kernel::exp::{MANTISSA, ROUND_BIAS};
     use std::arch::x86_64::*;
 
     /// One zmm register (AVX-512F/DQ).
@@ -391,7 +418,7 @@ mod tests {
         let xs = arguments();
         let scalar: Vec<u64> = xs
             .iter()
-            .map(|x| crate::fastexp::exp(*x).to_bits())
+            .map(|x| crate::kernel::exp::exp(*x).to_bits())
             .collect();
         let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<u64>>();
         let nan = |b: &u64| f64::from_bits(*b).is_nan();

@@ -1,7 +1,7 @@
 //! A branch-free `exp` that the compiler can vectorise, for the n² kernel evaluations of
 //! moment matching. Accurate to about 2 ulp on the range used here; arguments below -708 give
 //! 0 and above 709 saturate (neither occurs for sane hyper-parameters). The fused kernel's
-//! vector version ([`crate::lanes::Lanes::exp`]) performs the same operations lane by lane,
+//! vector version ([`crate::kernel::lanes::Lanes::exp`]) performs the same operations lane by lane,
 //! with no FMA, so every version (AVX-512, AVX2, plain arrays, this scalar one, wasm) gives
 //! the same bits.
 //!
@@ -75,16 +75,6 @@ pub fn exp(x: f64) -> f64 {
     let r4 = r2 * r2;
     let q = (r + r2 * (C[2] + C[3] * r)) + r4 * ((C[4] + C[5] * r) + r2 * (C[6] + C[7] * r));
     (1.0 + q) * scale_of_rounded(t)
-}
-
-/// [`exp`] of every entry, in place (the same bits), with the widest vectors the CPU has.
-pub fn exp_in_place(xs: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    crate::lanes::exp_slice(xs);
-    #[cfg(not(target_arch = "x86_64"))]
-    for x in xs.iter_mut() {
-        *x = exp(*x);
-    }
 }
 
 #[cfg(test)]

@@ -2,11 +2,11 @@
 //! geometry (R = s (Λa⁻¹ + Λb⁻¹) + I, Ω = R⁻¹ s, the log-kernel terms α, γ and the bilinear
 //! factors u, ξ), then the n² kernel of all pairs in one call ([`crate::kernel::pair_kernels`]).
 
+use crate::bits::portable::mul;
 use crate::error::GaussError;
 use crate::gp::GpSet;
 use crate::gp_moments::{MomentOptions, Pair, PairStats};
 use crate::math;
-use crate::portable::mul;
 use nalgebra::DMatrix;
 
 /// A pair's geometry and the inputs of its kernel, before the kernel runs.

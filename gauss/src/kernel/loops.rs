@@ -1,10 +1,10 @@
 //! The n² kernel's pass as separate simple loops over a row's tile (exponents, exp, weights,
 //! each reduction), for targets with 16 vector registers of two lanes (wasm SIMD): there the
-//! fused pass of [`crate::kernel_pass`] spills its 8-lane accumulators and is slower (measured
+//! fused pass of [`crate::kernel::pass`] spills its 8-lane accumulators and is slower (measured
 //! in docs/benchmarks-history.md, issue 13). Both form
 //! the same sums in the same order (the same bits; tested on x86 against the fused pass).
 
-use crate::fastexp;
+use crate::kernel::exp;
 use crate::kernel::{Acc, KernelInput, LANES, RowSums, TILE};
 use crate::layout::column;
 
@@ -129,7 +129,7 @@ pub(crate) fn block(inp: &KernelInput<'_>, rows: std::ops::Range<usize>, acc: &m
             for k in 0..d {
                 axpy(q, inp.u[(i, k)], &xi[k][t0..t1]);
             }
-            each(q, |qj| *qj = fastexp::exp(*qj));
+            each(q, |qj| *qj = exp::exp(*qj));
             match inp.ik {
                 Some(mat) => {
                     let c = &mat.as_slice()[i * n + t0..i * n + t1];

@@ -7,14 +7,9 @@
 //!   bits; `kernel::tests`).
 //! * [`set_offload`] installs a function that [`crate::kernel::pair_kernels`] tries first; when
 //!   it returns `None` (the host refused, e.g. above its size limit) the kernel runs here.
-//! * [`set_rbf_offload`] does the same for a whole RBF network's moments
-//!   ([`crate::rbf::Prepared::moments`]); the host computes them inside
-//!   [`crate::portable::as_plugin`], so with the bits they get here.
+//! * [`crate::rbf::set_rbf_offload`] does the same for a whole RBF network's moments.
 
 use crate::kernel::{KernelInput, KernelOutput};
-use crate::moments::Moments;
-use crate::rbf::Prepared;
-use nalgebra::{DMatrix, DVector};
 use std::sync::OnceLock;
 
 /// Runs the pairs elsewhere, or returns `None` to have them run here.
@@ -30,22 +25,6 @@ pub fn set_offload(f: Offload) -> bool {
 /// The installed offload, if any.
 pub(crate) fn offload() -> Option<Offload> {
     OFFLOAD.get().copied()
-}
-
-/// Computes a prepared network's moments at N(m, s) (with Jacobians when asked) elsewhere, or
-/// returns `None` to have them computed here.
-pub type RbfOffload = fn(&Prepared, &DVector<f64>, &DMatrix<f64>, bool) -> Option<Moments>;
-
-static RBF_OFFLOAD: OnceLock<RbfOffload> = OnceLock::new();
-
-/// Install `f` for the rest of the process (the first call wins; returns whether this one did).
-pub fn set_rbf_offload(f: RbfOffload) -> bool {
-    RBF_OFFLOAD.set(f).is_ok()
-}
-
-/// The installed RBF offload, if any.
-pub(crate) fn rbf_offload() -> Option<RbfOffload> {
-    RBF_OFFLOAD.get().copied()
 }
 
 /// The kernels of several pairs, each in one block of rows on the calling thread: the bits a

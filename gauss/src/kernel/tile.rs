@@ -1,4 +1,4 @@
-//! One chunk of columns of one row of the fused kernel pass ([`crate::kernel_pass`]): the
+//! One chunk of columns of one row of the fused kernel pass ([`crate::kernel::pass`]): the
 //! tile's inputs and column accumulators ([`Tile`]), the chunk's terms ([`Terms`]: Q, G and
 //! what every reduction adds) and the lane accumulators they are summed into ([`Sums`]).
 //!
@@ -36,7 +36,7 @@ pub(crate) mod flags {
 }
 
 use crate::kernel::LANES;
-use crate::lanes::{Lanes, Two};
+use crate::kernel::lanes::{Lanes, Two};
 
 /// Lanes j..j+W of x, or j..j+len padded with zeros (the last chunk of a tile, W = 8).
 ///

@@ -15,16 +15,18 @@
 //! * With Ω = R⁻¹ s (symmetric) and g_ij = R⁻ᵀ z_ij: `∂ log Q_ij/∂m = g_ij`,
 //!   `∂ log Q_ij/∂s = ½ g_ij g_ijᵀ − ½ sym(R⁻ᵀ diag(Λ_a⁻¹+Λ_b⁻¹))`.
 
+use crate::bits::ordered::tr_mul_ordered;
+use crate::bits::portable::mul;
 use crate::error::GaussError;
-use crate::fastexp;
 use crate::gp::GpSet;
-use crate::gp_params::ParamJacobians;
+use crate::gp_moments::params::ParamJacobians;
 use crate::layout::{sym_cols, vec_index};
 use crate::math;
 use crate::moments::{Jacobians, Moments};
-use crate::ordered::tr_mul_ordered;
-use crate::portable::mul;
 use nalgebra::{DMatrix, DVector};
+
+mod pairs;
+pub mod params;
 
 /// What to compute.
 #[derive(Clone, Copy, Debug)]
@@ -130,7 +132,7 @@ pub(crate) fn first_moments(
         }
         q[i] = -0.5 * e;
     }
-    fastexp::exp_in_place(q.as_mut_slice());
+    crate::kernel::exp_in_place(q.as_mut_slice());
     q *= c;
     let bq = q.component_mul(&gp.beta.column(a));
     let m = bq.sum();
@@ -165,7 +167,7 @@ pub fn gp_moments(
     let firsts = (0..e)
         .map(|a| first_moments(gp, &nu, s, a))
         .collect::<Result<Vec<_>, _>>()?;
-    let pairs = crate::gp_pairs::pair_moments_all(gp, &nu, s, opt)?;
+    let pairs = crate::gp_moments::pairs::pair_moments_all(gp, &nu, s, opt)?;
     let mean = DVector::from_iterator(e, firsts.iter().map(|f| f.m));
     let mut cmat = DMatrix::zeros(d, e);
     for (a, f) in firsts.iter().enumerate() {
@@ -193,7 +195,7 @@ pub fn gp_moments(
         None
     };
     let pjac = if opt.param_jacobians {
-        Some(crate::gp_params::param_jacobians(
+        Some(crate::gp_moments::params::param_jacobians(
             gp,
             &nu,
             &firsts,

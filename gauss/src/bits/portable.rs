@@ -5,18 +5,18 @@
 //!
 //! Natively and in wasm the blocks run the same Rust; only two things differ:
 //! * nalgebra hands products whose rows, inner dimension and columns all exceed 5 to
-//!   matrixmultiply, which fuses multiply and add on CPUs with FMA ([`crate::fused`]) and
+//!   matrixmultiply, which fuses multiply and add on CPUs with FMA ([`crate::bits::fused`]) and
 //!   rounds every product in wasm. Inside [`as_plugin`], [`mul`] forms such products with a
 //!   rounded product and a rounded add per term, in matrixmultiply's order (each entry one
 //!   chain over the inner index from +0, in blocks of 256 added one after the other), and
-//!   [`crate::fused::product_fuses`] says false, so the sparse products reproduce that too;
+//!   [`crate::bits::fused::product_fuses`] says false, so the sparse products reproduce that too;
 //! * with the `parallel` feature the n² kernel splits each pair's rows between threads; inside
 //!   [`as_plugin`] it runs one block of rows per pair, as a plugin does
-//!   ([`crate::kernel_offload::pair_kernels_serial`]).
+//!   ([`crate::kernel::offload::pair_kernels_serial`]).
 //!
 //! Outside [`as_plugin`] (and always in wasm) [`mul`] is nalgebra's `a * b`.
 
-use crate::fused::{ONE_BLOCK, SMALL_DIM, nalgebra_fuses};
+use crate::bits::fused::{ONE_BLOCK, SMALL_DIM, nalgebra_fuses};
 use nalgebra::DMatrix;
 use std::cell::Cell;
 
@@ -52,6 +52,13 @@ pub fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     } else {
         a * b
     }
+}
+
+/// How nalgebra's product of an `m` x `k` matrix with a `k` x `p` one rounds its terms: fused
+/// (true) or not. Only meaningful for k <= [`ONE_BLOCK`] when all three exceed [`SMALL_DIM`].
+/// Inside [`crate::bits::portable::as_plugin`] the answer is a plugin's: never fused.
+pub fn product_fuses(m: usize, k: usize, p: usize) -> bool {
+    m > SMALL_DIM && k > SMALL_DIM && p > SMALL_DIM && nalgebra_fuses() && !active()
 }
 
 /// matrixmultiply's product without FMA, as wasm runs it: each entry sums its inner index in
@@ -111,7 +118,7 @@ mod tests {
     #[test]
     fn large_products_round_every_term_inside_the_scope() {
         // row 0 of A times column 0 of B: −1·1 + (1+2⁻³⁰)(1−2⁻³⁰) is 0 rounded, −2⁻⁶⁰ fused
-        let (a, b) = crate::fused::probe();
+        let (a, b) = crate::bits::fused::probe();
         assert_eq!(as_plugin(|| mul(&a, &b))[(0, 0)], 0.0);
         let outside = mul(&a, &b)[(0, 0)];
         assert_eq!(outside == 0.0, !nalgebra_fuses());
