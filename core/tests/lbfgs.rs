@@ -2,7 +2,22 @@
 //! finite, a trust region in the max norm, the retry along steepest descent, the evaluation
 //! budget and a non-finite start (moved out of `core/src/optim/lbfgs.rs`).
 
-use pilco_core::optim::{LbfgsParams, Stop, minimize};
+use pilco_core::optim::{LbfgsParams, Stop};
+
+/// `minimize` of an objective that never fails, without an observer.
+fn min(
+    mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
+    x0: &[f64],
+    prm: &LbfgsParams,
+) -> pilco_core::optim::Outcome {
+    pilco_core::optim::minimize(
+        |x, g| Ok::<f64, ()>(f(x, g)),
+        x0,
+        prm,
+        &mut pilco_core::optim::quiet(),
+    )
+    .expect("the objective does not fail")
+}
 
 fn rosenbrock(x: &[f64], g: &mut [f64]) -> f64 {
     let n = x.len();
@@ -28,7 +43,7 @@ fn finds_the_rosenbrock_minimum() {
         let x0: Vec<f64> = (0..n)
             .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
             .collect();
-        let out = minimize(rosenbrock, &x0, &prm, |_, _| {});
+        let out = min(rosenbrock, &x0, &prm);
         assert!(
             out.f < 1e-12,
             "n={n}: f = {} after {} iterations ({:?})",
@@ -52,7 +67,7 @@ fn backs_off_from_non_finite_regions() {
         g[0] = 2.0 * (x[0] - 3.0);
         (x[0] - 3.0).powi(2)
     };
-    let out = minimize(f, &[-20.0], &LbfgsParams::default(), |_, _| {});
+    let out = min(f, &[-20.0], &LbfgsParams::default());
     assert!(
         (out.x[0] - 3.0).abs() < 1e-6,
         "x = {:?} ({:?})",
@@ -80,8 +95,8 @@ fn max_step_bounds_every_coordinate_change() {
         max_evals: 2000,
         ..Default::default()
     };
-    let out = minimize(f, &[0.0, 3.0], &prm, |_, _| {});
-    let free = minimize(f, &[0.0, 3.0], &LbfgsParams::default(), |_, _| {});
+    let out = min(f, &[0.0, 3.0], &prm);
+    let free = min(f, &[0.0, 3.0], &LbfgsParams::default());
     assert!(
         (out.x[0] - 10.0).abs() < 1e-3 && (out.x[1] - 10.0).abs() < 1e-3,
         "{:?}",
@@ -111,15 +126,14 @@ fn a_failed_quasi_newton_step_retries_along_steepest_descent() {
         ..Default::default()
     };
     let x0 = [-1.2, 1.0, -1.2, 1.0, -1.2, 1.0];
-    let plain = minimize(rosenbrock, &x0, &prm, |_, _| {});
-    let retry = minimize(
+    let plain = min(rosenbrock, &x0, &prm);
+    let retry = min(
         rosenbrock,
         &x0,
         &LbfgsParams {
             retry_steepest: true,
             ..prm.clone()
         },
-        |_, _| {},
     );
     assert_eq!(plain.stop, Stop::NoProgress);
     assert_eq!(plain.resets, 0);
@@ -142,21 +156,57 @@ fn respects_the_evaluation_budget() {
         max_evals: 25,
         ..Default::default()
     };
-    let out = minimize(rosenbrock, &[-1.2, 1.0, -1.2, 1.0], &prm, |_, _| {});
+    let out = min(rosenbrock, &[-1.2, 1.0, -1.2, 1.0], &prm);
     assert!(out.evals <= 26, "{} evaluations", out.evals);
     assert_eq!(out.stop, Stop::MaxEvaluations);
 }
 
 #[test]
 fn reports_a_non_finite_start() {
-    let out = minimize(
+    let out = min(
         |_, g| {
             g[0] = 0.0;
             f64::INFINITY
         },
         &[1.0],
         &LbfgsParams::default(),
-        |_, _| {},
     );
     assert_eq!(out.stop, Stop::NonFiniteStart);
+}
+
+/// An objective's error ends the run at once, with the error and the best point so far; a
+/// non-finite value does not (the line search backs off from it).
+#[test]
+fn an_objective_error_ends_the_run_with_the_best_point() {
+    let mut calls = 0;
+    let r = pilco_core::optim::minimize(
+        |x, g| {
+            calls += 1;
+            if calls == 4 {
+                return Err("the plugin trapped");
+            }
+            if calls == 2 {
+                return Ok(f64::NAN);
+            }
+            Ok(rosenbrock(x, g))
+        },
+        &[-1.2, 1.0],
+        &LbfgsParams::default(),
+        &mut pilco_core::optim::quiet(),
+    );
+    let failed = r.expect_err("the error ends the run");
+    assert_eq!(failed.error, "the plugin trapped");
+    assert_eq!(calls, 4, "no call after the error");
+    assert!(failed.so_far.f.is_finite() && failed.so_far.x.len() == 2);
+    // the observer hears of every iteration
+    let mut seen = Vec::new();
+    let out = pilco_core::optim::minimize(
+        |x, g| Ok::<f64, ()>(rosenbrock(x, g)),
+        &[-1.2, 1.0],
+        &LbfgsParams::default(),
+        &mut |it: usize, f: f64| seen.push((it, f)),
+    )
+    .unwrap();
+    assert_eq!(seen.len(), out.iters);
+    assert_eq!(seen.last().map(|s| s.1), Some(out.f));
 }

@@ -10,8 +10,23 @@
 //!   test's) stops with its best step.
 
 use pilco_core::optim::line_search::{LineSearchParams, more_thuente};
-use pilco_core::optim::{LbfgsParams, Stop, minimize};
+use pilco_core::optim::{LbfgsParams, Stop};
 use std::collections::HashMap;
+
+/// `minimize` of an objective that never fails, without an observer.
+fn min(
+    mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
+    x0: &[f64],
+    prm: &LbfgsParams,
+) -> pilco_core::optim::Outcome {
+    pilco_core::optim::minimize(
+        |x, g| Ok::<f64, ()>(f(x, g)),
+        x0,
+        prm,
+        &mut pilco_core::optim::quiet(),
+    )
+    .expect("the objective does not fail")
+}
 
 /// Σ (i+1) u_i² + u_i⁴/10, u = x − 1/3, plus a deterministic rounding-like noise of 1e-13
 /// drawn from x's bits; the gradient is the smooth part's. Near the minimum the noise hides
@@ -41,7 +56,7 @@ fn run(
 ) -> (pilco_core::optim::Outcome, usize, usize) {
     let mut seen: HashMap<Vec<u64>, usize> = HashMap::new();
     let mut count = 0;
-    let out = minimize(
+    let out = min(
         |x, g| {
             count += 1;
             *seen
@@ -51,7 +66,6 @@ fn run(
         },
         x0,
         prm,
-        |_, _| {},
     );
     let repeats = seen.values().map(|k| k - 1).sum();
     (out, count, repeats)

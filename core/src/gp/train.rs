@@ -116,18 +116,23 @@ pub fn train_output(
             ftol: 1e-10,
             ..Default::default()
         };
+        // hyper-parameters at which K is not positive definite or a term overflows have no
+        // likelihood: a non-finite value the line search backs off from (the error is kept
+        // for the report if no start finds one); a wrong size is an error of the call
         let out = minimize(
             |lh, g| match nlml_in(&mut work, lh, x, y, Some(&curb), Some(g)) {
-                Ok(v) => v,
+                Ok(v) => Ok(v),
+                Err(e @ GaussError::Dimension { .. }) => Err(e),
                 Err(e) => {
                     last_err = Some(e);
-                    f64::NAN
+                    Ok(f64::NAN)
                 }
             },
             &s0,
             &prm,
-            |_, _| {},
-        );
+            &mut crate::optim::quiet(),
+        )
+        .map_err(|f| f.error)?;
         if out.f.is_finite() && best.as_ref().is_none_or(|b| out.f < b.nlml) {
             best = Some(OutputFit {
                 lh: out.x,

@@ -95,31 +95,75 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Minimise `f` from `x0`. `f(x, grad)` returns the value and writes the gradient.
-/// `progress(iter, f)` is called after every iteration.
-pub fn minimize(
-    mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
+/// What a minimisation reports as it goes (argmin's observers): called after every
+/// iteration with its number and the best f. Any `FnMut(usize, f64)` is one.
+pub trait Observer {
+    fn iteration(&mut self, iter: usize, f: f64);
+}
+
+impl<F: FnMut(usize, f64)> Observer for F {
+    fn iteration(&mut self, iter: usize, f: f64) {
+        self(iter, f)
+    }
+}
+
+/// An observer that does nothing.
+pub fn quiet() -> impl Observer {
+    |_: usize, _: f64| {}
+}
+
+/// The objective failed: its error, and the run up to the failing call (the best point so far,
+/// with `stop` as it stood).
+#[derive(Debug)]
+pub struct Failed<E> {
+    pub error: E,
+    pub so_far: Outcome,
+}
+
+/// Minimise `f` from `x0`. `f(x, grad)` returns the value and writes the gradient; a value it
+/// cannot compute is `Ok` of a non-finite number (the line search backs off from it), an
+/// `Err` ends the run at once with that error ([`Failed`]). `observer` hears of every
+/// iteration.
+pub fn minimize<E>(
+    mut f: impl FnMut(&[f64], &mut [f64]) -> Result<f64, E>,
     x0: &[f64],
     prm: &LbfgsParams,
-    mut progress: impl FnMut(usize, f64),
-) -> Outcome {
+    observer: &mut impl Observer,
+) -> Result<Outcome, Failed<E>> {
     let n = x0.len();
     let mut x = x0.to_vec();
     let mut g = vec![0.0; n];
-    let mut fx = f(&x, &mut g);
+    let mut failed: Option<E> = None;
+    let outcome = |x: Vec<f64>, f: f64, iters, evals, calls, stop, resets, history| Outcome {
+        x,
+        f,
+        iters,
+        evals,
+        calls,
+        stop,
+        resets,
+        history,
+    };
+    let mut fx = match f(&x, &mut g) {
+        Ok(v) => v,
+        Err(error) => {
+            let so_far = outcome(x, f64::NAN, 0, 1, 1, Stop::NonFiniteStart, 0, Vec::new());
+            return Err(Failed { error, so_far });
+        }
+    };
     let (mut evals, mut calls) = (1, 1);
     let mut history = Vec::new();
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return Outcome {
+        return Ok(outcome(
             x,
-            f: fx,
-            iters: 0,
+            fx,
+            0,
             evals,
             calls,
-            stop: Stop::NonFiniteStart,
-            resets: 0,
+            Stop::NonFiniteStart,
+            0,
             history,
-        };
+        ));
     }
     let m = prm.memory.max(1);
     let (mut ss, mut ys, mut rhos): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>) =
@@ -200,7 +244,17 @@ pub fn minimize(
                 if let Some(v) = known.find(&xt, &mut gt) {
                     return v;
                 }
-                let v = f(&xt, &mut gt);
+                if failed.is_some() {
+                    // the run ends after this line search: no more calls
+                    return (f64::NAN, f64::NAN);
+                }
+                let v = match f(&xt, &mut gt) {
+                    Ok(v) => v,
+                    Err(e) => {
+                        failed = Some(e);
+                        f64::NAN
+                    }
+                };
                 calls += 1;
                 let slope = dot(&gt, &d);
                 known.push(&xt, v, slope, &gt);
@@ -212,6 +266,10 @@ pub fn minimize(
             &ls,
         );
         evals += res.evals;
+        if let Some(error) = failed.take() {
+            let so_far = outcome(x, fx, iters, evals, calls, stop, resets, history);
+            return Err(Failed { error, so_far });
+        }
         if !(res.step > 0.0) || !(res.f < fx) {
             if prm.retry_steepest && !steepest && evals < prm.max_evals {
                 forget(&mut ss, &mut ys, &mut rhos);
@@ -235,7 +293,13 @@ pub fn minimize(
                 Some((v, _)) => v,
                 None => {
                     calls += 1;
-                    f(&xt, &mut gt)
+                    match f(&xt, &mut gt) {
+                        Ok(v) => v,
+                        Err(error) => {
+                            let so_far = outcome(x, fx, iters, evals, calls, stop, resets, history);
+                            return Err(Failed { error, so_far });
+                        }
+                    }
                 }
             };
             if !v.is_finite() {
@@ -252,7 +316,7 @@ pub fn minimize(
         fx = res.f;
         iters += 1;
         history.push(fx);
-        progress(iters, fx);
+        observer.iteration(iters, fx);
         if sy > 1e-12 * dot(&y, &y).sqrt() * dot(&s, &s).sqrt() {
             if ss.len() == m {
                 ss.remove(0);
@@ -277,16 +341,7 @@ pub fn minimize(
             break;
         }
     }
-    Outcome {
-        x,
-        f: fx,
-        iters,
-        evals,
-        calls,
-        stop,
-        resets,
-        history,
-    }
+    Ok(outcome(x, fx, iters, evals, calls, stop, resets, history))
 }
 
 /// Forget the curvature pairs: the next direction is steepest descent.

@@ -4,4 +4,4 @@ mod known;
 pub mod lbfgs;
 pub mod line_search;
 
-pub use lbfgs::{LbfgsParams, Outcome, Stop, minimize};
+pub use lbfgs::{Failed, LbfgsParams, Observer, Outcome, Stop, minimize, quiet};

@@ -1,6 +1,6 @@
 //! `pilco-host run` and `pilco-host resume`.
 
-use crate::study::learn::episode_line;
+use crate::study::run::episode_line;
 use crate::study::runfolder::default_dir;
 use crate::study::{PluginPaths, Study, StudyConfig};
 use anyhow::{Context, Result, bail};

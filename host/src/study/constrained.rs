@@ -8,11 +8,11 @@
 //! is not constrained (its exits are reported).
 
 use super::episode::Multipliers;
-use super::learn::Study;
+use super::optimise::EpisodeSearch;
+use super::run::Study;
 use anyhow::Result;
 use pilco_core::optim::Outcome;
 use pilco_core::predict::{Dynamics, Objective, Options, Penalty};
-use pilco_gauss::{DMatrix, DVector};
 
 /// The largest ρ the updates reach.
 const RHO_MAX: f64 = 1e5;
@@ -126,27 +126,24 @@ impl Study {
     /// The prediction's probability of leaving each limit at each step under `pen`.
     pub(super) fn violations(
         &mut self,
-        x: &[f64],
+        ep: &EpisodeSearch<'_>,
         dynamics: &Dynamics,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
-        risk: f64,
+        x: &[f64],
         pen: &Penalty,
     ) -> Result<pilco_core::predict::Prediction> {
-        let opts = Options {
-            gamma: self.cfg.learning.gamma,
-            risk,
-            penalty: Some(pen.clone()),
-        };
         Objective {
-            m0,
-            s0,
+            m0: ep.m0,
+            s0: ep.s0,
             layout: &self.task.layout,
             dynamics,
             policy: &mut self.policy,
             cost: &mut self.cost,
             horizon: self.horizon,
-            options: opts.clone(),
+            options: Options {
+                gamma: self.cfg.learning.gamma,
+                risk: ep.risk,
+                penalty: Some(pen.clone()),
+            },
         }
         .eval(x, false, pilco_core::predict::Threads::One)
     }
@@ -155,15 +152,11 @@ impl Study {
     /// constraint is violated (at most `[constraints] rounds` times, twice that with a hard
     /// limit in force); returns the round's outcome whose prediction leaves the limits least
     /// (the last one when several keep them), and keeps the multipliers for the next episode.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn constrained_rounds(
         &mut self,
-        index: u32,
-        mut out: Outcome,
+        ep: &EpisodeSearch<'_>,
         dynamics: &Dynamics,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
-        risk: f64,
+        mut out: Outcome,
     ) -> Result<Outcome> {
         let Some(mut pen) = self.search_penalty.clone() else {
             return Ok(out);
@@ -174,7 +167,7 @@ impl Study {
         // the least violating outcome so far: (its excess, its x)
         let mut best: Option<(f64, Vec<f64>)> = None;
         for round in 0..=rounds {
-            let pred = self.violations(&out.x, dynamics, m0, s0, risk, &pen)?;
+            let pred = self.violations(ep, dynamics, &out.x, &pen)?;
             let excess = pen.worst_excess(&pred.violation);
             if best.as_ref().is_none_or(|(e, _)| {
                 excess.max(EXCESS_TOL) < e.max(EXCESS_TOL) || excess <= EXCESS_TOL
@@ -195,16 +188,7 @@ impl Study {
             last_excess = excess;
             self.search_penalty = Some(pen.clone());
             let budget = self.cfg.learning.max_evals.div_ceil(2);
-            let (next, _) = self.optimise(
-                index,
-                &out.x,
-                dynamics,
-                m0,
-                s0,
-                budget,
-                "keeping the limits",
-                risk,
-            )?;
+            let (next, _) = self.optimise(ep, dynamics, &out.x, budget, "keeping the limits")?;
             out.iters += next.iters;
             out.evals += next.evals;
             out.calls += next.calls;
@@ -217,7 +201,7 @@ impl Study {
             if hard && excess > EXCESS_TOL {
                 // no search kept a hard limit: an earlier policy that the new model predicts
                 // to keep it better runs instead
-                if let Some(x) = self.safer_policy(excess, dynamics, m0, s0, risk, &pen)? {
+                if let Some(x) = self.safer_policy(ep, dynamics, excess, &pen)? {
                     out.x = x;
                 }
             }
@@ -230,11 +214,9 @@ impl Study {
     /// to leave the limits least, if it does so by less than `excess`.
     fn safer_policy(
         &mut self,
-        excess: f64,
+        ep: &EpisodeSearch<'_>,
         dynamics: &Dynamics,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
-        risk: f64,
+        excess: f64,
         pen: &Penalty,
     ) -> Result<Option<Vec<f64>>> {
         let earlier: Vec<Vec<f64>> = self
@@ -246,7 +228,7 @@ impl Study {
             .collect();
         let mut best: Option<(f64, Vec<f64>)> = None;
         for x in earlier {
-            let e = pen.worst_excess(&self.violations(&x, dynamics, m0, s0, risk, pen)?.violation);
+            let e = pen.worst_excess(&self.violations(ep, dynamics, &x, pen)?.violation);
             if e < excess && best.as_ref().is_none_or(|(b, _)| e < *b) {
                 best = Some((e, x));
             }

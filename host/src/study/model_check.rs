@@ -7,13 +7,13 @@
 //! predicted the policy that had just scored 17.1 at J = 40, and the search drove it backwards).
 
 use super::episode::Controller;
-use super::learn::Study;
+use super::optimise::EpisodeSearch;
+use super::run::Study;
 use anyhow::Result;
 use pilco_core::gp::FitReport;
 use pilco_core::optim::{Outcome, Stop};
 use pilco_core::predict::{Dynamics, Objective, Options};
 use pilco_gauss::gp::GpSet;
-use pilco_gauss::{DMatrix, DVector};
 
 /// The policy to rerun when the check failed.
 pub(super) struct Kept {
@@ -40,25 +40,22 @@ impl Study {
     /// the fit was warm-started, try `refit` (a fit from pilco's initial values) and keep it in
     /// `dynamics` / `rep` if it passes. Returns the policy to rerun if no model passed, and
     /// whether the refit replaced the model.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn check_model(
         &mut self,
+        ep: &EpisodeSearch<'_>,
         last_params: &[f64],
         dynamics: &mut Dynamics,
         rep: &mut FitReport,
         warm_started: bool,
         refit: impl FnOnce() -> Result<(GpSet, FitReport)>,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
-        risk: f64,
     ) -> Result<(Option<Kept>, bool)> {
-        let Some(kept) = self.check(last_params, dynamics, m0, s0, risk)? else {
+        let Some(kept) = self.check(ep, last_params, dynamics)? else {
             return Ok((None, false));
         };
         if warm_started {
             let (gp, cold_rep) = refit()?;
             let cold = Dynamics { gp };
-            if self.check(last_params, &cold, m0, s0, risk)?.is_none() {
+            if self.check(ep, last_params, &cold)?.is_none() {
                 (*dynamics, *rep) = (cold, cold_rep);
                 return Ok((None, true));
             }
@@ -70,11 +67,9 @@ impl Study {
     /// `last_params`).
     fn check(
         &mut self,
+        ep: &EpisodeSearch<'_>,
         last_params: &[f64],
         dynamics: &Dynamics,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
-        risk: f64,
     ) -> Result<Option<Kept>> {
         let Some(last) = self.episodes.last() else {
             return Ok(None);
@@ -87,18 +82,17 @@ impl Study {
             return Ok(None);
         }
         let last_cost = last.cost;
-        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
         let j_last = Objective {
-            m0,
-            s0,
+            m0: ep.m0,
+            s0: ep.s0,
             layout: &self.task.layout,
             dynamics,
             policy: &mut self.policy,
             cost: &mut self.cost,
-            horizon: h,
+            horizon: self.horizon,
             options: Options {
-                gamma: gamma,
-                risk: risk,
+                gamma: self.cfg.learning.gamma,
+                risk: ep.risk,
                 penalty: None,
             },
         }

@@ -4,7 +4,7 @@
 
 use super::config::StudyConfig;
 use super::episode_check::EpisodeShape;
-use super::learn::{PluginPaths, Study};
+use super::run::{PluginPaths, Study};
 use super::runfolder::{Manifest, PluginChange, PluginRecord, RunFolder};
 use super::summary::OptimumSummary;
 use super::transfer::{self, InitPolicy};

@@ -5,14 +5,16 @@
 
 use super::config::{Learning, StudyConfig};
 use super::open::settings;
+use super::progress::SearchProgress;
 use super::twin::Split;
+use crate::bindings::types::PluginError as WitError;
 use crate::plugin::task::Task;
-use crate::plugin::{CostPlugin, PolicyPlugin};
+use crate::plugin::{CallError, Cause, CostPlugin, PolicyPlugin};
 use anyhow::{Context, Result, anyhow};
-use pilco_core::optim::{LbfgsParams, minimize};
+use pilco_core::optim::{Failed, LbfgsParams, minimize};
 use pilco_core::predict::{Dynamics, Layout, Objective, Options, Penalty};
-use pilco_gauss::{DMatrix, DVector};
-use std::io::{IsTerminal, Write};
+use pilco_gauss::{DMatrix, DVector, GaussError};
+use std::io::IsTerminal;
 
 /// (Re)configure `cost` for the study `cfg` of `task` (see [`Study::configure_cost`]).
 pub(super) fn configure_cost(
@@ -39,6 +41,16 @@ pub(super) fn configure_cost(
     Ok(())
 }
 
+/// What every policy search of one episode shares besides the model: the episode's index,
+/// the start x0 ~ N(m0, s0) and pilco's variance weight (0 until the target was reached).
+#[derive(Clone, Copy)]
+pub(super) struct EpisodeSearch<'a> {
+    pub index: u32,
+    pub m0: &'a DVector<f64>,
+    pub s0: &'a DMatrix<f64>,
+    pub risk: f64,
+}
+
 /// The fixed parts of one episode's policy searches: the model, the start distribution, the
 /// task's layout, the horizon and the search settings (`Sync`: searches on other threads read
 /// it as they are).
@@ -62,24 +74,21 @@ pub(super) struct Problem<'a> {
 }
 
 impl<'a> Problem<'a> {
-    /// Episode `index`'s problem for a study of `task` under `cfg` (a progress bar unless
-    /// `quiet` or not on a terminal).
-    #[allow(clippy::too_many_arguments)]
+    /// The problem of the episode `ep` with the model `dynamics`, for a study of `task` under
+    /// `cfg` (a progress bar unless `quiet` or not on a terminal).
     pub fn new(
-        index: u32,
+        ep: &EpisodeSearch<'a>,
         dynamics: &'a Dynamics,
-        m0: &'a DVector<f64>,
-        s0: &'a DMatrix<f64>,
         task: &'a Task,
         horizon: usize,
         cfg: &'a StudyConfig,
         quiet: bool,
     ) -> Self {
         Problem {
-            index,
+            index: ep.index,
             dynamics,
-            m0,
-            s0,
+            m0: ep.m0,
+            s0: ep.s0,
             layout: &task.layout,
             horizon,
             learning: &cfg.learning,
@@ -105,7 +114,6 @@ pub(super) fn optimise(
     risk: f64,
 ) -> Result<(pilco_core::optim::Outcome, f64)> {
     let index = pr.index;
-    let mut last_err: Option<anyhow::Error> = None;
     let prm = LbfgsParams {
         max_iters: pr.learning.max_iters,
         max_evals: budget,
@@ -118,8 +126,8 @@ pub(super) fn optimise(
         retry_steepest: pr.learning.retry_steepest,
         ..Default::default()
     };
-    let tty = pr.progress;
     let mut j_start = f64::NAN;
+    let mut no_value: Option<anyhow::Error> = None;
     let mut split = Split::new(
         policy,
         pr.twin && rayon::current_num_threads() > 1,
@@ -142,6 +150,7 @@ pub(super) fn optimise(
                 penalty: pr.penalty.clone(),
             },
         };
+        let mut progress = SearchProgress::new(pr.progress, index, label, prm.max_iters);
         minimize(
             |p, g| match split.evaluate(p, |p, threads| objective.eval(p, true, threads)) {
                 Ok(pred) => {
@@ -149,38 +158,52 @@ pub(super) fn optimise(
                         j_start = pred.j;
                     }
                     g.copy_from_slice(pred.djdp.as_ref().expect("gradient"));
-                    pred.objective()
+                    Ok(pred.objective())
                 }
-                Err(e) => {
-                    last_err = Some(e);
-                    f64::NAN
+                // J has no value here: the line search backs off (its reason is kept for
+                // a search that finds no value at all)
+                Err(e) if no_value_here(&e) => {
+                    no_value = Some(e);
+                    Ok(f64::NAN)
                 }
+                Err(e) => Err(e),
             },
             start,
             &prm,
-            |it, f| {
-                if tty {
-                    let w = 30;
-                    let done = (it * w / prm.max_iters.max(1)).min(w);
-                    eprint!(
-                        "\r  episode {index:>3}: {label} [{}{}] iteration {it:>3}/{} J = {f:.4}   ",
-                        "#".repeat(done),
-                        " ".repeat(w - done),
-                        prm.max_iters
-                    );
-                    let _ = std::io::stderr().flush();
-                }
-            },
+            &mut progress,
         )
     });
-    if tty {
-        eprint!("\r{}\r", " ".repeat(100));
-    }
     split.finish(policy);
+    let out = out.map_err(|f: Failed<anyhow::Error>| {
+        f.error.context(format!(
+            "optimising the policy for episode {index} (after {} iterations)",
+            f.so_far.iters
+        ))
+    })?;
     if out.stop == pilco_core::optim::Stop::NonFiniteStart {
-        return Err(last_err
+        return Err(no_value
             .unwrap_or_else(|| anyhow!("the objective is not finite at the start"))
             .context(format!("optimising the policy for episode {index}")));
     }
     Ok((out, j_start))
+}
+
+/// Whether evaluating J failed because J has no value at these parameters: a plugin returned
+/// a non-finite or out-of-range output (a policy whose output overflows far out along a line
+/// search) or a covariance lost its definiteness. The line search backs off from such a point
+/// as from a non-finite J. Anything else — a trap, a timeout, the memory cap, a plugin's own
+/// error, the host's — ends the search with that error.
+fn no_value_here(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        if let Some(ce) = c.downcast_ref::<CallError>() {
+            return matches!(
+                ce.cause,
+                Cause::InvalidOutput { .. } | Cause::Guest(WitError::NonFinite(_))
+            );
+        }
+        matches!(
+            c.downcast_ref::<GaussError>(),
+            Some(GaussError::NonFinite { .. } | GaussError::NotPositiveDefinite { .. })
+        )
+    })
 }

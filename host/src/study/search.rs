@@ -3,9 +3,9 @@
 //! while the target has not been reached, then under the configured cost).
 
 use super::episode::Learned;
-use super::learn::Study;
 use super::model_check::unmoved;
-use super::optimise::{Problem, configure_cost, optimise};
+use super::optimise::{EpisodeSearch, Problem, configure_cost, optimise};
+use super::run::Study;
 use anyhow::{Result, anyhow};
 use pilco_core::predict::{Dynamics, Objective};
 use pilco_gauss::{DMatrix, DVector};
@@ -57,19 +57,17 @@ impl Study {
         // the variance term guards a policy that reaches the target against exploiting the
         // model's errors; before that it would only hold the plant where it is well known
         let risk = if reached { self.cfg.learning.risk } else { 0.0 };
+        let ep = EpisodeSearch {
+            index,
+            m0: &m0,
+            s0: &s0,
+            risk,
+        };
         let (kept, gp_refit) = if reached && self.cfg.learning.model_check > 0.0 {
             let t = Instant::now();
             let refit = || fit(None);
-            let c = self.check_model(
-                &start,
-                &mut dynamics,
-                &mut rep,
-                warm.is_some(),
-                refit,
-                &m0,
-                &s0,
-                risk,
-            )?;
+            let c =
+                self.check_model(&ep, &start, &mut dynamics, &mut rep, warm.is_some(), refit)?;
             gp_seconds += t.elapsed().as_secs_f64();
             c
         } else {
@@ -90,7 +88,7 @@ impl Study {
         let mut warmup_factor = None;
         let mut warmup_restarts = 0;
         if warmup {
-            let w = self.warm_up(index, &start, &dynamics, &m0, &s0)?;
+            let w = self.warm_up(&ep, &start, &dynamics)?;
             resets += w.resets;
             j_start = w.j_start;
             start = w.x;
@@ -100,21 +98,18 @@ impl Study {
         let (out, j0) = match &kept {
             Some(k) => (unmoved(&k.params), k.j_last),
             None => self.optimise(
-                index,
-                &start,
+                &ep,
                 &dynamics,
-                &m0,
-                &s0,
+                &start,
                 self.cfg.learning.max_evals,
                 "optimising",
-                risk,
             )?,
         };
         if j_start.is_nan() {
             j_start = j0;
         }
         let out = if kept.is_none() {
-            self.constrained_rounds(index, out, &dynamics, &m0, &s0, risk)?
+            self.constrained_rounds(&ep, &dynamics, out)?
         } else {
             out
         };
@@ -236,23 +231,17 @@ impl Study {
 
     /// Minimise J from `start` with at most `budget` evaluations on the study's own plugin
     /// instances; returns the outcome and J at the start.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn optimise(
         &mut self,
-        index: u32,
-        start: &[f64],
+        ep: &EpisodeSearch<'_>,
         dynamics: &Dynamics,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
+        start: &[f64],
         budget: usize,
         label: &str,
-        risk: f64,
     ) -> Result<(pilco_core::optim::Outcome, f64)> {
         let mut pr = Problem::new(
-            index,
+            ep,
             dynamics,
-            m0,
-            s0,
             &self.task,
             self.horizon,
             &self.cfg,
@@ -266,7 +255,7 @@ impl Study {
             start,
             budget,
             label,
-            risk,
+            ep.risk,
         )
     }
 }

@@ -4,14 +4,13 @@
 //! keeping the lowest J (docs/benchmarks-history.md, issue 12).
 
 use super::config::StudyConfig;
-use super::learn::Study;
-use super::optimise::{Problem, configure_cost, optimise};
+use super::optimise::{EpisodeSearch, Problem, configure_cost, optimise};
+use super::run::Study;
 use crate::plugin::task::Task;
 use crate::plugin::{CostPlugin, PolicyPlugin};
 use anyhow::Result;
 use pilco_core::optim::{Outcome, Stop};
 use pilco_core::predict::{Dynamics, value};
-use pilco_gauss::{DMatrix, DVector};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -42,12 +41,11 @@ impl Study {
     /// of the policy and the cost: the same searches, so the same bits, in less wall time.
     pub(super) fn warm_up(
         &mut self,
-        index: u32,
+        ep: &EpisodeSearch<'_>,
         start: &[f64],
         dynamics: &Dynamics,
-        m0: &DVector<f64>,
-        s0: &DMatrix<f64>,
     ) -> Result<WarmUp> {
+        let index = ep.index;
         let budget = (self.cfg.learning.max_evals / 2).max(1);
         // the first policy search (on the random episodes' data, the cheapest) restarts even
         // when it converged; later warm-ups only when they stall
@@ -71,16 +69,7 @@ impl Study {
                 .map(|r| from(self, r))
                 .collect::<Result<Vec<_>>>()?;
             let (mut policy2, mut cost2) = (self.policy.sibling()?, self.cost.sibling()?);
-            let mut pr = Problem::new(
-                index,
-                dynamics,
-                m0,
-                s0,
-                &self.task,
-                self.horizon,
-                &self.cfg,
-                true,
-            );
+            let mut pr = Problem::new(ep, dynamics, &self.task, self.horizon, &self.cfg, true);
             pr.penalty = self.search_penalty.clone();
             pr.twin = false; // both cores are busy with the searches
             let pr = pr;
@@ -114,10 +103,8 @@ impl Study {
             for restart in 0..=restarts {
                 let x = from(self, restart)?;
                 let mut pr = Problem::new(
-                    index,
+                    ep,
                     dynamics,
-                    m0,
-                    s0,
                     &self.task,
                     self.horizon,
                     &self.cfg,

@@ -1,5 +1,6 @@
-//! The learning loop: random episode(s), then per episode {train the GP on all data, optimise
-//! the policy on the model's long-term prediction, run it on the plant, save the episode}.
+//! The study and its run, the learning loop: random episode(s), then per episode {train the
+//! GP on all data, optimise the policy on the model's long-term prediction (`search.rs`), run
+//! it on the plant, save the episode}.
 //! Every random draw is keyed by (seed, episode) and every learning step starts from what the
 //! saved episodes hold, so a resumed run continues exactly as an uninterrupted one.
 
