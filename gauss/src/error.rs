@@ -1,49 +1,25 @@
 //! Errors of the numerical blocks.
 
-use std::fmt;
-
 /// What went wrong in a block. Every variant names the quantity at fault.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GaussError {
     /// An argument of the wrong size.
+    #[error("{what} has the wrong size: expected {expected}, got {got}")]
     Dimension {
         what: String,
         expected: String,
         got: String,
     },
     /// A NaN or infinite entry.
+    #[error("{what} has a NaN or infinite entry at index {index}")]
     NonFinite { what: String, index: usize },
     /// A matrix that should be positive definite is not, even after adding jitter.
+    #[error("{what} is not positive definite ({detail})")]
     NotPositiveDefinite { what: String, detail: String },
     /// A hyper-parameter or setting outside its valid range.
+    #[error("{what}: {reason}")]
     Invalid { what: String, reason: String },
 }
-
-impl fmt::Display for GaussError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            GaussError::Dimension {
-                what,
-                expected,
-                got,
-            } => {
-                write!(
-                    f,
-                    "{what} has the wrong size: expected {expected}, got {got}"
-                )
-            }
-            GaussError::NonFinite { what, index } => {
-                write!(f, "{what} has a NaN or infinite entry at index {index}")
-            }
-            GaussError::NotPositiveDefinite { what, detail } => {
-                write!(f, "{what} is not positive definite ({detail})")
-            }
-            GaussError::Invalid { what, reason } => write!(f, "{what}: {reason}"),
-        }
-    }
-}
-
-impl std::error::Error for GaussError {}
 
 /// Check that every entry of `x` is finite; the error names `what` and the first bad index.
 pub fn check_finite(what: &str, x: &[f64]) -> Result<(), GaussError> {
