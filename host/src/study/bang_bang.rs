@@ -1,5 +1,5 @@
-//! Whether a learned input is bang-bang with one switch, the shape of the double integrator's
-//! time optimum.
+//! Whether a learned one-input control is bang-bang with one switch: the shape of the time
+//! optimum of a declared model of the double-integrator form.
 
 /// Is the control bang-bang with one switch: within `tol` (a fraction of the control range) of
 /// a bound, starting at the upper one and changing bound once, up to the step the target is

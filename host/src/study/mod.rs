@@ -1,5 +1,6 @@
 //! The learning loop end to end, for any plant: configuration, episodes, the run folder, the
-//! summary and the generic figures (what only fits the double integrator is in `scenario`).
+//! summary and the figures. What depends on the plant comes from what it declares (its task,
+//! limits and linear model); nothing here calls `scenario`.
 
 mod bang_bang;
 pub mod config;
