@@ -112,6 +112,53 @@ fn the_mass_spring_damper_reaches_its_region_at_the_discrete_minimum() {
     assert!(best <= min + 1, "best {best}, minimum {min}");
 }
 
+/// A third party's plant that declares a linear model gets its references from the declaration
+/// alone (the host knows nothing of it by name): the SDK's first-order lag,
+/// tau dx/dt = -x + gain u with |u| <= 1 from 0 to 1 ± 0.05 (x_N = 2 (1 - e^{-0.1 N}) reaches
+/// 0.95 at N = 7). Its summary holds the minimum, and `sweep` takes it as its default bar.
+#[test]
+fn a_third_party_linear_plant_gets_its_minimum_and_a_sweep_bar() {
+    let out = scratch_dir("lag").join("run");
+    let s = run(
+        "first_order_lag",
+        &out,
+        None,
+        &["--episodes", "1", "--seed", "3"],
+    );
+    let o = &s["optimum"];
+    assert_eq!(o["discrete_min_steps_region"], 7, "{o}");
+    assert_eq!(o["discrete_min_steps"], 7, "{o}");
+    assert!(
+        o["t_star"].is_null(),
+        "one state: no double-integrator form"
+    );
+    let sweep = scratch_dir("lag-sweep");
+    let (code, stdout, err) = run_host(&[
+        "sweep",
+        "--plant",
+        plugin("first_order_lag").to_str().unwrap(),
+        "--seeds",
+        "3",
+        "--episodes",
+        "1",
+        "--by-episode",
+        "1",
+        "--jobs",
+        "1",
+        "--out",
+        sweep.join("s").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("settled within the discrete-time minimum + 1 by learning episode 1"),
+        "{stdout}"
+    );
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(sweep.join("s/results.json")).unwrap())
+            .unwrap();
+    assert_eq!(r["runs"][0]["bar_steps"], 8, "{r}");
+}
+
 #[test]
 fn the_cart_pole_runs_with_pilcos_own_cost() {
     let dir = scratch_dir("cart-pole");

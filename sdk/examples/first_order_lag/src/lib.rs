@@ -30,7 +30,16 @@ impl Plant for Lag {
             control_min: vec![-1.0],
             control_max: vec![1.0],
             initial_state: diag_gaussian(&[0.0], &[0.01]),
-            task: task(&[1.0], &[0.05]),
+            task: Task {
+                // declared, so the host computes its references (the fewest steps to the
+                // target) from it: dx/dt = -x/tau + (gain/tau) u
+                linear: Some(linear(
+                    true,
+                    &[&[-1.0 / self.tau]],
+                    &[&[self.gain / self.tau]],
+                )),
+                ..task(&[1.0], &[0.05])
+            },
             horizon: 30,
             reset_limit_ms: 0,
             settings: vec![
