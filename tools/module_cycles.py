@@ -143,6 +143,9 @@ def name(m):
     return "::".join(m) or "(crate root)"
 
 
+missing = [s for s in a.src if not os.path.isdir(s)]
+if missing:
+    sys.exit("module_cycles.py: no such source folder: " + ", ".join(missing))
 total = 0
 for src in a.src:
     edges = graph(src)

@@ -4,20 +4,8 @@
 
 use pilco_core::optim::{LbfgsParams, Stop};
 
-/// `minimize` of an objective that never fails, without an observer.
-fn min(
-    mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
-    x0: &[f64],
-    prm: &LbfgsParams,
-) -> pilco_core::optim::Outcome {
-    pilco_core::optim::minimize(
-        |x, g| Ok::<f64, ()>(f(x, g)),
-        x0,
-        prm,
-        &mut pilco_core::optim::quiet(),
-    )
-    .expect("the objective does not fail")
-}
+mod common;
+use common::min;
 
 fn rosenbrock(x: &[f64], g: &mut [f64]) -> f64 {
     let n = x.len();

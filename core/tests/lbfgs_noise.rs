@@ -13,20 +13,8 @@ use pilco_core::optim::line_search::{LineSearchParams, more_thuente};
 use pilco_core::optim::{LbfgsParams, Stop};
 use std::collections::HashMap;
 
-/// `minimize` of an objective that never fails, without an observer.
-fn min(
-    mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
-    x0: &[f64],
-    prm: &LbfgsParams,
-) -> pilco_core::optim::Outcome {
-    pilco_core::optim::minimize(
-        |x, g| Ok::<f64, ()>(f(x, g)),
-        x0,
-        prm,
-        &mut pilco_core::optim::quiet(),
-    )
-    .expect("the objective does not fail")
-}
+mod common;
+use common::min;
 
 /// Σ (i+1) u_i² + u_i⁴/10, u = x − 1/3, plus a deterministic rounding-like noise of 1e-13
 /// drawn from x's bits; the gradient is the smooth part's. Near the minimum the noise hides

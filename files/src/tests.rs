@@ -2,26 +2,11 @@ use super::*;
 use std::os::unix::fs::symlink;
 
 /// A scratch folder of a test, removed when the test ends (also when it fails).
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = PathBuf;
-    fn deref(&self) -> &PathBuf {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn scratch(name: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("pilco-files-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    Scratch(d)
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("pilco-files-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn mkfifo(p: &Path) {
@@ -31,7 +16,8 @@ fn mkfifo(p: &Path) {
 
 #[test]
 fn a_fifo_is_refused_at_once() {
-    let d = scratch("fifo");
+    let tmp = scratch("fifo");
+    let d = tmp.path();
     let p = d.join("token");
     mkfifo(&p);
     let t0 = std::time::Instant::now();
@@ -59,7 +45,8 @@ fn devices_and_directories_are_refused() {
 
 #[test]
 fn reads_are_bounded() {
-    let d = scratch("bounded");
+    let tmp = scratch("bounded");
+    let d = tmp.path();
     let p = d.join("f");
     std::fs::write(&p, vec![b'a'; 1001]).unwrap();
     assert!(matches!(
@@ -76,7 +63,8 @@ fn reads_are_bounded() {
 
 #[test]
 fn own_files_are_never_reached_through_a_link() {
-    let d = scratch("own");
+    let tmp = scratch("own");
+    let d = tmp.path();
     let outside = d.join("outside.txt");
     std::fs::write(&outside, "precious").unwrap();
     let run = d.join("run");
@@ -110,7 +98,8 @@ fn own_files_are_never_reached_through_a_link() {
 
 #[test]
 fn own_dirs_are_real_directories() {
-    let d = scratch("dirs");
+    let tmp = scratch("dirs");
+    let d = tmp.path();
     own_dir(&d.join("a/b")).unwrap();
     assert!(d.join("a/b").is_dir());
     let elsewhere = d.join("elsewhere");
@@ -127,7 +116,8 @@ fn own_dirs_are_real_directories() {
 
 #[test]
 fn a_lock_file_is_created_and_kept() {
-    let d = scratch("lock");
+    let tmp = scratch("lock");
+    let d = tmp.path();
     let p = d.join("run.lock");
     let mut f = open_own(&p).unwrap();
     f.write_all(b"pid 1").unwrap();
@@ -138,7 +128,8 @@ fn a_lock_file_is_created_and_kept() {
 
 #[test]
 fn staged_files_replace_links_and_leave_nothing_behind() {
-    let d = scratch("staged");
+    let tmp = scratch("staged");
+    let d = tmp.path();
     let outside = d.join("outside.svg");
     std::fs::write(&outside, "precious").unwrap();
     let figs = d.join("figures");

@@ -3,26 +3,57 @@
 //! module naming its parent or its own children is not a circle). Skipped, saying so, where
 //! there is no `python3`.
 
+use std::io::Read;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Longest the checker may take (it reads a few hundred files in well under a second).
+const LIMIT: Duration = Duration::from_secs(120);
 
 fn cycles(args: &[&str]) -> Option<(bool, String)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let out = match Command::new("python3")
+    let mut child = match Command::new("python3")
         .arg(root.join("tools/module_cycles.py"))
         .args(args)
         .current_dir(&root)
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
     {
-        Ok(o) => o,
+        Ok(c) => c,
         Err(e) => {
             eprintln!("structure: skipped, python3 cannot run here ({e})");
             return None;
         }
     };
-    let text =
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    Some((out.status.success(), text))
+    // read both pipes beside the wait, so that a full pipe cannot stall the checker
+    let drain = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = r.read_to_string(&mut s);
+            s
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().expect("piped")));
+    let err = drain(Box::new(child.stderr.take().expect("piped")));
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().expect("waiting for python3") {
+            break st;
+        }
+        if t0.elapsed() > LIMIT {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "tools/module_cycles.py took more than {} s",
+                LIMIT.as_secs()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let text = out.join().unwrap_or_default() + &err.join().unwrap_or_default();
+    Some((status.success(), text))
 }
 
 #[test]

@@ -122,13 +122,28 @@ def build(fx, hyp, n):
     return pilco, m0, s0
 
 
+def read_json(path, what):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError) as e:
+        sys.exit(f"cannot read {what} {path}: {e}")
+
+
 def main():
-    with open(args.fixture) as f:
-        fx = json.load(f)
-    with open(args.hyp) as f:
-        cases = json.load(f)
+    fx = read_json(args.fixture, "the fixture")
+    cases = read_json(args.hyp, "pilco-matlab's hyper-parameters")
     if isinstance(cases, dict):
         cases = [cases]
+    for k, c in enumerate(cases):
+        ok = isinstance(c, dict) and "n" in c and "hyp" in c
+        hyp = np.asarray(c["hyp"], dtype=float) if ok else None
+        if not ok or hyp.shape != (5, 2) or not np.isfinite(hyp).all():
+            sys.exit(f"{args.hyp}: case {k} needs `n` and a finite 5 x 2 `hyp` "
+                     "(objective_side_by_side.m writes them with HYP_OUT)")
+        if not 1 <= int(c["n"]) <= len(fx["inputs"]):
+            sys.exit(f"{args.hyp}: case {k}: n = {c['n']} is not within the fixture's "
+                     f"{len(fx['inputs'])} transitions")
     print(f"nrontsis/PILCO, TensorFlow {tf.__version__}, GPflow {gpflow.__version__}, "
           f"threads {args.threads or 'default'}")
     print("    n   J (pilco-matlab)   J (nrontsis)   |ΔJ|       ms (median of %d)" % args.reps)

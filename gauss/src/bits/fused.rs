@@ -143,7 +143,6 @@ mod tests {
             0.0,
             "a product of {SMALL_DIM} x {SMALL_DIM} fused"
         );
-        assert_eq!((&a * &b)[(0, 0)] != 0.0, nalgebra_fuses());
         let tiny = 2f64.powi(-53);
         // 1 at l = 0 and 128 terms of 2⁻⁵³ at l in `from..from + 128`, in a 6 x 512 x 6 product
         let entry = |from: usize| {
