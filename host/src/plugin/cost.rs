@@ -1,19 +1,16 @@
 //! A cost plugin behind the sandbox, returning the numerical core's one-output [`Moments`].
 
-use super::error::CallError;
-use super::error::Role;
+use super::error::{CallError, Role};
 use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
 use super::runtime::HostState;
 use super::validate;
 use crate::bindings::cost;
 use crate::bindings::cost::{CostContext, CostInfo, Guest};
-use crate::bindings::types::{Gaussian, Setting};
-use crate::bindings::types::{PluginError as WitError, SettingSpec};
+use crate::bindings::types::{Gaussian, PluginError as WitError, Setting};
 use pilco_gauss::{DMatrix, DVector, Jacobians, Moments};
 use std::future::Future;
 use wasmtime::Store;
-use wasmtime::component::{Instance, InstancePre};
 
 /// A cost instance.
 pub type CostPlugin = Plugin<Guest>;

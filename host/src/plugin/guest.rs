@@ -52,23 +52,25 @@ pub trait RoleGuest: Sized {
 /// Info)` inside the `impl`, for the bindings module `crate::bindings::module`.
 macro_rules! role_glue {
     ($m:ident, $info:ty) => {
-        fn indices(pre: &InstancePre<HostState>) -> wasmtime::Result<Self::Indices> {
+        fn indices(
+            pre: &::wasmtime::component::InstancePre<crate::plugin::runtime::HostState>,
+        ) -> ::wasmtime::Result<Self::Indices> {
             $m::GuestIndices::new(pre)
         }
         fn load(
             ix: &Self::Indices,
-            store: &mut Store<HostState>,
-            inst: &Instance,
-        ) -> wasmtime::Result<Self> {
+            store: &mut ::wasmtime::Store<crate::plugin::runtime::HostState>,
+            inst: &::wasmtime::component::Instance,
+        ) -> ::wasmtime::Result<Self> {
             ix.load(store, inst)
         }
         fn describe(
             &self,
-            store: &mut Store<HostState>,
-        ) -> impl Future<Output = wasmtime::Result<$info>> {
+            store: &mut ::wasmtime::Store<crate::plugin::runtime::HostState>,
+        ) -> impl ::std::future::Future<Output = ::wasmtime::Result<$info>> {
             self.call_describe(store)
         }
-        fn settings(info: &$info) -> &[SettingSpec] {
+        fn settings(info: &$info) -> &[crate::bindings::types::SettingSpec] {
             &info.settings
         }
         fn identity(info: &$info) -> [(&'static str, &str); 3] {

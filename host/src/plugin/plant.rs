@@ -1,7 +1,6 @@
 //! A plant plugin behind the sandbox, with its outputs checked against its own description.
 
-use super::error::CallError;
-use super::error::Role;
+use super::error::{CallError, Role};
 use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
 use super::runtime::HostState;
@@ -9,11 +8,9 @@ use super::task::Task;
 use super::validate;
 use crate::bindings::plant;
 use crate::bindings::plant::{Guest, Observation, PlantInfo};
-use crate::bindings::types::Setting;
-use crate::bindings::types::{PluginError as WitError, SettingSpec};
+use crate::bindings::types::{PluginError as WitError, Setting};
 use std::future::Future;
 use wasmtime::Store;
-use wasmtime::component::{Instance, InstancePre};
 
 /// A plant instance.
 pub type PlantPlugin = Plugin<Guest>;

@@ -2,20 +2,17 @@
 //! (lengths, finiteness, control bounds, covariance symmetry) and converted into the numerical
 //! core's [`Moments`].
 
-use super::error::CallError;
-use super::error::Role;
+use super::error::{CallError, Role};
 use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
 use super::runtime::HostState;
 use super::validate;
 use crate::bindings::policy;
 use crate::bindings::policy::{Guest, PolicyContext, PolicyInfo, PolicyMoments};
-use crate::bindings::types::{Gaussian, Setting};
-use crate::bindings::types::{PluginError as WitError, SettingSpec};
+use crate::bindings::types::{Gaussian, PluginError as WitError, Setting};
 use pilco_gauss::{DMatrix, DVector, Jacobians, Moments};
 use std::future::Future;
 use wasmtime::Store;
-use wasmtime::component::{Instance, InstancePre};
 
 /// A policy instance.
 pub type PolicyPlugin = Plugin<Guest>;

@@ -1,17 +1,14 @@
 //! A velocity-profile transform plugin behind the sandbox.
 
-use super::error::CallError;
-use super::error::Role;
+use super::error::{CallError, Role};
 use super::guest::{RoleGuest, role_glue};
 use super::role::Plugin;
 use super::runtime::HostState;
 use crate::bindings::profile;
 use crate::bindings::profile::{Guest, ProfileLimits, VelocityProfile};
-use crate::bindings::types::Setting;
-use crate::bindings::types::{PluginError as WitError, SettingSpec};
+use crate::bindings::types::{PluginError as WitError, Setting};
 use std::future::Future;
 use wasmtime::Store;
-use wasmtime::component::{Instance, InstancePre};
 
 /// A profile-transform instance.
 pub type ProfilePlugin = Plugin<Guest>;
