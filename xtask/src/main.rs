@@ -6,6 +6,8 @@
 //! * `test [ARGS]` — `plugins`, then `cargo test --release [ARGS]` on the native crates; without
 //!   ARGS also `cargo check` of the car daemon's `gpio` backend for the Pi
 //!   (aarch64-unknown-linux-gnu, installing that target if it is missing) and the plugins' unit tests.
+//!   Python plugins (`plugins/python/*/app.py`) are built too where componentize-py is found
+//!   (`python.rs`), and `test` then runs the Python SDK's unit tests.
 //! * `study [ARGS]` — `plugins`, then build the host and run
 //!   `pilco-host run --plant <target-dir>/plugins/double_integrator.wasm [ARGS]`.
 //! * `alphabot [--address HOST:PORT] [--token-file F] [--calibration F] [--params F]
@@ -14,6 +16,7 @@
 
 mod alphabot;
 mod alphabot_refit;
+mod python;
 
 use alphabot::alphabot;
 use std::path::{Path, PathBuf};
@@ -172,7 +175,12 @@ fn build_plugins() -> Result<PathBuf, String> {
         std::fs::copy(&src, out.join(&file))
             .map_err(|e| format!("copying {}: {e}", src.display()))?;
     }
-    eprintln!("xtask: {} plugins in {}", crates.len(), out.display());
+    let py = python::build(&root, &out)?;
+    eprintln!(
+        "xtask: {} plugins in {} ({py} of them Python)",
+        crates.len() + py,
+        out.display()
+    );
     Ok(out)
 }
 
@@ -212,7 +220,9 @@ fn main() -> ExitCode {
                     cmd.args(["-p", &name]);
                 }
             }
-            run(&mut cmd)
+            run(&mut cmd)?;
+            // The Python SDK's unit tests, under CPython (skipped without componentize-py).
+            python::test_sdk(&root(), &target_dir(&root()))
         }),
         Some("study") => build_plugins().and_then(|dir| {
             run(cargo()

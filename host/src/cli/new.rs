@@ -1,6 +1,8 @@
 //! `pilco-host new plant|policy|cost|profile NAME`: a plugin crate that builds for
 //! wasm32-wasip2, passes `conform` as generated, and has native tests (the policy and the cost:
-//! the SDK's finite-difference and Monte Carlo checks).
+//! the SDK's finite-difference and Monte Carlo checks). With `--lang python`, a plant or a cost
+//! in Python instead: `app.py` on the Python SDK (`sdk-python/`), a copy of the contract in
+//! `wit/`, and `build.sh`, which runs componentize-py.
 
 use crate::plugin::Role;
 use anyhow::{Context, Result, bail};
@@ -20,9 +22,25 @@ pub struct NewArgs {
     pub dir: Option<PathBuf>,
     /// The pilco-sdk crate to depend on, by path (default: the SDK of the checkout this
     /// pilco-host was built from; see docs/plugin-guide.md for a packaged SDK).
+    /// With `--lang python`: the Python SDK's `src` folder (default: the checkout's
+    /// `sdk-python/src`).
     #[arg(long)]
     pub sdk: Option<PathBuf>,
+    /// The plugin's language: rust (a crate) or python (an `app.py` built with componentize-py;
+    /// plants and costs).
+    #[arg(long, value_enum, default_value_t = Lang::Rust)]
+    pub lang: Lang,
 }
+
+/// A plugin's source language.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lang {
+    Rust,
+    Python,
+}
+
+/// The componentize-py version the Python scaffold is tested with (as `xtask/src/python.rs`).
+pub const COMPONENTIZE_PY: &str = "0.25.1";
 
 const CARGO: &str = include_str!("templates/Cargo.toml.in");
 const README: &str = include_str!("templates/README.md.in");
@@ -53,6 +71,9 @@ pub fn run(a: NewArgs) -> Result<i32> {
     let dir = a.dir.clone().unwrap_or_else(|| PathBuf::from(&a.name));
     if dir.exists() {
         bail!("{} exists already; choose another --dir", dir.display());
+    }
+    if a.lang == Lang::Python {
+        return python(&a, &krate, &dir);
     }
     let sdk = match &a.sdk {
         Some(p) => p.clone(),
@@ -117,6 +138,91 @@ pub fn run(a: NewArgs) -> Result<i32> {
     }
     println!(
         "created the {} plugin `{}` in {} (SDK: {}); next:\n  cd {}\n  cargo build --release --target wasm32-wasip2\n  pilco-host conform target/wasm32-wasip2/release/{krate}.wasm",
+        a.role,
+        a.name,
+        dir.display(),
+        sdk.display(),
+        dir.display()
+    );
+    Ok(0)
+}
+
+const PY_README: &str = include_str!("templates/python/README.md.in");
+const PY_COST: &str = include_str!("../../../plugins/python/saturating_cost/app.py");
+const PY_BUILD: &str = include_str!("templates/python/build.sh.in");
+const WIT: [(&str, &str); 7] = [
+    ("types.wit", include_str!("../../../wit/types.wit")),
+    ("plant.wit", include_str!("../../../wit/plant.wit")),
+    ("cost.wit", include_str!("../../../wit/cost.wit")),
+    ("policy.wit", include_str!("../../../wit/policy.wit")),
+    ("profile.wit", include_str!("../../../wit/profile.wit")),
+    ("kernels.wit", include_str!("../../../wit/kernels.wit")),
+    ("worlds.wit", include_str!("../../../wit/worlds.wit")),
+];
+
+/// `new plant|cost NAME --lang python`: app.py, build.sh, README.md and the contract in wit/.
+fn python(a: &NewArgs, krate: &str, dir: &std::path::Path) -> Result<i32> {
+    let (world, source) = match a.role {
+        Role::Plant => ("plant-plugin", include_str!("templates/python/plant.py")),
+        // the shipped Python cost, renamed
+        Role::Cost => ("cost-plugin", PY_COST),
+        Role::Policy | Role::Profile => bail!(
+            "a {} plugin cannot be written in Python yet: the Python SDK covers plants and costs (write it in Rust: drop --lang python)",
+            a.role
+        ),
+    };
+    let sdk = match &a.sdk {
+        Some(p) => p.clone(),
+        None => PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../sdk-python/src")),
+    };
+    let sdk = std::fs::canonicalize(&sdk).with_context(|| {
+        format!(
+            "the Python SDK at {} cannot be found (give --sdk PATH to the folder that holds `pilco_sdk`)",
+            sdk.display()
+        )
+    })?;
+    if !sdk.join("pilco_sdk").join("__init__.py").is_file() {
+        bail!(
+            "{} holds no pilco_sdk/__init__.py: not the Python SDK's src folder",
+            sdk.display()
+        );
+    }
+    let run_line = match a.role {
+        Role::Cost => format!("pilco-host run --plant PLANT.wasm --cost {krate}.wasm"),
+        _ => format!("pilco-host run --plant {krate}.wasm   # learn on it"),
+    };
+    let fill = |t: &str| {
+        t.replace("saturating-cost-py", "{{name}}")
+            .replace("saturating_cost_py", "{{crate}}")
+            .replace("{{name}}", &a.name)
+            .replace("{{crate}}", krate)
+            .replace("{{role}}", a.role.interface())
+            .replace("{{world}}", world)
+            .replace("{{sdk}}", &sdk.display().to_string())
+            .replace("{{componentize_py}}", COMPONENTIZE_PY)
+            .replace("{{run_line}}", &run_line)
+    };
+    std::fs::create_dir_all(dir.join("wit"))
+        .with_context(|| format!("creating {}", dir.display()))?;
+    let mut files = vec![
+        ("app.py".to_string(), fill(source)),
+        ("README.md".to_string(), fill(PY_README)),
+        ("build.sh".to_string(), fill(PY_BUILD)),
+    ];
+    files.extend(WIT.iter().map(|(f, t)| (format!("wit/{f}"), t.to_string())));
+    for (file, text) in files {
+        let path = dir.join(&file);
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let build = dir.join("build.sh");
+        std::fs::set_permissions(&build, std::fs::Permissions::from_mode(0o755))
+            .with_context(|| format!("making {} executable", build.display()))?;
+    }
+    println!(
+        "created the {} plugin `{}` in Python in {} (SDK: {}); next:\n  cd {}\n  ./build.sh      # needs componentize-py {COMPONENTIZE_PY} (pip install componentize-py=={COMPONENTIZE_PY})\n  pilco-host conform {krate}.wasm",
         a.role,
         a.name,
         dir.display(),
