@@ -9,6 +9,7 @@ pub mod cli;
 pub mod conform;
 pub mod linear;
 pub mod plugin;
+pub mod report;
 pub mod scenario;
 pub mod settings;
 pub mod study;

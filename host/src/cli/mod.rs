@@ -6,6 +6,7 @@ mod inspect;
 mod new;
 mod optimum;
 mod profile;
+mod report;
 pub mod run;
 mod sweep;
 
@@ -43,6 +44,10 @@ pub enum Command {
     /// Print the full run configuration with every default, commented, including every setting
     /// the given plugins declare.
     Config(config::ConfigArgs),
+    /// Write a self-contained HTML page of a run (or sweep) folder: `report.html` in it.
+    Report(report::ReportArgs),
+    /// Serve a live page of a run folder on 127.0.0.1 that updates while the run goes.
+    Watch(report::WatchArgs),
 }
 
 /// Sandbox and cache options shared by the commands that load plugins.
@@ -89,6 +94,8 @@ pub fn main(cli: Cli) -> i32 {
         Command::Profile(a) => profile::run(a),
         Command::New(a) => new::run(a),
         Command::Config(a) => config::run(a),
+        Command::Report(a) => report::report(a),
+        Command::Watch(a) => report::watch(a),
     };
     match result {
         Ok(code) => code,

@@ -81,6 +81,34 @@ pub struct OutputArgs {
     /// Do not keep compiled components on disk between runs (compile every plugin afresh).
     #[arg(long)]
     pub no_cache: bool,
+    /// Serve a live page of the run on 127.0.0.1 while it goes (`pilco-host watch` from
+    /// another terminal does the same); `report.html` is written when it ends.
+    #[arg(long)]
+    pub watch: bool,
+    /// The live page's port (0: any free port).
+    #[arg(long, default_value_t = 8765, requires = "watch")]
+    pub port: u16,
+}
+
+impl OutputArgs {
+    /// The live page's server for the run in `dir`, when asked for.
+    fn serve(&self, dir: &std::path::Path) -> Result<Option<crate::report::live::Server>> {
+        if !self.watch {
+            return Ok(None);
+        }
+        let server = crate::report::live::Server::start(dir, self.port)?;
+        println!("live page: {}", server.url());
+        Ok(Some(server))
+    }
+
+    /// After the run: the report page beside it, when the run was watched.
+    fn report(&self, dir: &std::path::Path) -> Result<()> {
+        if self.watch {
+            let out = crate::report::write(dir)?;
+            println!("report: {}", out.display());
+        }
+        Ok(())
+    }
 }
 
 /// A plugin role whose changed build `resume` may take.
@@ -257,11 +285,14 @@ pub fn run(a: RunArgs) -> Result<i32> {
         }
     }
     let quiet = a.output.quiet;
+    let server = a.output.serve(&dir)?;
     study.run(|s, e| {
         if !quiet {
             println!("{}", episode_line(s, e));
         }
     })?;
+    drop(server);
+    a.output.report(&dir)?;
     finish(&study)
 }
 
@@ -296,10 +327,13 @@ pub fn resume(a: ResumeArgs) -> Result<i32> {
         );
     }
     let quiet = a.output.quiet;
+    let server = a.output.serve(&a.dir)?;
     study.run(|s, e| {
         if !quiet {
             println!("{}", episode_line(s, e));
         }
     })?;
+    drop(server);
+    a.output.report(&a.dir)?;
     finish(&study)
 }

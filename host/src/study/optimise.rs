@@ -71,6 +71,8 @@ pub(super) struct Problem<'a> {
     pub twin: bool,
     /// The limits' augmented-Lagrangian term the search adds to J (None: no limits).
     pub penalty: Option<Penalty>,
+    /// The run folder's progress file (None: none written).
+    pub progress_file: Option<std::path::PathBuf>,
 }
 
 impl<'a> Problem<'a> {
@@ -96,6 +98,7 @@ impl<'a> Problem<'a> {
             quiet,
             twin: true,
             penalty: None,
+            progress_file: None,
         }
     }
 }
@@ -150,7 +153,13 @@ pub(super) fn optimise(
                 penalty: pr.penalty.clone(),
             },
         };
-        let mut progress = SearchProgress::new(pr.progress, index, label, prm.max_iters);
+        let mut progress = SearchProgress::new(
+            pr.progress,
+            index,
+            label,
+            prm.max_iters,
+            pr.progress_file.clone(),
+        );
         minimize(
             |p, g| match split.evaluate(p, |p, threads| objective.eval(p, true, threads)) {
                 Ok(pred) => {

@@ -248,6 +248,7 @@ impl Study {
             self.quiet,
         );
         pr.penalty = self.search_penalty.clone();
+        pr.progress_file = Some(self.folder.dir.join(super::progress::PROGRESS_FILE));
         optimise(
             &pr,
             &mut self.policy,

@@ -71,6 +71,7 @@ impl Study {
             let (mut policy2, mut cost2) = (self.policy.sibling()?, self.cost.sibling()?);
             let mut pr = Problem::new(ep, dynamics, &self.task, self.horizon, &self.cfg, true);
             pr.penalty = self.search_penalty.clone();
+            pr.progress_file = Some(self.folder.dir.join(super::progress::PROGRESS_FILE));
             pr.twin = false; // both cores are busy with the searches
             let pr = pr;
             let (cfg, task) = (&self.cfg, &self.task);
@@ -111,6 +112,7 @@ impl Study {
                     self.quiet,
                 );
                 pr.penalty = self.search_penalty.clone();
+                pr.progress_file = Some(self.folder.dir.join(super::progress::PROGRESS_FILE));
                 let c = search_from(
                     &pr,
                     &self.cfg,

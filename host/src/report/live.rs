@@ -1,0 +1,170 @@
+//! The live page (`pilco-host watch RUN`, `pilco-host run --watch`): a loopback-only HTTP
+//! server (tiny_http) that serves the run folder's page, regenerated on each request, and
+//! `/state`, a small JSON of where the run is. The page's script polls `/state` once a second,
+//! shows the search's progress, and swaps in the new page when an episode was written or the
+//! run ended. Everything is read from the folder, so the run may be another process, or one
+//! resumed later.
+
+use super::run::RunFiles;
+use anyhow::{Context, Result, anyhow};
+use std::net::{Ipv4Addr, SocketAddr};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// The live page's script: poll `/state`, update the progress line, and reload the page's body
+/// when the number of episodes or the run's completion changed.
+pub const SCRIPT: &str = r#"
+(function () {
+  let shown = null;
+  async function poll() {
+    try {
+      const r = await fetch('/state', {cache: 'no-store'});
+      const s = await r.json();
+      const key = s.episodes + ':' + s.complete;
+      if (shown === null) shown = document.body.dataset.shown || key;
+      const p = document.getElementById('progress');
+      if (p) p.textContent = s.status + (s.complete ? ' (the run has ended)' : '');
+      if (key !== shown) {
+        const t = await (await fetch('/', {cache: 'no-store'})).text();
+        const doc = new DOMParser().parseFromString(t, 'text/html');
+        document.body.innerHTML = doc.body.innerHTML;
+        document.body.dataset.shown = key;
+        shown = key;
+        const q = document.getElementById('progress');
+        if (q) q.textContent = s.status;
+      }
+    } catch (e) {
+      const p = document.getElementById('progress');
+      if (p) p.textContent = 'the watch server is not answering (' + e + ')';
+    }
+  }
+  poll();
+  setInterval(poll, 1000);
+})();
+"#;
+
+/// Where the run is, as `/state` serves it.
+pub fn state(dir: &Path) -> Result<serde_json::Value> {
+    let files = RunFiles::read(dir)?;
+    Ok(serde_json::json!({
+        "episodes": files.episodes().len(),
+        "planned": files.planned(),
+        "complete": files.complete(),
+        "status": files.status(),
+        "progress": files.progress,
+    }))
+}
+
+/// A running watch server: its address, stopped when dropped.
+pub struct Server {
+    pub addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Server {
+    /// Serve `dir` on 127.0.0.1:`port` (0: a free port) from a thread of its own.
+    pub fn start(dir: &Path, port: u16) -> Result<Self> {
+        let server = tiny_http::Server::http((Ipv4Addr::LOCALHOST, port))
+            .map_err(|e| anyhow!("cannot listen on 127.0.0.1:{port}: {e}"))?;
+        let addr = server
+            .server_addr()
+            .to_ip()
+            .context("the watch server has no IP address")?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let (dir, flag) = (dir.to_path_buf(), stop.clone());
+        let thread = std::thread::Builder::new()
+            .name("watch".into())
+            .spawn(move || serve(&server, &dir, &flag))
+            .context("starting the watch server's thread")?;
+        Ok(Server {
+            addr,
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    pub fn url(&self) -> String {
+        format!("http://{}/", self.addr)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Answer requests until `stop` is set (checked every 200 ms).
+fn serve(server: &tiny_http::Server, dir: &PathBuf, stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) {
+        let req = match server.recv_timeout(Duration::from_millis(200)) {
+            Ok(Some(r)) => r,
+            Ok(None) => continue,
+            Err(_) => break,
+        };
+        let (code, kind, body) = respond(dir, req.method(), req.url());
+        let header = |k: &str, v: &str| {
+            tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes()).expect("a valid header")
+        };
+        let resp = tiny_http::Response::from_data(body)
+            .with_status_code(code)
+            .with_header(header("Content-Type", kind))
+            .with_header(header("Cache-Control", "no-store"))
+            .with_header(header("X-Content-Type-Options", "nosniff"));
+        // a client that went away is not the server's problem
+        let _ = req.respond(resp);
+    }
+}
+
+/// (status, content type, body) for one request.
+fn respond(dir: &Path, method: &tiny_http::Method, url: &str) -> (u16, &'static str, Vec<u8>) {
+    const HTML: &str = "text/html; charset=utf-8";
+    const JSON: &str = "application/json";
+    if *method != tiny_http::Method::Get {
+        return (405, "text/plain", b"only GET\n".to_vec());
+    }
+    let path = url.split('?').next().unwrap_or("");
+    let failed = |e: anyhow::Error| {
+        let text = format!("{e:#}");
+        (500, "text/plain; charset=utf-8", text.into_bytes())
+    };
+    match path {
+        "/" | "/index.html" => match super::page(dir, true) {
+            Ok(p) => (200, HTML, p.into_bytes()),
+            Err(e) => failed(e),
+        },
+        "/state" => match state(dir) {
+            Ok(s) => (200, JSON, s.to_string().into_bytes()),
+            Err(e) => failed(e),
+        },
+        _ => (404, "text/plain", b"not found\n".to_vec()),
+    }
+}
+
+/// `pilco-host watch`: serve `dir` until interrupted, or for `seconds` when given.
+pub fn watch(dir: &Path, port: u16, seconds: Option<u64>) -> Result<i32> {
+    if !dir.is_dir() {
+        anyhow::bail!("{} is not a folder", dir.display());
+    }
+    // fail now, not in the browser, when the folder is not a run or a sweep
+    super::page(dir, true)?;
+    let server = Server::start(dir, port)?;
+    println!(
+        "watching {} at {} (Ctrl-C to stop)",
+        dir.display(),
+        server.url()
+    );
+    let until = seconds.map(|s| Instant::now() + Duration::from_secs(s));
+    loop {
+        std::thread::sleep(Duration::from_millis(200));
+        if until.is_some_and(|t| Instant::now() >= t) {
+            return Ok(0);
+        }
+    }
+}
