@@ -8,7 +8,7 @@ use pilco_gauss::rbf::RbfController;
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector};
 use pilco_host::bindings::types::{Setting, SettingValue};
-use pilco_host::plugin::{PlantPlugin, PolicyPlugin, Runtime, Sandbox};
+use pilco_host::plugin::{CostPlugin, PlantPlugin, PolicyPlugin, Runtime, Sandbox};
 use pilco_tests::plugin;
 use std::hint::black_box;
 use std::sync::Arc;
@@ -105,6 +105,41 @@ fn benches(c: &mut Criterion) {
         b.iter(|| black_box(black_box(&p1000).clone()))
     });
     g.finish();
+
+    // Python plugins (componentize-py; built by `cargo xtask plugins` where it is found)
+    let py = |name: &str| {
+        let p = std::path::Path::new(pilco_tests::PLUGIN_DIR).join(format!("{name}.wasm"));
+        p.is_file().then_some(p)
+    };
+    if let Some(path) = py("pendulum_py") {
+        let mut g = c.benchmark_group("step_pendulum");
+        for (tag, path) in [("rust", plugin("pendulum")), ("python", path)] {
+            let file = rt.load(&path).unwrap();
+            let mut plant = PlantPlugin::new(&rt, &file, sb.clone()).unwrap();
+            plant.configure(&[]).unwrap();
+            plant.reset(1, 0).unwrap();
+            g.bench_function(tag, |b| {
+                b.iter(|| black_box(plant.step(black_box(&[0.5])).unwrap()))
+            });
+        }
+        g.finish();
+    }
+    if let Some(path) = py("saturating_cost_py") {
+        // the double integrator's task: D = 2
+        let task = pilco_host::plugin::task::Task::plain(vec![5.0, 0.0], vec![0.1, 0.3], 1);
+        let ctx = task.cost_context(1.0);
+        let (m, s) = (vec![4.0, 0.5], vec![0.04, 0.01, 0.01, 0.09]);
+        let mut g = c.benchmark_group("cost_expected_jacobians_d2");
+        for (tag, path) in [("rust", plugin("saturating_cost")), ("python", path)] {
+            let file = rt.load(&path).unwrap();
+            let mut cost = CostPlugin::new(&rt, &file, sb.clone()).unwrap();
+            cost.configure(&ctx, &[]).unwrap();
+            g.bench_function(tag, |b| {
+                b.iter(|| black_box(cost.expected(black_box(&m), &s, true).unwrap()))
+            });
+        }
+        g.finish();
+    }
 
     let mut g = c.benchmark_group("instantiate_rbf_policy");
     g.sample_size(20);
