@@ -67,6 +67,37 @@ fn a_sweep_runs_tabulates_resumes_and_prints_commands() {
         );
     }
 
+    // the sweep's report: one page, a row per run with its settle step per learning episode
+    let (code, o, err) = pilco_tests::run_host(&["report", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{o}{err}");
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let table = &page[page
+        .find("<table id=\"settle\">")
+        .expect("the settle table")..];
+    let table = &table[..table.find("</table>").unwrap()];
+    assert_eq!(table.matches("<tr>").count(), 1 + 4, "{table}");
+    for r in json["runs"].as_array().unwrap() {
+        let label = r["label"].as_str().unwrap();
+        let settle = r["episodes"][1]["settle_step"]
+            .as_u64()
+            .map_or("–".to_string(), |s| s.to_string());
+        assert!(
+            table.contains(&format!(
+                "<tr><td>{label}</td><td>{}</td><td>done</td><td>{settle}</td>",
+                r["seed"]
+            )),
+            "{label}: {table}"
+        );
+    }
+    assert!(
+        page.contains("data:image/svg+xml;base64,"),
+        "the settle figure"
+    );
+    // a folder that is neither a run nor a sweep is named
+    let (code, _, err) = pilco_tests::run_host(&["report", out.join("runs").to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("is not a run folder"), "{err}");
+
     // again: nothing runs; a run cut short is resumed
     let victim = out.join("runs/plant.mass=0.48-seed-02");
     std::fs::remove_file(victim.join("summary.json")).unwrap();

@@ -47,6 +47,17 @@ pub const SCRIPT: &str = r#"
 
 /// Where the run is, as `/state` serves it.
 pub fn state(dir: &Path) -> Result<serde_json::Value> {
+    if let Some(results) = super::run::read_json(&dir.join("results.json"))? {
+        // a sweep folder: its results are written once the sweep is done
+        let runs = results["runs"].as_array().map_or(0, |r| r.len());
+        return Ok(serde_json::json!({
+            "episodes": runs,
+            "planned": runs,
+            "complete": true,
+            "status": format!("sweep of {runs} runs"),
+            "progress": null,
+        }));
+    }
     let files = RunFiles::read(dir)?;
     Ok(serde_json::json!({
         "episodes": files.episodes().len(),
@@ -166,5 +177,95 @@ pub fn watch(dir: &Path, port: u16, seconds: Option<u64>) -> Result<i32> {
         if until.is_some_and(|t| Instant::now() >= t) {
             return Ok(0);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run_folder() -> tempfile::TempDir {
+        let d = tempfile::tempdir().unwrap();
+        let run = serde_json::json!({
+            "plant": {"name": "<b>plant</b>", "version": "1", "sha256": "ab", "path": "p.wasm"},
+            "config": {"seed": 3, "random-episodes": 1, "learning-episodes": 2},
+        });
+        std::fs::write(d.path().join("run.json"), run.to_string()).unwrap();
+        d
+    }
+
+    #[test]
+    fn the_server_answers_get_of_the_page_and_the_state_only() {
+        let d = run_folder();
+        let get = tiny_http::Method::Get;
+        let (code, kind, body) = respond(d.path(), &get, "/");
+        assert_eq!((code, kind), (200, "text/html; charset=utf-8"));
+        let page = String::from_utf8(body).unwrap();
+        assert!(
+            page.contains("&lt;b&gt;plant&lt;/b&gt;"),
+            "the plant's name is escaped"
+        );
+        assert!(page.contains("id=\"progress\"") && page.contains("setInterval(poll"));
+        let (code, _, body) = respond(d.path(), &get, "/state?x=1");
+        assert_eq!(code, 200);
+        let s: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!(
+            (s["episodes"].as_u64(), s["planned"].as_u64()),
+            (Some(0), Some(3))
+        );
+        assert_eq!(s["complete"], false);
+        assert_eq!(respond(d.path(), &get, "/run.json").0, 404);
+        assert_eq!(respond(d.path(), &get, "/../../etc/passwd").0, 404);
+        assert_eq!(respond(d.path(), &tiny_http::Method::Post, "/").0, 405);
+        // a progress file shows in the status; a half-written one is ignored
+        std::fs::write(
+            d.path().join("progress.json"),
+            r#"{"episode": 1, "search": "from the previous policy", "iteration": 4, "max_iterations": 150, "j": 12.5}"#,
+        )
+        .unwrap();
+        let s = state(d.path()).unwrap();
+        assert!(
+            s["status"]
+                .as_str()
+                .unwrap()
+                .contains("iteration 4 of 150, J = 12.5000"),
+            "{s}"
+        );
+        std::fs::write(d.path().join("progress.json"), "{\"episode\": 1, \"sea").unwrap();
+        assert!(state(d.path()).unwrap()["progress"].is_null());
+    }
+
+    #[test]
+    fn a_folder_that_is_no_run_is_an_error_naming_it() {
+        let d = tempfile::tempdir().unwrap();
+        let (code, _, body) = respond(d.path(), &tiny_http::Method::Get, "/");
+        assert_eq!(code, 500);
+        assert!(
+            String::from_utf8(body)
+                .unwrap()
+                .contains("is not a run folder")
+        );
+    }
+
+    #[test]
+    fn the_server_listens_on_loopback_and_stops_when_dropped() {
+        let d = run_folder();
+        let server = Server::start(d.path(), 0).unwrap();
+        assert!(server.addr.ip().is_loopback());
+        let addr = server.addr;
+        let mut s = std::net::TcpStream::connect(addr).unwrap();
+        use std::io::{Read, Write};
+        s.write_all(b"GET /state HTTP/1.0\r\n\r\n").unwrap();
+        let mut reply = String::new();
+        s.read_to_string(&mut reply).unwrap();
+        assert!(
+            reply.starts_with("HTTP/1.0 200") || reply.starts_with("HTTP/1.1 200"),
+            "{reply}"
+        );
+        drop(server);
+        assert!(
+            std::net::TcpStream::connect(addr).is_err(),
+            "still listening"
+        );
     }
 }
