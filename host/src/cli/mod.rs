@@ -39,7 +39,8 @@ pub enum Command {
     Optimum(optimum::OptimumArgs),
     /// Rescale a learned (or the optimal) triangular velocity profile into trapezoids.
     Profile(profile::ProfileArgs),
-    /// Create a plugin crate (plant, policy, cost or profile) that builds and conforms as made.
+    /// Create a plugin (plant, policy, cost or profile: a Rust crate; a plant or cost also in
+    /// Python, `--lang python`) that builds and conforms as made.
     New(new::NewArgs),
     /// Print the full run configuration with every default, commented, including every setting
     /// the given plugins declare.
