@@ -166,6 +166,33 @@ pub fn run_host_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String
     )
 }
 
+/// A child process, killed and waited for when dropped.
+pub struct Killed(pub std::process::Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A TCP port on loopback that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Whether a run's summary has a learned episode that reached the target region.
+pub fn a_learned_episode_reached(summary: &serde_json::Value) -> bool {
+    summary["episodes"].as_array().is_some_and(|eps| {
+        eps.iter()
+            .any(|e| e["controller"] == "policy" && e["steps_to_target"].is_u64())
+    })
+}
+
 /// A per-test-binary scratch folder under the target dir.
 pub fn scratch_dir(name: &str) -> PathBuf {
     let d = Path::new(PLUGIN_DIR)

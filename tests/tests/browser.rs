@@ -8,11 +8,11 @@
 //! `PILCO_REQUIRE_CHROMIUM=1` (CI, which installs them).
 
 use base64::Engine;
-use pilco_tests::{PLUGIN_DIR, plugin, run_host, scratch_dir};
+use pilco_tests::{Killed as Kill, PLUGIN_DIR, free_port, plugin, run_host, scratch_dir};
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn find(env: &str, default: &str) -> Option<PathBuf> {
@@ -37,23 +37,6 @@ fn browser() -> Option<(PathBuf, PathBuf)> {
         "skipped: Chromium or chromedriver not found (apt-get install chromium chromium-driver; or set PILCO_CHROMIUM and PILCO_CHROMEDRIVER)"
     );
     None
-}
-
-/// A child process killed when dropped.
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 /// One WebDriver session on a chromedriver of its own.

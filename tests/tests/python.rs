@@ -188,13 +188,8 @@ fn a_python_plant_and_cost_scaffold_build_conform_and_learn() {
         out.to_str().unwrap(),
     ]);
     let summary = json(&out.join("summary.json"));
-    let reached = summary["episodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .any(|e| e["controller"] == "policy" && e["steps_to_target"].is_u64());
     assert!(
-        reached,
+        pilco_tests::a_learned_episode_reached(&summary),
         "no learned episode reached the Python plant's target: {summary}"
     );
     // the roles the Python SDK does not cover are refused by name

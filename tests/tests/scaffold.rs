@@ -111,13 +111,8 @@ fn every_role_scaffolds_builds_conforms_and_tests() {
         summary["target_region"]["target"][0], 0.5,
         "the edit did not take"
     );
-    let reached = summary["episodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .any(|e| e["controller"] == "policy" && e["steps_to_target"].is_u64());
     assert!(
-        reached,
+        pilco_tests::a_learned_episode_reached(&summary),
         "no learned episode reached the scaffold's target: {o}"
     );
     // a second time into the same folder is refused

@@ -106,3 +106,16 @@ def diag_gaussian_cov(var):
     """The D*D column-major covariance diag(var)."""
     d = len(var)
     return [float(var[i]) if i == j else 0.0 for j in range(d) for i in range(d)]
+
+
+def lazy(make):
+    """A getter of one object made by `make()` on first use (each export keeps its one
+    wrapper, made when the host first calls, not when componentize-py snapshots the module)."""
+    made = []
+
+    def get():
+        if not made:
+            made.append(make())
+        return made[0]
+
+    return get

@@ -178,13 +178,7 @@ def export(cls):
     class `cls`: write ``Cost = export(MyCost)`` in `app.py`."""
     from wit_world import exports
 
-    cell = None
-
-    def the_cell():
-        nonlocal cell
-        if cell is None:
-            cell = Cell(cls)
-        return cell
+    the_cell = checks.lazy(lambda: Cell(cls))
 
     class Exported(exports.Cost):
         def describe(self):

@@ -161,13 +161,7 @@ def export(cls):
     class `cls`: write ``Plant = export(MyPlant)`` in `app.py`."""
     from wit_world import exports
 
-    cell = None
-
-    def the_cell():
-        nonlocal cell
-        if cell is None:
-            cell = Cell(cls)
-        return cell
+    the_cell = checks.lazy(lambda: Cell(cls))
 
     class Exported(exports.Plant):
         def describe(self):
