@@ -117,6 +117,10 @@ pub struct Episode {
     /// `stabilizer.max-fit-error` the policy kept control.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stabilizer_fit: Option<Vec<f64>>,
+    /// The steps whose control the shield replaced to keep the plant inside its hard limits
+    /// (`constraints.shield`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shielded: Vec<usize>,
     /// Plant clock at each observation (s).
     pub times: Vec<f64>,
     /// Immediate cost c(x_t) of each observed state, t = 0..H.
@@ -292,6 +296,7 @@ mod tests {
             controls: vec![vec![0.0]; controls],
             stabilized: vec![false; controls],
             stabilizer_fit: None,
+            shielded: vec![],
             times: vec![0.0; states],
             costs: vec![1.0; states],
             cost: 0.0,

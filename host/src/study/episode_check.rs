@@ -76,6 +76,12 @@ impl EpisodeShape<'_> {
         length("costs", ep.costs.len(), h + 1)?;
         length("stabilized", ep.stabilized.len(), h)?;
         ep.check_finite().map_err(|e| format!("`{e}`"))?;
+        if let Some(w) = ep.shielded.windows(2).find(|w| w[1] <= w[0]) {
+            return Err(format!("`shielded` is not increasing: {} after {}", w[1], w[0]));
+        }
+        if let Some(t) = ep.shielded.iter().find(|t| **t >= h) {
+            return Err(format!("`shielded` names step {t}; the episode has {h} controls"));
+        }
         if let Some(t) = ep.times.windows(2).position(|w| w[1] < w[0]) {
             return Err(format!(
                 "`times` runs backwards at {}: {} after {}",
@@ -148,6 +154,7 @@ mod tests {
             controls: vec![vec![1.0]; 3],
             stabilized: vec![false; 3],
             stabilizer_fit: None,
+            shielded: vec![],
             times: vec![0.0, 0.1, 0.2, 0.3],
             costs: vec![1.0; 4],
             cost: 3.0,

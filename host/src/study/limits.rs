@@ -43,6 +43,10 @@ pub struct Constraints {
     /// Multiplier updates (extra searches) per episode while a constraint is violated, in
     /// 0..=10.
     pub rounds: usize,
+    /// Keep the plant inside its hard limits while it runs (`study::shield`): a control after
+    /// which the fitted linear model sees no way to stop before a hard limit is replaced by
+    /// the one with the most room; the random episode starts with reflected pairs.
+    pub shield: bool,
 }
 
 impl Default for Constraints {
@@ -52,6 +56,7 @@ impl Default for Constraints {
             risk: 0.05,
             rho: 20.0,
             rounds: 2,
+            shield: true,
         }
     }
 }

@@ -18,6 +18,7 @@ pub mod reset_limit;
 pub mod run;
 pub mod runfolder;
 mod search;
+pub mod shield;
 pub mod stabilizer;
 pub mod summary;
 pub mod transfer;

@@ -7,6 +7,7 @@
 use super::config::StudyConfig;
 use super::episode::{Controller, Episode, discounted, region_steps};
 use super::runfolder::RunFolder;
+use super::shield::Verdict;
 use super::stabilizer::Lqr;
 use super::summary::{self, OptimumSummary, RegionSummary, Summary};
 use super::transfer::InitPolicy;
@@ -126,12 +127,25 @@ impl Study {
     }
 
     /// `x` with every angle entry in (target − π, target + π].
-    fn around_target(&self, x: &[f64]) -> Vec<f64> {
+    pub(super) fn around_target(&self, x: &[f64]) -> Vec<f64> {
         x.iter()
             .zip(&self.task.target)
             .zip(&self.task.angle)
             .map(|((v, t), a)| if *a { t + wrap(v - t) } else { *v })
             .collect()
+    }
+
+    /// A transition x → next for a linear model: angles in the branch around the target, the
+    /// next state continuous with the state.
+    pub(super) fn transition(&self, x: &[f64], next: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let x0 = self.around_target(x);
+        let next = (0..x0.len())
+            .map(|k| {
+                let step = next[k] - x[k];
+                x0[k] + if self.task.angle[k] { wrap(step) } else { step }
+            })
+            .collect();
+        (x0, next)
     }
 
     /// The stabiliser for the next episode, and its linear model's one-step RMS error near the
@@ -155,16 +169,9 @@ impl Study {
             s.q.clone()
         };
         let (mut xs, mut us, mut nx) = (Vec::new(), Vec::new(), Vec::new());
-        // angles in the branch around the target, the next state continuous with the state
         for e in &self.episodes {
             for t in 0..e.learnable() {
-                let x = self.around_target(&e.states[t]);
-                let next: Vec<f64> = (0..x.len())
-                    .map(|k| {
-                        let step = e.states[t + 1][k] - e.states[t][k];
-                        x[k] + if self.task.angle[k] { wrap(step) } else { step }
-                    })
-                    .collect();
+                let (x, next) = self.transition(&e.states[t], &e.states[t + 1]);
                 xs.push(x);
                 us.push(e.controls[t].clone());
                 nx.push(next);
@@ -214,6 +221,8 @@ impl Study {
         let (mut states, mut times, mut truth) = (Vec::new(), Vec::new(), None);
         let (mut controls, mut stabilized) = (Vec::new(), Vec::new());
         let mut halted_from = None;
+        let mut shield = self.shield();
+        let (mut shielded, mut reflect) = (Vec::new(), None::<Vec<f64>>);
         let mut run = || -> Result<()> {
             let obs = self
                 .plant
@@ -230,7 +239,7 @@ impl Study {
                 let near = stab
                     .as_ref()
                     .and_then(|l| l.control(&self.around_target(&x)));
-                let (u, s) = match (params, near) {
+                let (mut u, s) = match (params, near) {
                     (Some(_), Some(u)) => (u, true),
                     (Some(p), None) => (
                         self.policy
@@ -238,16 +247,30 @@ impl Study {
                             .with_context(|| format!("step {t}"))?,
                         false,
                     ),
-                    (None, _) => (
-                        self.info
-                            .control_min
-                            .iter()
-                            .zip(&self.info.control_max)
-                            .map(|(lo, hi)| rng.range(*lo, *hi))
-                            .collect(),
-                        false,
-                    ),
+                    // with a shield and no model for it yet: each draw, then its reflection
+                    (None, _) => match reflect.take() {
+                        Some(r) => (r, false),
+                        None => {
+                            let (lo, hi) = (&self.info.control_min, &self.info.control_max);
+                            let u: Vec<f64> =
+                                lo.iter().zip(hi).map(|(l, h)| rng.range(*l, *h)).collect();
+                            if let Some(sh) = shield.as_mut()
+                                && !sh.ready()
+                            {
+                                reflect = Some(
+                                    u.iter().zip(lo.iter().zip(hi)).map(|(v, (l, h))| l + h - v).collect(),
+                                );
+                            }
+                            (u, false)
+                        }
+                    },
                 };
+                if let (Some(sh), None) = (shield.as_mut(), halted_from)
+                    && let Verdict::Replace(b) = sh.check(&self.around_target(&x), &u)
+                {
+                    u = b;
+                    shielded.push(t);
+                }
                 let o = self.plant.step(&u).with_context(|| format!("step {t}"))?;
                 let last = *times.last().expect("a time");
                 if o.time < last {
@@ -259,6 +282,10 @@ impl Study {
                 }
                 if o.halted && halted_from.is_none() {
                     halted_from = Some(states.len());
+                }
+                if let (Some(sh), None) = (shield.as_mut(), halted_from) {
+                    let (xm, next) = self.transition(&x, &o.state);
+                    sh.add(&xm, &u, &next);
                 }
                 states.push(o.state);
                 times.push(o.time);
@@ -333,6 +360,7 @@ impl Study {
             controls,
             stabilized,
             stabilizer_fit,
+            shielded,
             times,
             steps_to_target,
             settle_step,

@@ -32,6 +32,9 @@ pub struct EpisodeSummary {
     /// The first observation the plant reported as halted (an emergency stop), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub halted_from: Option<usize>,
+    /// How many controls the shield replaced to keep the plant inside its hard limits.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub shielded: usize,
     pub wall_s: f64,
 }
 
@@ -121,6 +124,7 @@ pub fn build(
                     .map(|l| l.predicted_violation.iter().cloned().fold(0.0, f64::max)),
                 limit_exits: e.limit_exits.clone(),
                 halted_from: e.halted_from,
+                shielded: e.shielded.len(),
                 wall_s: e.wall_seconds,
             }
         })
@@ -140,4 +144,8 @@ pub fn build(
         complete: episodes.len() >= total,
         plugin_changes: Vec::new(),
     }
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
