@@ -154,6 +154,21 @@ fn lowest_cost(dir: &Path) -> Result<f64, String> {
         .ok_or_else(|| format!("{}: no episode costs", f.display()))
 }
 
+/// A new folder `base`, or `base-2`, `base-3`, … if it exists (two flows started in the same
+/// second each get their own).
+fn fresh_dir(parent: &Path, base: &str) -> Result<PathBuf, String> {
+    for k in 1..1000 {
+        let name = if k == 1 { base.to_string() } else { format!("{base}-{k}") };
+        let dir = parent.join(name);
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(format!("creating {}: {e}", dir.display())),
+        }
+    }
+    Err(format!("no free folder name {base}-N in {}", parent.display()))
+}
+
 fn free_port() -> Result<u16, String> {
     std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
@@ -177,8 +192,9 @@ pub fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
-    let out = root.join("runs").join(format!("alphabot-{secs}"));
-    std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+    let runs = root.join("runs");
+    std::fs::create_dir_all(&runs).map_err(|e| format!("creating {}: {e}", runs.display()))?;
+    let out = fresh_dir(&runs, &format!("alphabot-{secs}"))?;
     let addr = o.address.clone().unwrap_or_else(|| "127.0.0.1:7777".into());
     let car_cfg = out.join("alphabot.toml");
     write(&car_cfg, &car_config(&root, &addr, o.token.as_deref())?)?;
