@@ -258,3 +258,76 @@ fn optimum_under_a_speed_limit_and_from_a_plugin() {
     assert_eq!(code, 1);
     assert!(err.contains("declares no linear model"), "{err}");
 }
+
+/// The double integrator held to a 1.5 m strip behind and 1 m past its target by hard limits:
+/// uniform random controls would leave it, learning on one random episode's model might.
+const WALLS: &str = r#"
+seed = 1
+learning-episodes = 2
+[[limit]]
+entry = "position"
+lower = -0.3
+upper = 6.0
+hard = true
+[policy]
+basis = 30
+[learning]
+max-evals = 60
+max-iters = 60
+"#;
+
+fn exits_and_shielded(dir: &Path) -> (Vec<usize>, Vec<usize>) {
+    let eps = episodes(dir);
+    let exits = eps
+        .iter()
+        .map(|e| e["limit_exits"].as_array().map_or(0, |a| a.len()))
+        .collect();
+    let shielded = eps
+        .iter()
+        .map(|e| {
+            e.get("shielded")
+                .and_then(|a| a.as_array())
+                .map_or(0, |a| a.len())
+        })
+        .collect();
+    (exits, shielded)
+}
+
+#[test]
+fn the_shield_keeps_hard_limits_while_the_plant_runs() {
+    let dir = scratch_dir("limits-shield");
+    // without the shield the random episode leaves the strip (the test's premise)
+    let off = dir.join("off");
+    let cfg_off = format!("{WALLS}[constraints]\nshield = false\n");
+    let cfg_off = cfg_off.replace("learning-episodes = 2", "learning-episodes = 0");
+    let (code, _o, err) = run(&off, &cfg_off, &[]);
+    assert_eq!(code, 0, "{err}");
+    let (exits, shielded) = exits_and_shielded(&off);
+    assert!(
+        exits[0] > 0,
+        "unshielded random controls stay inside: {exits:?}"
+    );
+    assert_eq!(shielded, vec![0]);
+    // with it (the default), no episode leaves it, and the random episode was shielded
+    let on = dir.join("on");
+    let (code, _o, err) = run(&on, WALLS, &[]);
+    assert_eq!(code, 0, "{err}");
+    let (exits, shielded) = exits_and_shielded(&on);
+    assert_eq!(
+        exits,
+        vec![0, 0, 0],
+        "exits per episode (shielded steps {shielded:?})"
+    );
+    assert!(shielded[0] > 0, "{shielded:?}");
+    let s = read(&on.join("summary.json"));
+    assert_eq!(
+        s["episodes"][0]["shielded"].as_u64(),
+        Some(shielded[0] as u64),
+        "the summary counts them"
+    );
+    // the same run again: the same bits
+    let again = dir.join("again");
+    let (code, _o, err) = run(&again, WALLS, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(episodes(&on), episodes(&again));
+}

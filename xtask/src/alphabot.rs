@@ -158,7 +158,11 @@ fn lowest_cost(dir: &Path) -> Result<f64, String> {
 /// second each get their own).
 fn fresh_dir(parent: &Path, base: &str) -> Result<PathBuf, String> {
     for k in 1..1000 {
-        let name = if k == 1 { base.to_string() } else { format!("{base}-{k}") };
+        let name = if k == 1 {
+            base.to_string()
+        } else {
+            format!("{base}-{k}")
+        };
         let dir = parent.join(name);
         match std::fs::create_dir(&dir) {
             Ok(()) => return Ok(dir),
@@ -166,7 +170,10 @@ fn fresh_dir(parent: &Path, base: &str) -> Result<PathBuf, String> {
             Err(e) => return Err(format!("creating {}: {e}", dir.display())),
         }
     }
-    Err(format!("no free folder name {base}-N in {}", parent.display()))
+    Err(format!(
+        "no free folder name {base}-N in {}",
+        parent.display()
+    ))
 }
 
 fn free_port() -> Result<u16, String> {

@@ -77,10 +77,15 @@ impl EpisodeShape<'_> {
         length("stabilized", ep.stabilized.len(), h)?;
         ep.check_finite().map_err(|e| format!("`{e}`"))?;
         if let Some(w) = ep.shielded.windows(2).find(|w| w[1] <= w[0]) {
-            return Err(format!("`shielded` is not increasing: {} after {}", w[1], w[0]));
+            return Err(format!(
+                "`shielded` is not increasing: {} after {}",
+                w[1], w[0]
+            ));
         }
         if let Some(t) = ep.shielded.iter().find(|t| **t >= h) {
-            return Err(format!("`shielded` names step {t}; the episode has {h} controls"));
+            return Err(format!(
+                "`shielded` names step {t}; the episode has {h} controls"
+            ));
         }
         if let Some(t) = ep.times.windows(2).position(|w| w[1] < w[0]) {
             return Err(format!(

@@ -258,7 +258,10 @@ impl Study {
                                 && !sh.ready()
                             {
                                 reflect = Some(
-                                    u.iter().zip(lo.iter().zip(hi)).map(|(v, (l, h))| l + h - v).collect(),
+                                    u.iter()
+                                        .zip(lo.iter().zip(hi))
+                                        .map(|(v, (l, h))| l + h - v)
+                                        .collect(),
                                 );
                             }
                             (u, false)

@@ -83,9 +83,7 @@ impl Shield {
         // the corners of the control box (the extremes of each entry alone above 3 controls)
         let backups: Vec<DVector<f64>> = if nu <= 3 {
             (0..1usize << nu)
-                .map(|m| {
-                    DVector::from_fn(nu, |i, _| if m >> i & 1 == 1 { hi[i] } else { lo[i] })
-                })
+                .map(|m| DVector::from_fn(nu, |i, _| if m >> i & 1 == 1 { hi[i] } else { lo[i] }))
                 .collect()
         } else {
             (0..2 * nu)
@@ -316,12 +314,21 @@ mod tests {
     #[test]
     fn no_limit_no_shield_and_no_model_before_enough_data() {
         assert!(Shield::new(2, &[-4.0], &[4.0], vec![], 40).is_none());
-        let hard = vec![HardLimit { entry: 0, lower: -1.0, upper: f64::INFINITY }];
+        let hard = vec![HardLimit {
+            entry: 0,
+            lower: -1.0,
+            upper: f64::INFINITY,
+        }];
         let mut s = Shield::new(2, &[-4.0], &[4.0], hard, 40).unwrap();
         for i in 0..7 {
             let x = [i as f64 * 0.1, 0.5];
             s.add(&x, &[1.0 - 0.3 * i as f64], &zoh(x, 1.0 - 0.3 * i as f64));
-            assert_eq!(s.check(&x, &[0.0]), Verdict::Unknown, "{} transitions", i + 1);
+            assert_eq!(
+                s.check(&x, &[0.0]),
+                Verdict::Unknown,
+                "{} transitions",
+                i + 1
+            );
         }
     }
 
@@ -344,7 +351,10 @@ mod tests {
         // from −0.3 m the same control leaves room (braking ends at −0.99 m)
         assert_eq!(s.check(&[-0.3, -2.5], &[-1.0]), Verdict::Keep);
         // just inside, still moving out: whatever is asked, the push that turns it soonest
-        assert_eq!(s.check(&[-0.976, -0.5], &[0.11]), Verdict::Replace(vec![4.0]));
+        assert_eq!(
+            s.check(&[-0.976, -0.5], &[0.11]),
+            Verdict::Replace(vec![4.0])
+        );
     }
 
     #[test]
@@ -372,6 +382,9 @@ mod tests {
             assert!((-1.0..=6.0).contains(&x[0]), "left the limits at {x:?}");
         }
         assert!(left, "the unshielded walk should leave the limits");
-        assert!(replaced > 0 && replaced < 200, "{replaced} controls replaced");
+        assert!(
+            replaced > 0 && replaced < 200,
+            "{replaced} controls replaced"
+        );
     }
 }
