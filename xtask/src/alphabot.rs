@@ -104,16 +104,26 @@ fn start_daemon(bin: &Path, addr: &str, extra: &[&std::ffi::OsStr]) -> Result<Da
         cmd.spawn()
             .map_err(|e| format!("could not start {cmd:?}: {e}"))?,
     );
+    let mut d = d;
     let t0 = Instant::now();
-    while std::net::TcpStream::connect(addr).is_err() {
+    let taken = || format!("the simulated car daemon does not listen on {addr} (is the port taken?)");
+    loop {
+        // a daemon that could not bind exits: what answers is then someone else's
+        if let Ok(Some(status)) = d.0.try_wait() {
+            return Err(format!("{} (it exited: {status})", taken()));
+        }
+        if std::net::TcpStream::connect(addr).is_ok() {
+            std::thread::sleep(Duration::from_millis(100));
+            if let Ok(Some(status)) = d.0.try_wait() {
+                return Err(format!("{} (it exited: {status})", taken()));
+            }
+            return Ok(d);
+        }
         if t0.elapsed() > Duration::from_secs(10) {
-            return Err(format!(
-                "the simulated car daemon does not listen on {addr} (is the port taken?)"
-            ));
+            return Err(taken());
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    Ok(d)
 }
 
 /// `examples/alphabot.toml` pointed at `addr` (and the token, kept in its file).
@@ -202,7 +212,11 @@ pub fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
     let runs = root.join("runs");
     std::fs::create_dir_all(&runs).map_err(|e| format!("creating {}: {e}", runs.display()))?;
     let out = fresh_dir(&runs, &format!("alphabot-{secs}"))?;
-    let addr = o.address.clone().unwrap_or_else(|| "127.0.0.1:7777".into());
+    // the simulated car on a free port: flows run side by side do not share a car
+    let addr = match &o.address {
+        Some(a) => a.clone(),
+        None => format!("127.0.0.1:{}", free_port()?),
+    };
     let car_cfg = out.join("alphabot.toml");
     write(&car_cfg, &car_config(&root, &addr, o.token.as_deref())?)?;
     let seed = o.seed.to_string();
