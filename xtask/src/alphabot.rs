@@ -11,7 +11,9 @@
 //!    plugin, with the car's own configuration (`examples/alphabot.toml`), 20 learning episodes,
 //!    `--sim-runs K` times (default 3, seeds S, S+100, …) → `<out>/sim-<k>`.
 //! 3. **Transfer and learn on the car**: the car run starts from the best policy of the
-//!    simulation run with the lowest episode cost (`--init-policy`) → `<out>/car`.
+//!    simulation run with the lowest episode cost (`--init-policy`), and its model from the
+//!    simulation runs' transitions where the car has none of its own (`--prior-data`; not with
+//!    `--no-prior`) → `<out>/car`.
 //!
 //! 4. With `--refit`: after each car episode `alphabot-daemon refit` fits the car model to the
 //!    car's episodes so far and prints how far the calibrated and the refitted simulation are
@@ -50,6 +52,7 @@ struct Opts {
     seed: u64,
     sim_runs: u64,
     refit: bool,
+    no_prior: bool,
 }
 
 fn absolute(flag: &str, p: Option<&String>) -> Result<PathBuf, String> {
@@ -84,6 +87,7 @@ fn parse(args: &[String]) -> Result<Opts, String> {
             }
             "--uncalibrated" => o.uncalibrated = true,
             "--refit" => o.refit = true,
+            "--no-prior" => o.no_prior = true,
             "--scratch" => o.scratch = true,
             "--realtime" => o.realtime = true,
             other => return Err(format!("alphabot: unknown argument `{other}`")),
@@ -106,7 +110,8 @@ fn start_daemon(bin: &Path, addr: &str, extra: &[&std::ffi::OsStr]) -> Result<Da
     );
     let mut d = d;
     let t0 = Instant::now();
-    let taken = || format!("the simulated car daemon does not listen on {addr} (is the port taken?)");
+    let taken =
+        || format!("the simulated car daemon does not listen on {addr} (is the port taken?)");
     loop {
         // a daemon that could not bind exits: what answers is then someone else's
         if let Ok(Some(status)) = d.0.try_wait() {
@@ -297,6 +302,10 @@ pub fn alphabot(plugins: &Path, args: &[String]) -> Result<(), String> {
             let mut best: Option<(f64, PathBuf)> = None;
             for k in 0..o.sim_runs {
                 let dir = out.join(format!("sim-{}", k + 1));
+                // the car's model starts from the simulation's data (where the car has none)
+                if !o.no_prior {
+                    car.arg("--prior-data").arg(&dir);
+                }
                 let s = (o.seed + 100 * k).to_string();
                 run(Command::new(&host)
                     .arg("run")

@@ -11,7 +11,7 @@
 //! * `study [ARGS]` — `plugins`, then build the host and run
 //!   `pilco-host run --plant <target-dir>/plugins/double_integrator.wasm [ARGS]`.
 //! * `alphabot [--address HOST:PORT] [--token-file F] [--calibration F] [--params F]
-//!   [--sim-runs K] [--refit] [--uncalibrated] [--scratch] [--realtime] [--seed N]` — the sim-to-real flow, see
+//!   [--sim-runs K] [--refit] [--no-prior] [--uncalibrated] [--scratch] [--realtime] [--seed N]` — the sim-to-real flow, see
 //!   `alphabot.rs`. Run folders: `runs/alphabot-<time>/{calibration.toml,sim-<k>,car}`.
 
 mod alphabot;
@@ -237,7 +237,7 @@ fn main() -> ExitCode {
         }),
         Some("alphabot") => build_plugins().and_then(|dir| alphabot(&dir, &args[1..])),
         _ => Err(
-            "usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args] | alphabot [--address HOST:PORT] [--token-file F] [--calibration F] [--params F] [--sim-runs K] [--refit] [--uncalibrated] [--scratch] [--realtime] [--seed N]>"
+            "usage: cargo xtask <plugins | test [cargo test args] | study [pilco-host run args] | alphabot [--address HOST:PORT] [--token-file F] [--calibration F] [--params F] [--sim-runs K] [--refit] [--no-prior] [--uncalibrated] [--scratch] [--realtime] [--seed N]>"
                 .into(),
         ),
     };

@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// in place of the random episode(s) and learning starts from it (overrides init-policy).
     #[arg(long, value_name = "RUN_DIR")]
     pub init_policy: Option<PathBuf>,
+    /// Learn the model also from this run folder's transitions where this run has none of its
+    /// own (e.g. the simulation a car was trained in; repeatable; adds to gp.prior-data).
+    #[arg(long, value_name = "RUN_DIR")]
+    pub prior_data: Vec<PathBuf>,
     #[command(flatten)]
     pub output: OutputArgs,
 }
@@ -262,6 +266,7 @@ pub fn run(a: RunArgs) -> Result<i32> {
     if let Some(p) = a.init_policy {
         cfg.init_policy = Some(p);
     }
+    cfg.gp.prior_data.extend(a.prior_data);
     let paths = a.plugins.resolve()?;
     let rt = crate::cli::runtime(a.output.no_cache)?;
     let dir = a.out.unwrap_or_else(|| default_dir(cfg.seed));
@@ -281,6 +286,13 @@ pub fn run(a: RunArgs) -> Result<i32> {
                 "  starting from the policy of episode {} of {}",
                 p.episode,
                 p.source.display()
+            );
+        }
+        if let Some(p) = &study.prior {
+            println!(
+                "  the model learns also from {} transitions of {} run(s) where this run has none of its own",
+                p.states.len(),
+                p.sources.len()
             );
         }
     }

@@ -116,6 +116,14 @@ pub struct GpSection {
     pub sparse_above: usize,
     /// Inducing inputs of the sparse model.
     pub inducing: usize,
+    /// Run folders of a plant like this one (e.g. the simulation runs a car was trained in)
+    /// whose transitions the model also learns from, where this run has none of its own
+    /// (`study::prior`). Copied into the run folder when it is created.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub prior_data: Vec<std::path::PathBuf>,
+    /// A prior transition is left out once one of this run's starts within this distance of it
+    /// (states in the task's scales, controls in half their range). In (0, 100].
+    pub prior_radius: f64,
 }
 
 /// The target region used for `steps_to_target` and `settle_step`.
@@ -238,6 +246,8 @@ impl Default for GpSection {
             ls_short: t.ls_short,
             sparse_above: g.sparse_above,
             inducing: g.inducing,
+            prior_data: Vec::new(),
+            prior_radius: 0.5,
         }
     }
 }
@@ -391,6 +401,13 @@ impl StudyConfig {
         }
         int("gp.sparse-above", g.sparse_above as u64, 0, 1_000_000)?;
         int("gp.inducing", g.inducing as u64, 10, 5000)?;
+        real("gp.prior-radius", g.prior_radius, 0.0, 100.0, false)?;
+        if g.prior_data.len() > 64 {
+            return Err(format!(
+                "gp.prior-data lists {} run folders (at most 64)",
+                g.prior_data.len()
+            ));
+        }
         positive_list("target-region.tolerance", &self.target_region.tolerance)?;
         let st = &self.stabilizer;
         real("stabilizer.r", st.r, 0.0, 1e12, false)?;

@@ -12,6 +12,7 @@ pub mod limits;
 mod model_check;
 mod open;
 mod optimise;
+pub mod prior;
 mod progress;
 pub mod reference;
 pub mod reset_limit;

@@ -4,6 +4,7 @@
 
 use super::config::StudyConfig;
 use super::episode_check::EpisodeShape;
+use super::prior::{self, PriorData};
 use super::run::{PluginPaths, Study};
 use super::runfolder::{Manifest, PluginChange, PluginRecord, RunFolder};
 use super::summary::OptimumSummary;
@@ -246,9 +247,24 @@ impl Study {
             }
             None => None,
         };
+        let fit = prior::Fit {
+            d: info.state.len(),
+            u: info.control.len(),
+            control_min: &info.control_min,
+            control_max: &info.control_max,
+            dt: info.dt,
+        };
+        let prior = if cfg.gp.prior_data.is_empty() {
+            None
+        } else {
+            Some(prior::from_runs(&cfg.gp.prior_data, &fit)?)
+        };
         let folder = RunFolder::create(dir, &cfg, &manifest)?;
         if let Some(p) = &init_policy {
             folder.write_json(transfer::FILE, p)?;
+        }
+        if let Some(p) = &prior {
+            folder.write_json(prior::FILE, p)?;
         }
         let optimum = optimum_for(&info, &task, &tolerance, &limits, horizon);
         Ok(Study {
@@ -271,6 +287,7 @@ impl Study {
             stall_noted: false,
             search_penalty: None,
             limits,
+            prior,
         })
     }
 
@@ -385,6 +402,21 @@ impl Study {
         if let Some(p) = &init_policy {
             p.check(&policy.info().name, policy.param_count())?;
         }
+        let fit = prior::Fit {
+            d: info.state.len(),
+            u: info.control.len(),
+            control_min: &info.control_min,
+            control_max: &info.control_max,
+            dt: info.dt,
+        };
+        let prior = PriorData::load(&folder, &fit)?;
+        if prior.is_none() && !cfg.gp.prior_data.is_empty() {
+            bail!(
+                "{}: the configuration lists gp.prior-data but the run folder has no {} (its copy of them): restore it",
+                folder.dir.display(),
+                prior::FILE
+            );
+        }
         let optimum = optimum_for(&info, &task, &tolerance, &limits, horizon);
         Ok(Study {
             cfg,
@@ -406,6 +438,7 @@ impl Study {
             stall_noted: false,
             search_penalty: None,
             limits,
+            prior,
         })
     }
 }

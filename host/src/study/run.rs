@@ -60,6 +60,8 @@ pub struct Study {
     /// The constrained search's multipliers, carried from episode to episode (None before the
     /// first learning episode, or without limits).
     pub(super) search_penalty: Option<pilco_core::predict::Penalty>,
+    /// Transitions of other runs the model learns from where this run has none (`gp.prior-data`).
+    pub prior: Option<super::prior::PriorData>,
 }
 
 impl Study {
@@ -105,22 +107,33 @@ impl Study {
             &[]
         };
         let all: Vec<&Episode> = self.episodes.iter().chain(extra).collect();
-        let n: usize = all.iter().map(|e| e.learnable()).sum();
-        let nin = layout.model_inputs.len() + layout.u;
-        let mut x = DMatrix::zeros(n, nin);
-        let mut y = DMatrix::zeros(n, d);
-        let mut r = 0;
+        let mut rows: Vec<(&[f64], &[f64], &[f64])> = Vec::new();
         for e in all {
             for t in 0..e.learnable() {
-                let (input, target) =
-                    layout.transition(&e.states[t], &e.controls[t], &e.states[t + 1]);
-                for (k, v) in input.iter().enumerate() {
-                    x[(r, k)] = *v;
-                }
-                for (k, v) in target.iter().enumerate() {
-                    y[(r, k)] = *v;
-                }
-                r += 1;
+                rows.push((&e.states[t], &e.controls[t], &e.states[t + 1]));
+            }
+        }
+        // the prior transitions where this run has none near them
+        if let Some(p) = &self.prior {
+            let own: Vec<(&[f64], &[f64])> = rows.iter().map(|(x, u, _)| (*x, *u)).collect();
+            let half: Vec<f64> = (self.info.control_min.iter().zip(&self.info.control_max))
+                .map(|(lo, hi)| 0.5 * (hi - lo))
+                .collect();
+            let keep = p.unvisited(&own, &self.task.scales, &half, self.cfg.gp.prior_radius);
+            for i in keep {
+                rows.push((&p.states[i], &p.controls[i], &p.next[i]));
+            }
+        }
+        let nin = layout.model_inputs.len() + layout.u;
+        let mut x = DMatrix::zeros(rows.len(), nin);
+        let mut y = DMatrix::zeros(rows.len(), d);
+        for (r, (xt, ut, next)) in rows.iter().enumerate() {
+            let (input, target) = layout.transition(xt, ut, next);
+            for (k, v) in input.iter().enumerate() {
+                x[(r, k)] = *v;
+            }
+            for (k, v) in target.iter().enumerate() {
+                y[(r, k)] = *v;
             }
         }
         (x, y)

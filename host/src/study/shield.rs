@@ -7,7 +7,9 @@
 //! A control u is kept if, after it, one of the backup controls (the corners of the control
 //! box) held constant brings every hard-limited entry to a turn before it leaves its bounds —
 //! narrowed by `Z_ERR` times the model's one-step RMS error per entry, growing as √j over the
-//! j steps looked ahead. Otherwise the backup with the most room is applied instead.
+//! j steps looked ahead, and by the step's own travel (a plant's own monitor, e.g. a car's
+//! emergency stop, acts between the steps on where the motion is heading). Otherwise the
+//! backup with the most room is applied instead.
 //!
 //! Until the model can be fitted (2p transitions), a random episode pairs each random control
 //! with its reflection about the box's centre (u, lo + hi − u): the net push of each pair is
@@ -259,10 +261,12 @@ fn room(
         let s = Z_ERR * m.rms[l.entry] * (j as f64).sqrt();
         (v - (l.lower + s)).min((l.upper - s) - v)
     };
-    // y_1 itself must be inside, whichever way it went
+    // y_1 itself must be inside, whichever way it went; every state checked keeps room for
+    // one more step of its own travel (the plant's own monitor acts between the steps, on
+    // where the motion is heading)
     let mut worst = hard
         .iter()
-        .map(|l| inside(l, y1[l.entry], 1))
+        .map(|l| inside(l, y1[l.entry], 1) - (y1[l.entry] - x[l.entry]).abs())
         .fold(f64::INFINITY, f64::min);
     let mut dir = dir.to_vec();
     let mut active = vec![true; hard.len()];
@@ -279,7 +283,7 @@ fn room(
                 active[i] = false;
                 continue;
             }
-            worst = worst.min(inside(l, next[l.entry], j));
+            worst = worst.min(inside(l, next[l.entry], j) - inc.abs());
         }
         if !active.iter().any(|a| *a) {
             break;
@@ -348,8 +352,10 @@ mod tests {
         // backwards towards −1 m at 2.5 m/s: −1 from −0.5 m leaves −0.76 m at 2.7 m/s, from
         // which full braking ends at −1.19 m; full forward push instead (stops at −0.88 m)
         assert_eq!(s.check(&[-0.5, -2.5], &[-1.0]), Verdict::Replace(vec![4.0]));
-        // from −0.3 m the same control leaves room (braking ends at −0.99 m)
-        assert_eq!(s.check(&[-0.3, -2.5], &[-1.0]), Verdict::Keep);
+        // from −0.3 m braking would end at −0.99 m: inside, but not by one more step's travel
+        assert_eq!(s.check(&[-0.3, -2.5], &[-1.0]), Verdict::Replace(vec![4.0]));
+        // from −0.2 m the same control leaves room (braking ends at −0.89 m)
+        assert_eq!(s.check(&[-0.2, -2.5], &[-1.0]), Verdict::Keep);
         // just inside, still moving out: whatever is asked, the push that turns it soonest
         assert_eq!(
             s.check(&[-0.976, -0.5], &[0.11]),

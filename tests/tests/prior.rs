@@ -1,0 +1,150 @@
+//! Prior data end to end (`gp.prior-data`, `run --prior-data`): a run's model learns also from
+//! another run's transitions where it has none of its own — a "simulation" of the double
+//! integrator with the wrong mass standing in for the car's — copied into the run folder so a
+//! resume after the source is gone learns the same; a source that does not fit the plant is
+//! refused naming the key.
+
+use pilco_tests::{plugin, run_host, scratch_dir};
+use serde_json::Value;
+use std::path::Path;
+
+fn run(out: &Path, cfg: &str, extra: &[&str]) -> (i32, String, String) {
+    let c = out.with_extension("toml");
+    std::fs::write(&c, cfg).unwrap();
+    let plant = plugin("double_integrator");
+    let mut args = vec![
+        "run",
+        "--plant",
+        plant.to_str().unwrap(),
+        "--config",
+        c.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    run_host(&args)
+}
+
+fn read(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// An episode file without its timings.
+fn episode(dir: &Path, i: usize) -> Value {
+    let mut v = read(&dir.join(format!("episodes/ep-{i:03}.json")));
+    for k in ["wall_seconds", "rollout_seconds"] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
+        for k in [
+            "gp_seconds",
+            "opt_seconds",
+            "policy_call_seconds",
+            "cost_call_seconds",
+        ] {
+            l.remove(k);
+        }
+    }
+    v
+}
+
+const SIM: &str = "seed = 2\nlearning-episodes = 2\n[plant]\nmass = 0.6\n[policy]\nbasis = 30\n[learning]\nmax-evals = 40\nmax-iters = 40\n";
+const CAR: &str = "seed = 3\nlearning-episodes = 2\n[policy]\nbasis = 30\n[learning]\nmax-evals = 40\nmax-iters = 40\n";
+
+#[test]
+fn a_model_learns_from_prior_data_where_the_run_has_none() {
+    let dir = scratch_dir("prior-data");
+    let sim = dir.join("sim");
+    let (code, _o, err) = run(&sim, SIM, &[]);
+    assert_eq!(code, 0, "{err}");
+    let car = dir.join("car");
+    let (code, out, err) = run(&car, CAR, &["--prior-data", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let _ = out;
+    // the copy: every transition of the source's 3 episodes of 40 steps
+    let p = read(&car.join("prior-data.json"));
+    assert_eq!(
+        p["states"].as_array().unwrap().len(),
+        120,
+        "{}",
+        p["sources"]
+    );
+    assert_eq!(p["sources"].as_array().unwrap().len(), 1);
+    // the model of learning episode 1 has the car's 40 transitions and the prior ones away from
+    // them; episode 2's has 80 and no more prior ones than episode 1's
+    let n1 = episode(&car, 1)["learned"]["gp_points"].as_u64().unwrap();
+    let n2 = episode(&car, 2)["learned"]["gp_points"].as_u64().unwrap();
+    assert!(n1 > 40 && n1 < 160, "{n1} points at episode 1");
+    assert!(
+        n2 > 80 && n2 - 80 <= n1 - 40,
+        "{n2} points at episode 2 ({n1} at 1)"
+    );
+    // without it, only the run's own
+    let alone = dir.join("alone");
+    let (code, _o, err) = run(&alone, CAR, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(episode(&alone, 1)["learned"]["gp_points"], 40);
+    assert!(!alone.join("prior-data.json").exists());
+    // a resume after the source is gone learns from the copy: the same last episode
+    let last = episode(&car, 2);
+    std::fs::remove_file(car.join("episodes/ep-002.json")).unwrap();
+    std::fs::rename(&sim, dir.join("sim-moved")).unwrap();
+    let (code, _o, err) = run_host(&["resume", car.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(episode(&car, 2), last);
+    // a copy that lost it is refused, naming the file
+    std::fs::remove_file(car.join("episodes/ep-002.json")).unwrap();
+    std::fs::remove_file(car.join("prior-data.json")).unwrap();
+    let (code, _o, err) = run_host(&["resume", car.to_str().unwrap(), "--quiet"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("gp.prior-data") && err.contains("prior-data.json"),
+        "{err}"
+    );
+}
+
+#[test]
+fn prior_data_that_does_not_fit_the_plant_is_refused() {
+    let dir = scratch_dir("prior-data-bad");
+    // not a run folder
+    let (code, _o, err) = run(
+        &dir.join("a"),
+        CAR,
+        &["--prior-data", dir.to_str().unwrap()],
+    );
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("gp.prior-data") && err.contains("not a readable run folder"),
+        "{err}"
+    );
+    assert!(!dir.join("a").exists(), "no run folder left behind");
+    // a run of another plant (4 state entries)
+    let cp = dir.join("cp");
+    let c = dir.join("cp.toml");
+    std::fs::write(&c, "learning-episodes = 0\n").unwrap();
+    let cart = plugin("cart_pole");
+    let (code, _o, err) = run_host(&[
+        "run",
+        "--plant",
+        cart.to_str().unwrap(),
+        "--config",
+        c.to_str().unwrap(),
+        "--out",
+        cp.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _o, err) = run(&dir.join("b"), CAR, &["--prior-data", cp.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("gp.prior-data"), "{err}");
+    assert!(err.contains("dt") || err.contains("state entries"), "{err}");
+    // a bad radius names its key
+    let (code, _o, err) = run(
+        &dir.join("c"),
+        &format!("{CAR}[gp]\nprior-radius = 0.0\n"),
+        &[],
+    );
+    assert_ne!(code, 0);
+    assert!(err.contains("gp.prior-radius"), "{err}");
+}
