@@ -1,8 +1,9 @@
-//! Prior data end to end (`gp.prior-data`, `run --prior-data`): a run's model learns also from
-//! another run's transitions where it has none of its own — a "simulation" of the double
-//! integrator with the wrong mass standing in for the car's — copied into the run folder so a
-//! resume after the source is gone learns the same; a source that does not fit the plant is
-//! refused naming the key.
+//! What a run takes from other runs, end to end. Prior data (`gp.prior-data`, `run
+//! --prior-data`): a run's model learns also from another run's transitions where it has none of
+//! its own — a "simulation" of the double integrator with the wrong mass standing in for the
+//! car's — copied into the run folder so a resume after the source is gone learns the same; a
+//! source that does not fit the plant is refused naming the key. A transferred policy
+//! (`--init-policy`) is held to the model check like a learned one.
 
 use pilco_tests::{plugin, run_host, scratch_dir};
 use serde_json::Value;
@@ -147,4 +148,31 @@ fn prior_data_that_does_not_fit_the_plant_is_refused() {
     );
     assert_ne!(code, 0);
     assert!(err.contains("gp.prior-radius"), "{err}");
+}
+
+#[test]
+fn the_model_check_covers_a_transferred_policy() {
+    let dir = scratch_dir("prior-transfer-check");
+    let sim = dir.join("sim");
+    let (code, _o, err) = run(&sim, "seed = 4\nlearning-episodes = 3\n", &[]);
+    assert_eq!(code, 0, "{err}");
+    // the "car" is heavier than the simulation; the strictest check (J of the last policy at
+    // most its actual cost) fails on the model of the transferred episode alone, so learning
+    // episode 1 runs the best policy so far — the transferred one — instead of a search's
+    let car = dir.join("car");
+    let cfg =
+        "seed = 5\nlearning-episodes = 2\n[plant]\nmass = 0.8\n[learning]\nmodel-check = 1.0\n";
+    let (code, _o, err) = run(&car, cfg, &["--init-policy", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let init = read(&car.join("init-policy.json"))["params"].clone();
+    let l = &episode(&car, 1)["learned"];
+    assert!(
+        l["model_check"].as_f64().is_some_and(|r| r > 1.0),
+        "{}",
+        l["model_check"]
+    );
+    assert_eq!(
+        l["policy_params"], init,
+        "episode 1 reran the transferred policy"
+    );
 }

@@ -2,7 +2,8 @@
 //! reached, a newly trained model must reproduce what the last episode showed — its J of the
 //! policy that episode ran may not exceed `model-check` times the cost the episode actually had.
 //! A warm-started fit that fails is fitted again from pilco's initial values; if that one fails
-//! too, the episode reruns the best policy so far instead of a policy optimised on a model that
+//! too, the episode reruns the best policy so far (learned here or transferred: a policy from
+//! `init-policy` is checked like a learned one) instead of a policy optimised on a model that
 //! is wrong where it matters (the car: length-scales pulled to the spread of a plant at rest
 //! predicted the policy that had just scored 17.1 at J = 40, and the search drove it backwards).
 
@@ -17,7 +18,7 @@ use pilco_gauss::gp::GpSet;
 
 /// The policy to rerun when the check failed.
 pub(super) struct Kept {
-    /// The best policy so far: the lowest actual cost of a learned episode.
+    /// The best policy so far: the lowest actual cost of a learned or transferred episode.
     pub params: Vec<f64>,
     /// The model's J of the last episode's policy over that episode's cost.
     pub ratio: f64,
@@ -74,10 +75,12 @@ impl Study {
         let Some(last) = self.episodes.last() else {
             return Ok(None);
         };
-        let ran_it = last
-            .learned
-            .as_ref()
-            .is_some_and(|l| l.policy_params == last_params);
+        // a learned episode, or the transferred policy's (its parameters are init-policy's)
+        let ran_it = match (&last.learned, last.controller, &self.init_policy) {
+            (Some(l), _, _) => l.policy_params == last_params,
+            (None, Controller::Transfer, Some(p)) => p.params == last_params,
+            _ => false,
+        };
         if !ran_it || last.cost <= 0.0 {
             return Ok(None);
         }
@@ -106,10 +109,14 @@ impl Study {
         let params = self
             .episodes
             .iter()
-            .filter_map(|e| e.learned.as_ref().map(|l| (e.cost, &l.policy_params)))
+            .filter_map(|e| match (&e.learned, e.controller, &self.init_policy) {
+                (Some(l), _, _) => Some((e.cost, &l.policy_params)),
+                (None, Controller::Transfer, Some(p)) => Some((e.cost, &p.params)),
+                _ => None,
+            })
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map(|(_, p)| p.clone())
-            .expect("the last episode is a learned one");
+            .expect("the last episode ran a policy");
         Ok(Some(Kept {
             params,
             ratio,
