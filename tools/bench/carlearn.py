@@ -5,7 +5,9 @@ region × dt), the first car episode within 10 % of the car's best travel time
 (`alphabot-daemon --params CAR optimum`), and the car episodes after the first arrival whose cost
 is above 1.3 × the best cost so far; plus the emergency stops of the whole flow.
 
-    python3 tools/bench/carlearn.py CAR.toml=FLOW_DIR [CAR.toml=FLOW_DIR ...]   (from the repository root)
+    python3 tools/bench/carlearn.py CAR.toml=DIR [CAR.toml=DIR ...]   (from the repository root)
+
+DIR is a flow folder (runs/alphabot-*) or a car run folder (e.g. one of tools/bench/car_stage.py).
 """
 import glob, json, os, re, subprocess, sys
 
@@ -18,7 +20,9 @@ for arg in sys.argv[1:]:
     opt = subprocess.run(["target/release/alphabot-daemon", "--params", car, "optimum"],
                          capture_output=True, text=True, check=True).stdout
     best_t = float(re.search(r": ([0-9.]+) s", opt).group(1))
-    eps = episodes(os.path.join(flow, "car"))
+    # a flow folder (its car run and simulation runs) or a car run folder alone
+    car_run = os.path.join(flow, "car") if os.path.isdir(os.path.join(flow, "car")) else flow
+    eps = episodes(car_run)
     times = [None if e["steps_to_target"] is None else e["steps_to_target"] * e["dt"] for e in eps]
     within = next((i for i, t in enumerate(times) if t is not None and t <= 1.1 * best_t + 1e-9), None)
     first = next((i for i, t in enumerate(times) if t is not None), None)
