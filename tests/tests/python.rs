@@ -157,10 +157,11 @@ fn a_python_plant_and_cost_scaffold_build_conform_and_learn() {
         ] {
             assert!(dir.join(f).is_file(), "{f} missing");
         }
-        let o = Command::new(dir.join("build.sh"))
-            .env("COMPONENTIZE_PY", &exe)
-            .output()
-            .unwrap();
+        // componentize-py takes about a minute here; 15 minutes means it hangs
+        let o = pilco_tests::output_within(
+            Command::new(dir.join("build.sh")).env("COMPONENTIZE_PY", &exe),
+            std::time::Duration::from_secs(900),
+        );
         assert!(
             o.status.success(),
             "build.sh of the {role}: {}{}",
