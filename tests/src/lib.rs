@@ -203,7 +203,10 @@ pub fn output_within(cmd: &mut Command, limit: std::time::Duration) -> std::proc
         if t0.elapsed() > limit {
             let _ = child.kill();
             let _ = child.wait();
-            let (o, e) = (out.join().unwrap_or_default(), err.join().unwrap_or_default());
+            let (o, e) = (
+                out.join().unwrap_or_default(),
+                err.join().unwrap_or_default(),
+            );
             panic!(
                 "{cmd:?} did not finish within {limit:?}; it printed:\n{}{}",
                 String::from_utf8_lossy(&o),

@@ -7,7 +7,6 @@
 use super::config::StudyConfig;
 use super::episode::{Controller, Episode, discounted, region_steps};
 use super::runfolder::RunFolder;
-use super::shield::Verdict;
 use super::stabilizer::Lqr;
 use super::summary::{self, OptimumSummary, RegionSummary, Summary};
 use super::transfer::InitPolicy;
@@ -282,7 +281,7 @@ impl Study {
                     },
                 };
                 if let (Some(sh), None) = (shield.as_mut(), halted_from)
-                    && let Verdict::Replace(b) = sh.check(&self.around_target(&x), &u)
+                    && let Some(b) = sh.replacement(&self.around_target(&x), &u)
                 {
                     u = b;
                     shielded.push(t);

@@ -170,6 +170,14 @@ impl Shield {
         })
     }
 
+    /// The control to send instead of `u` in state `x`, if the shield replaces it.
+    pub fn replacement(&mut self, x: &[f64], u: &[f64]) -> Option<Vec<f64>> {
+        match self.check(x, u) {
+            Verdict::Replace(b) => Some(b),
+            Verdict::Keep | Verdict::Unknown => None,
+        }
+    }
+
     /// Keep `u` in state `x`, replace it by a backup, or no verdict (no model yet).
     pub fn check(&mut self, x: &[f64], u: &[f64]) -> Verdict {
         let (hard, backups, lookahead) = (self.hard.clone(), self.backups.clone(), self.lookahead);
