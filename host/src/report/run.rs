@@ -106,8 +106,9 @@ impl RunFiles {
 }
 
 /// The episode table's columns: (key in `summary.json`, heading, decimals, shown only when some
-/// episode has a value — the limits' and the halt's columns appear for runs that have them).
-const COLUMNS: [(&str, &str, usize, bool); 10] = [
+/// episode has a value — the limits', the halt's and the shield's columns appear for runs that
+/// have them).
+const COLUMNS: [(&str, &str, usize, bool); 11] = [
     ("index", "episode", 0, false),
     ("controller", "controller", 0, false),
     ("cost", "cost", 3, false),
@@ -122,6 +123,7 @@ const COLUMNS: [(&str, &str, usize, bool); 10] = [
     ),
     ("limit_exits", "steps outside the limits", 0, true),
     ("halted_from", "halted from step", 0, true),
+    ("shielded", "controls the shield replaced", 0, true),
     ("wall_s", "wall (s)", 2, false),
 ];
 
