@@ -329,7 +329,10 @@ fn the_shield_keeps_hard_limits_while_the_plant_runs() {
     let (code, _o, err) = run_host(&["report", on.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let page = std::fs::read_to_string(on.join("report.html")).unwrap();
-    assert!(page.contains("controls the shield replaced"), "no shield column");
+    assert!(
+        page.contains("controls the shield replaced"),
+        "no shield column"
+    );
     // the same run again: the same bits
     let again = dir.join("again");
     let (code, _o, err) = run(&again, WALLS, &[]);
