@@ -6,19 +6,8 @@
 //!     cargo bench -p pilco-tests --bench shield
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use pilco_core::predict::synthetic::zoh;
 use pilco_host::study::shield::{HardLimit, Shield};
-
-/// The double integrator's zero-order hold (m = 0.5, c = 0.1, dt = 0.1).
-fn zoh(x: [f64; 2], u: f64) -> [f64; 2] {
-    let (m, c, dt) = (0.5f64, 0.1f64, 0.1f64);
-    let a = c / m;
-    let phi1 = -(-a * dt).exp_m1() / a;
-    let phi2 = (dt - phi1) / a;
-    [
-        x[0] + x[1] * phi1 + u / m * phi2,
-        x[1] * (-a * dt).exp() + u / m * phi1,
-    ]
-}
 
 fn shield() -> Shield {
     let hard = vec![HardLimit {

@@ -231,6 +231,36 @@ pub fn free_port() -> u16 {
         .port()
 }
 
+/// A run folder's episode files in order, without the fields that hold times (wall, rollout,
+/// GP, search and plugin-call seconds): what two runs of the same seed must share bit for bit.
+pub fn episodes_without_timing(dir: &Path) -> Vec<serde_json::Value> {
+    let mut out = Vec::new();
+    for i in 0.. {
+        let p = dir.join(format!("episodes/ep-{i:03}.json"));
+        if !p.exists() {
+            break;
+        }
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let mut v: serde_json::Value =
+            serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        for k in ["wall_seconds", "rollout_seconds"] {
+            v.as_object_mut().expect("an episode object").remove(k);
+        }
+        if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
+            for k in [
+                "gp_seconds",
+                "opt_seconds",
+                "policy_call_seconds",
+                "cost_call_seconds",
+            ] {
+                l.remove(k);
+            }
+        }
+        out.push(v);
+    }
+    out
+}
+
 /// Whether a run's summary has a learned episode that reached the target region.
 pub fn a_learned_episode_reached(summary: &serde_json::Value) -> bool {
     summary["episodes"].as_array().is_some_and(|eps| {

@@ -5,7 +5,7 @@
 //! limit, a resumed constrained run ends bit for bit as an uninterrupted one, and `optimum`
 //! computes the minimum under the limit from what a plant declares.
 
-use pilco_tests::{plugin, run_host, scratch_dir};
+use pilco_tests::{episodes_without_timing, plugin, run_host, scratch_dir};
 use serde_json::Value;
 use std::path::Path;
 
@@ -46,32 +46,6 @@ fn read(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
-fn episodes(dir: &Path) -> Vec<Value> {
-    let mut out = Vec::new();
-    for i in 0.. {
-        let p = dir.join(format!("episodes/ep-{i:03}.json"));
-        if !p.exists() {
-            break;
-        }
-        let mut v = read(&p);
-        for k in ["wall_seconds", "rollout_seconds"] {
-            v.as_object_mut().unwrap().remove(k);
-        }
-        if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
-            for k in [
-                "gp_seconds",
-                "opt_seconds",
-                "policy_call_seconds",
-                "cost_call_seconds",
-            ] {
-                l.remove(k);
-            }
-        }
-        out.push(v);
-    }
-    out
-}
-
 #[test]
 fn a_constrained_study_keeps_the_speed_limit_and_reports_it() {
     let dir = scratch_dir("limits-study");
@@ -95,7 +69,7 @@ fn a_constrained_study_keeps_the_speed_limit_and_reports_it() {
             .contains("|velocity| <= 4 m/s"),
         "{o}"
     );
-    let eps = episodes(&out);
+    let eps = episodes_without_timing(&out);
     for e in &eps[1..] {
         let l = &e["learned"];
         let pv = l["predicted_violation"]
@@ -137,7 +111,11 @@ fn a_constrained_study_keeps_the_speed_limit_and_reports_it() {
     let s = read(&free.join("summary.json"));
     assert!(s["optimum"]["limited_min_steps_region"].is_null());
     assert!(s["episodes"][1].get("max_predicted_violation").is_none());
-    assert!(episodes(&free)[1]["learned"].get("multipliers").is_none());
+    assert!(
+        episodes_without_timing(&free)[1]["learned"]
+            .get("multipliers")
+            .is_none()
+    );
 }
 
 #[test]
@@ -169,8 +147,8 @@ fn a_resumed_constrained_run_ends_as_an_uninterrupted_one() {
     let (code, _o, err) = run_host(&["resume", part.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(
-        episodes(&part),
-        episodes(&whole),
+        episodes_without_timing(&part),
+        episodes_without_timing(&whole),
         "the multipliers were read back"
     );
 }
@@ -277,7 +255,7 @@ max-iters = 60
 "#;
 
 fn exits_and_shielded(dir: &Path) -> (Vec<usize>, Vec<usize>) {
-    let eps = episodes(dir);
+    let eps = episodes_without_timing(dir);
     let exits = eps
         .iter()
         .map(|e| e["limit_exits"].as_array().map_or(0, |a| a.len()))
@@ -337,5 +315,8 @@ fn the_shield_keeps_hard_limits_while_the_plant_runs() {
     let again = dir.join("again");
     let (code, _o, err) = run(&again, WALLS, &[]);
     assert_eq!(code, 0, "{err}");
-    assert_eq!(episodes(&on), episodes(&again));
+    assert_eq!(
+        episodes_without_timing(&on),
+        episodes_without_timing(&again)
+    );
 }

@@ -5,7 +5,7 @@
 //! source that does not fit the plant is refused naming the key. A transferred policy
 //! (`--init-policy`) is held to the model check like a learned one.
 
-use pilco_tests::{plugin, run_host, scratch_dir};
+use pilco_tests::{episodes_without_timing, plugin, run_host, scratch_dir};
 use serde_json::Value;
 use std::path::Path;
 
@@ -29,25 +29,6 @@ fn run(out: &Path, cfg: &str, extra: &[&str]) -> (i32, String, String) {
 
 fn read(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
-
-/// An episode file without its timings.
-fn episode(dir: &Path, i: usize) -> Value {
-    let mut v = read(&dir.join(format!("episodes/ep-{i:03}.json")));
-    for k in ["wall_seconds", "rollout_seconds"] {
-        v.as_object_mut().unwrap().remove(k);
-    }
-    if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
-        for k in [
-            "gp_seconds",
-            "opt_seconds",
-            "policy_call_seconds",
-            "cost_call_seconds",
-        ] {
-            l.remove(k);
-        }
-    }
-    v
 }
 
 const SIM: &str = "seed = 2\nlearning-episodes = 2\n[plant]\nmass = 0.6\n[policy]\nbasis = 30\n[learning]\nmax-evals = 40\nmax-iters = 40\n";
@@ -74,8 +55,12 @@ fn a_model_learns_from_prior_data_where_the_run_has_none() {
     assert_eq!(p["sources"].as_array().unwrap().len(), 1);
     // the model of learning episode 1 has the car's 40 transitions and the prior ones away from
     // them; episode 2's has 80 and no more prior ones than episode 1's
-    let n1 = episode(&car, 1)["learned"]["gp_points"].as_u64().unwrap();
-    let n2 = episode(&car, 2)["learned"]["gp_points"].as_u64().unwrap();
+    let n1 = episodes_without_timing(&car)[1]["learned"]["gp_points"]
+        .as_u64()
+        .unwrap();
+    let n2 = episodes_without_timing(&car)[2]["learned"]["gp_points"]
+        .as_u64()
+        .unwrap();
     assert!(n1 > 40 && n1 < 160, "{n1} points at episode 1");
     assert!(
         n2 > 80 && n2 - 80 <= n1 - 40,
@@ -85,15 +70,18 @@ fn a_model_learns_from_prior_data_where_the_run_has_none() {
     let alone = dir.join("alone");
     let (code, _o, err) = run(&alone, CAR, &[]);
     assert_eq!(code, 0, "{err}");
-    assert_eq!(episode(&alone, 1)["learned"]["gp_points"], 40);
+    assert_eq!(
+        episodes_without_timing(&alone)[1]["learned"]["gp_points"],
+        40
+    );
     assert!(!alone.join("prior-data.json").exists());
     // a resume after the source is gone learns from the copy: the same last episode
-    let last = episode(&car, 2);
+    let last = episodes_without_timing(&car)[2].clone();
     std::fs::remove_file(car.join("episodes/ep-002.json")).unwrap();
     std::fs::rename(&sim, dir.join("sim-moved")).unwrap();
     let (code, _o, err) = run_host(&["resume", car.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 0, "{err}");
-    assert_eq!(episode(&car, 2), last);
+    assert_eq!(episodes_without_timing(&car)[2], last);
     // a copy that lost it is refused, naming the file
     std::fs::remove_file(car.join("episodes/ep-002.json")).unwrap();
     std::fs::remove_file(car.join("prior-data.json")).unwrap();
@@ -165,7 +153,7 @@ fn the_model_check_covers_a_transferred_policy() {
     let (code, _o, err) = run(&car, cfg, &["--init-policy", sim.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let init = read(&car.join("init-policy.json"))["params"].clone();
-    let l = &episode(&car, 1)["learned"];
+    let l = &episodes_without_timing(&car)[1]["learned"];
     assert!(
         l["model_check"].as_f64().is_some_and(|r| r > 1.0),
         "{}",

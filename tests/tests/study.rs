@@ -3,7 +3,7 @@
 //! no episode lost or repeated and ends identical to an uninterrupted run, and bad input gives
 //! clear errors.
 
-use pilco_tests::{host_bin, plugin, run_host, run_host_env, scratch_dir};
+use pilco_tests::{episodes_without_timing, host_bin, plugin, run_host, run_host_env, scratch_dir};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -47,31 +47,6 @@ fn run_small(out: &Path, cfg: &Path) -> (i32, String, String) {
 }
 
 /// Episodes without their timings (which differ between runs).
-fn episodes_without_timing(dir: &Path) -> Vec<Value> {
-    let mut out = Vec::new();
-    for i in 0.. {
-        let p = dir.join(format!("episodes/ep-{i:03}.json"));
-        if !p.exists() {
-            break;
-        }
-        let mut v = read(&p);
-        for k in ["wall_seconds", "rollout_seconds"] {
-            v.as_object_mut().unwrap().remove(k);
-        }
-        if let Some(l) = v.get_mut("learned").and_then(|l| l.as_object_mut()) {
-            for k in [
-                "gp_seconds",
-                "opt_seconds",
-                "policy_call_seconds",
-                "cost_call_seconds",
-            ] {
-                l.remove(k);
-            }
-        }
-        out.push(v);
-    }
-    out
-}
 
 #[test]
 fn a_short_study_leaves_a_complete_consistent_run_folder() {

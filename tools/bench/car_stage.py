@@ -37,7 +37,10 @@ try:
             out + ".toml", "--seed", seed, "--out", out, "--init-policy", best, "--quiet"]
     for p in prior:
         args += ["--prior-data", p]
-    sys.exit(subprocess.run(args).returncode)
+    try:
+        sys.exit(subprocess.run(args, timeout=3600).returncode)  # a car stage takes 1-3 min
+    except subprocess.TimeoutExpired:
+        sys.exit(f"car_stage.py: the car run {out} did not finish within an hour")
 finally:
     daemon.kill()
     daemon.wait()

@@ -75,22 +75,13 @@ pub fn run(a: NewArgs) -> Result<i32> {
     if a.lang == Lang::Python {
         return python(&a, &krate, &dir);
     }
-    let sdk = match &a.sdk {
-        Some(p) => p.clone(),
-        None => PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../sdk")),
-    };
-    let sdk = std::fs::canonicalize(&sdk).with_context(|| {
-        format!(
-            "the SDK at {} cannot be found (give --sdk PATH to a pilco-sdk crate)",
-            sdk.display()
-        )
-    })?;
-    if !sdk.join("Cargo.toml").is_file() {
-        bail!(
-            "{} holds no Cargo.toml: not a pilco-sdk crate",
-            sdk.display()
-        );
-    }
+    let sdk = find_sdk(
+        a.sdk.as_deref(),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../sdk"),
+        "the SDK",
+        "a pilco-sdk crate",
+        "Cargo.toml",
+    )?;
     let sdk_dep = format!("{{ path = {:?} }}", sdk.display().to_string());
     let patch = gauss_patch(&sdk)?;
     let fill = |t: &str| {
@@ -171,22 +162,13 @@ fn python(a: &NewArgs, krate: &str, dir: &std::path::Path) -> Result<i32> {
             a.role
         ),
     };
-    let sdk = match &a.sdk {
-        Some(p) => p.clone(),
-        None => PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../sdk-python/src")),
-    };
-    let sdk = std::fs::canonicalize(&sdk).with_context(|| {
-        format!(
-            "the Python SDK at {} cannot be found (give --sdk PATH to the folder that holds `pilco_sdk`)",
-            sdk.display()
-        )
-    })?;
-    if !sdk.join("pilco_sdk").join("__init__.py").is_file() {
-        bail!(
-            "{} holds no pilco_sdk/__init__.py: not the Python SDK's src folder",
-            sdk.display()
-        );
-    }
+    let sdk = find_sdk(
+        a.sdk.as_deref(),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../sdk-python/src"),
+        "the Python SDK",
+        "the Python SDK's src folder (the one that holds `pilco_sdk`)",
+        "pilco_sdk/__init__.py",
+    )?;
     let run_line = match a.role {
         Role::Cost => format!("pilco-host run --plant PLANT.wasm --cost {krate}.wasm"),
         _ => format!("pilco-host run --plant {krate}.wasm   # learn on it"),
@@ -269,4 +251,26 @@ fn gauss_patch(sdk: &std::path::Path) -> Result<String> {
         "\n# The packaged SDK's own dependency, from the unpacked crate beside it.\n[patch.crates-io]\npilco-gauss = {{ path = {:?} }}\n",
         gauss.display().to_string()
     ))
+}
+
+/// The SDK folder: `given` (`--sdk`) or the one beside this host's source (`default`), which must
+/// hold `marker`; the errors say which SDK (`what`) and what `--sdk` must name (`kind`).
+fn find_sdk(
+    given: Option<&std::path::Path>,
+    default: &str,
+    what: &str,
+    kind: &str,
+    marker: &str,
+) -> Result<PathBuf> {
+    let sdk = given.map_or_else(|| PathBuf::from(default), |p| p.to_path_buf());
+    let sdk = std::fs::canonicalize(&sdk).with_context(|| {
+        format!(
+            "{what} at {} cannot be found (give --sdk PATH to {kind})",
+            sdk.display()
+        )
+    })?;
+    if !sdk.join(marker).is_file() {
+        bail!("{} holds no {marker}: not {kind}", sdk.display());
+    }
+    Ok(sdk)
 }

@@ -247,13 +247,7 @@ impl Study {
             }
             None => None,
         };
-        let fit = prior::Fit {
-            d: info.state.len(),
-            u: info.control.len(),
-            control_min: &info.control_min,
-            control_max: &info.control_max,
-            dt: info.dt,
-        };
+        let fit = prior::Fit::of(&info);
         let prior = if cfg.gp.prior_data.is_empty() {
             None
         } else {
@@ -402,13 +396,7 @@ impl Study {
         if let Some(p) = &init_policy {
             p.check(&policy.info().name, policy.param_count())?;
         }
-        let fit = prior::Fit {
-            d: info.state.len(),
-            u: info.control.len(),
-            control_min: &info.control_min,
-            control_max: &info.control_max,
-            dt: info.dt,
-        };
+        let fit = prior::Fit::of(&info);
         let prior = PriorData::load(&folder, &fit)?;
         if prior.is_none() && !cfg.gp.prior_data.is_empty() {
             bail!(

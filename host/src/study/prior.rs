@@ -41,6 +41,19 @@ pub struct Fit<'a> {
     pub dt: f64,
 }
 
+impl<'a> Fit<'a> {
+    /// What the plant `info` describes.
+    pub fn of(info: &'a crate::bindings::plant::PlantInfo) -> Self {
+        Fit {
+            d: info.state.len(),
+            u: info.control.len(),
+            control_min: &info.control_min,
+            control_max: &info.control_max,
+            dt: info.dt,
+        }
+    }
+}
+
 /// Read the learnable transitions of every episode of the run folders `dirs`.
 pub fn from_runs(dirs: &[PathBuf], fit: &Fit<'_>) -> Result<PriorData> {
     let mut p = PriorData {

@@ -135,11 +135,16 @@ impl Shield {
         self.model().is_some()
     }
 
+    /// The model of the transitions so far (fitted again only after `add`).
     fn model(&mut self) -> Option<&Model> {
+        self.refit_if_stale();
+        self.model.as_ref().and_then(|m| m.as_ref())
+    }
+
+    fn refit_if_stale(&mut self) {
         if self.model.is_none() {
             self.model = Some(self.fit());
         }
-        self.model.as_ref().and_then(|m| m.as_ref())
     }
 
     fn fit(&self) -> Option<Model> {
@@ -180,8 +185,9 @@ impl Shield {
 
     /// Keep `u` in state `x`, replace it by a backup, or no verdict (no model yet).
     pub fn check(&mut self, x: &[f64], u: &[f64]) -> Verdict {
-        let (hard, backups, lookahead) = (self.hard.clone(), self.backups.clone(), self.lookahead);
-        let Some(m) = self.model() else {
+        self.refit_if_stale();
+        let (hard, backups, lookahead) = (&self.hard, &self.backups, self.lookahead);
+        let Some(Some(m)) = &self.model else {
             return Verdict::Unknown;
         };
         let x = DVector::from_column_slice(x);
@@ -194,14 +200,14 @@ impl Shield {
             .collect();
         let room_u = backups
             .iter()
-            .map(|b| room(m, &hard, lookahead, &dir, &x, &after_u, b))
+            .map(|b| room(m, hard, lookahead, &dir, &x, &after_u, b))
             .fold(f64::NEG_INFINITY, f64::max);
         if room_u >= 0.0 {
             return Verdict::Keep;
         }
         let mut best: Option<(f64, &DVector<f64>)> = None;
-        for b in &backups {
-            let r = room(m, &hard, lookahead, &dir, &x, &m.step(&x, b), b);
+        for b in backups {
+            let r = room(m, hard, lookahead, &dir, &x, &m.step(&x, b), b);
             if best.is_none_or(|(rb, _)| r > rb) {
                 best = Some((r, b));
             }
