@@ -263,9 +263,15 @@ mod tests {
             "{reply}"
         );
         drop(server);
-        assert!(
-            std::net::TcpStream::connect(addr).is_err(),
-            "still listening"
-        );
+        // tiny_http closes its listener from its own accept thread, which
+        // Drop wakes but does not join: allow it a bounded moment to go.
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while std::net::TcpStream::connect(addr).is_ok() {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "still listening 10 s after the drop"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
     }
 }
