@@ -320,3 +320,28 @@ fn the_shield_keeps_hard_limits_while_the_plant_runs() {
         episodes_without_timing(&again)
     );
 }
+
+/// Seed 1 under v-max = 3: the search of learning episode 4 started from a policy the new model
+/// predicted to leave the limit at several steps, and the penalty pushed it into a slow local
+/// optimum (a cruise at 2.4 m/s, 29–32 steps for 21 before) that the later searches did not
+/// leave. An earlier policy the model predicts to keep the limit at a lower J now runs instead.
+#[test]
+fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
+    let dir = scratch_dir("limits-fallback");
+    let out = dir.join("run");
+    let cfg = "seed = 1\nlearning-episodes = 7\n[plant]\nv-max = 3.0\n";
+    let (code, _o, err) = run(&out, cfg, &[]);
+    assert_eq!(code, 0, "{err}");
+    let eps = episodes_without_timing(&out);
+    let stops: Vec<&str> = eps
+        .iter()
+        .filter_map(|e| e["learned"]["opt_stop"].as_str())
+        .collect();
+    assert!(stops.contains(&"EarlierPolicy"), "{stops:?}");
+    let settle: Vec<Option<u64>> = eps.iter().map(|e| e["settle_step"].as_u64()).collect();
+    // the limited minimum is 20 steps; the slow optimum took 29–32
+    assert!(
+        settle[1..].iter().all(|s| s.is_some_and(|s| s <= 23)),
+        "{settle:?}"
+    );
+}

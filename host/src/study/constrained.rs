@@ -151,28 +151,31 @@ impl Study {
     /// After the episode's search `out`: update the multipliers and search again while a
     /// constraint is violated (at most `[constraints] rounds` times, twice that with a hard
     /// limit in force); returns the round's outcome whose prediction leaves the limits least
-    /// (the last one when several keep them), and keeps the multipliers for the next episode.
+    /// (the last one when several keep them) — or an earlier learned policy the new model
+    /// predicts to keep them at a lower J (then true) — and keeps the multipliers for the next
+    /// episode.
     pub(super) fn constrained_rounds(
         &mut self,
         ep: &EpisodeSearch<'_>,
         dynamics: &Dynamics,
         mut out: Outcome,
-    ) -> Result<Outcome> {
+    ) -> Result<(Outcome, bool)> {
         let Some(mut pen) = self.search_penalty.clone() else {
-            return Ok(out);
+            return Ok((out, false));
         };
+        let mut earlier = false;
         let hard = self.limits.iter().any(|l| l.limit.hard);
         let rounds = self.cfg.constraints.rounds * if hard { 2 } else { 1 };
         let mut last_excess = f64::INFINITY;
-        // the least violating outcome so far: (its excess, its x)
-        let mut best: Option<(f64, Vec<f64>)> = None;
+        // the least violating outcome so far: (its excess, its J, its x)
+        let mut best: Option<(f64, f64, Vec<f64>)> = None;
         for round in 0..=rounds {
             let pred = self.violations(ep, dynamics, &out.x, &pen)?;
             let excess = pen.worst_excess(&pred.violation);
-            if best.as_ref().is_none_or(|(e, _)| {
+            if best.as_ref().is_none_or(|(e, _, _)| {
                 excess.max(EXCESS_TOL) < e.max(EXCESS_TOL) || excess <= EXCESS_TOL
             }) {
-                best = Some((excess, out.x.clone()));
+                best = Some((excess, pred.j, out.x.clone()));
             }
             // the multipliers learn from every search, also a feasible one (they fall back
             // towards 0 where a constraint is slack)
@@ -196,9 +199,18 @@ impl Study {
             out.x = next.x;
             out.stop = next.stop;
         }
-        if let Some((excess, x)) = best {
+        if let Some((excess, j, x)) = best {
             out.x = x;
-            if hard && excess > EXCESS_TOL {
+            if excess <= EXCESS_TOL {
+                // the search keeps the limits, but a search pushed off an infeasible start
+                // can land in a slow local optimum (a cruise far below the limit, a policy
+                // that chatters): an earlier policy the new model predicts to keep them at a
+                // lower J runs instead
+                if let Some(x) = self.better_feasible_policy(ep, dynamics, j, &pen)? {
+                    out.x = x;
+                    earlier = true;
+                }
+            } else if hard {
                 // no search kept a hard limit: an earlier policy that the new model predicts
                 // to keep it better runs instead
                 if let Some(x) = self.safer_policy(ep, dynamics, excess, &pen)? {
@@ -207,7 +219,38 @@ impl Study {
             }
         }
         self.search_penalty = Some(pen);
-        Ok(out)
+        Ok((out, earlier))
+    }
+
+    /// Among the last [`FALLBACK_POLICIES`] learned policies, the one the new model predicts
+    /// to keep the limits (to [`EXCESS_TOL`]) at the lowest J, if that J is below `j`.
+    fn better_feasible_policy(
+        &mut self,
+        ep: &EpisodeSearch<'_>,
+        dynamics: &Dynamics,
+        j: f64,
+        pen: &Penalty,
+    ) -> Result<Option<Vec<f64>>> {
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for x in self.earlier_policies() {
+            let pred = self.violations(ep, dynamics, &x, pen)?;
+            if pen.worst_excess(&pred.violation) <= EXCESS_TOL
+                && pred.j < best.as_ref().map_or(j, |(b, _)| *b)
+            {
+                best = Some((pred.j, x));
+            }
+        }
+        Ok(best.map(|(_, x)| x))
+    }
+
+    /// The last [`FALLBACK_POLICIES`] learned policies, the latest first.
+    fn earlier_policies(&self) -> Vec<Vec<f64>> {
+        self.episodes
+            .iter()
+            .rev()
+            .filter_map(|e| e.learned.as_ref().map(|l| l.policy_params.clone()))
+            .take(FALLBACK_POLICIES)
+            .collect()
     }
 
     /// Among the last [`FALLBACK_POLICIES`] learned policies, the one the new model predicts
@@ -219,15 +262,8 @@ impl Study {
         excess: f64,
         pen: &Penalty,
     ) -> Result<Option<Vec<f64>>> {
-        let earlier: Vec<Vec<f64>> = self
-            .episodes
-            .iter()
-            .rev()
-            .filter_map(|e| e.learned.as_ref().map(|l| l.policy_params.clone()))
-            .take(FALLBACK_POLICIES)
-            .collect();
         let mut best: Option<(f64, Vec<f64>)> = None;
-        for x in earlier {
+        for x in self.earlier_policies() {
             let e = pen.worst_excess(&self.violations(ep, dynamics, &x, pen)?.violation);
             if e < excess && best.as_ref().is_none_or(|(b, _)| e < *b) {
                 best = Some((e, x));

@@ -108,10 +108,10 @@ impl Study {
         if j_start.is_nan() {
             j_start = j0;
         }
-        let out = if kept.is_none() {
+        let (out, earlier) = if kept.is_none() {
             self.constrained_rounds(&ep, &dynamics, out)?
         } else {
-            out
+            (out, false)
         };
         let opt_seconds = t_opt.elapsed().as_secs_f64();
         let (policy_call_seconds, cost_call_seconds) = (
@@ -147,6 +147,7 @@ impl Study {
             opt_calls: out.calls,
             opt_stop: match kept {
                 Some(_) => "ModelCheck".into(),
+                None if earlier => "EarlierPolicy".into(),
                 None => format!("{:?}", out.stop),
             },
             model_check: kept.as_ref().map(|k| k.ratio),
