@@ -33,6 +33,7 @@ pub mod bindings;
 pub mod checks;
 pub mod cost;
 pub mod kernels;
+pub mod ode;
 pub mod plant;
 pub mod policy;
 pub mod profile;

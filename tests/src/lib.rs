@@ -11,11 +11,13 @@ pub mod car;
 include!(concat!(env!("OUT_DIR"), "/paths.rs"));
 
 /// Shipped plugins (one per role at least) and the SDK's third-party example.
-pub const SHIPPED: [&str; 8] = [
+pub const SHIPPED: [&str; 10] = [
     "double_integrator",
     "pendulum",
     "cart_pole",
     "mass_spring_damper",
+    "double_pendulum",
+    "cart_double_pendulum",
     "rbf_policy",
     "saturating_cost",
     "trapezoid_rescaler",

@@ -49,6 +49,16 @@ fn mass_spring_damper() {
 }
 
 #[test]
+fn double_pendulum() {
+    conforms(&plugin("double_pendulum"));
+}
+
+#[test]
+fn cart_double_pendulum() {
+    conforms(&plugin("cart_double_pendulum"));
+}
+
+#[test]
 fn rbf_policy() {
     conforms(&plugin("rbf_policy"));
 }

@@ -223,3 +223,73 @@ fn the_cart_pole_swings_up_with_no_configuration() {
     let used = std::fs::read_to_string(out.join("config.toml")).unwrap();
     assert!(used.contains("pseudo-targets"), "{used}");
 }
+
+/// pilco's double pendulum (two torques) and cart-double-pendulum (six state entries, two
+/// angles) run end to end with no configuration but a small search budget (the plant's task,
+/// its suggested policy, the default cost) and with their example configurations (pilco's own
+/// costs, a full weight matrix over 8 and 10 augmented entries); learning quality is in
+/// BENCHMARKS.md.
+#[test]
+fn the_double_pendulums_run_with_their_tasks_and_with_pilcos_costs() {
+    for (plant, example, d, u) in [
+        ("double_pendulum", "double-pendulum", 4, 2),
+        ("cart_double_pendulum", "cart-double-pendulum", 6, 1),
+    ] {
+        let dir = scratch_dir(example);
+        let small = "[learning]\nmax-evals = 6\nmax-iters = 6\n";
+        let budget = dir.join("budget.toml");
+        std::fs::write(
+            &budget,
+            format!("learning-episodes = 1\n[policy]\nbasis = 10\n{small}"),
+        )
+        .unwrap();
+        let text = std::fs::read_to_string(
+            Path::new(ROOT)
+                .join("examples")
+                .join(format!("{example}.toml")),
+        )
+        .unwrap();
+        assert!(text.contains("weights = ["), "{example}");
+        let pilco = dir.join("pilco.toml");
+        std::fs::write(
+            &pilco,
+            text.replace("learning-episodes = 20", "learning-episodes = 1")
+                .replace("learning-episodes = 40", "learning-episodes = 1")
+                .replace("basis = 100", "basis = 10")
+                .replace("basis = 200", "basis = 10")
+                .replace("[learning]", &small[..small.len() - 1]),
+        )
+        .unwrap();
+        for (cfg, name) in [(&budget, "default"), (&pilco, "pilco")] {
+            let out = dir.join(name);
+            let s = run(plant, &out, Some(cfg), &[]);
+            assert_eq!(s["episodes"].as_array().unwrap().len(), 2, "{plant} {name}");
+            let ep: Value = serde_json::from_str(
+                &std::fs::read_to_string(out.join("episodes/ep-001.json")).unwrap(),
+            )
+            .unwrap();
+            let states = ep["truth"].as_array().unwrap();
+            assert!(
+                states.iter().all(|x| x.as_array().unwrap().len() == d),
+                "{plant}"
+            );
+            let controls = ep["controls"].as_array().unwrap();
+            assert!(
+                controls.iter().all(|x| x.as_array().unwrap().len() == u),
+                "{plant}"
+            );
+            assert!(
+                ep["learned"]["j_final"].as_f64().unwrap().is_finite(),
+                "{plant}"
+            );
+            let used = std::fs::read_to_string(out.join("config.toml")).unwrap();
+            assert!(used.contains("pseudo-targets"), "{plant} {name}: {used}");
+            // the default cost's weights come from the declared scales; pilco's are explicit
+            assert_eq!(
+                used.contains("weights = []"),
+                name == "default",
+                "{plant} {name}: {used}"
+            );
+        }
+    }
+}
