@@ -13,6 +13,7 @@
 //! its cross term: the cart position at 0.25 m, the pole's angle through sin and cos at 0.5.
 
 use pilco_sdk::gauss::rng::Rng;
+use pilco_sdk::ode::rk4;
 use pilco_sdk::prelude::*;
 use std::f64::consts::PI;
 
@@ -72,20 +73,8 @@ impl CartPole {
         [z[1], xdd, tdd, z[2]]
     }
 
-    fn advance(&self, mut x: [f64; 4], u: f64) -> [f64; 4] {
-        let n = 40;
-        let h = self.dt / n as f64;
-        let add = |a: [f64; 4], b: [f64; 4], s: f64| std::array::from_fn(|i| a[i] + s * b[i]);
-        for _ in 0..n {
-            let k1 = self.deriv(x, u);
-            let k2 = self.deriv(add(x, k1, h / 2.0), u);
-            let k3 = self.deriv(add(x, k2, h / 2.0), u);
-            let k4 = self.deriv(add(x, k3, h), u);
-            for i in 0..4 {
-                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
-        }
-        x
+    fn advance(&self, x: [f64; 4], u: f64) -> [f64; 4] {
+        rk4(x, self.dt, 40, |z| self.deriv(z, u))
     }
 
     fn observe(&mut self) -> Vec<f64> {

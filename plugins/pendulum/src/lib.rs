@@ -7,6 +7,7 @@
 //! (seed, episode).
 
 use pilco_sdk::gauss::rng::Rng;
+use pilco_sdk::ode::rk4;
 use pilco_sdk::prelude::*;
 use std::f64::consts::PI;
 
@@ -54,20 +55,8 @@ impl Pendulum {
     }
 
     /// RK4 over one step of dt with the control held.
-    fn advance(&self, mut x: [f64; 2], u: f64) -> [f64; 2] {
-        let n = 40;
-        let h = self.dt / n as f64;
-        let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
-        for _ in 0..n {
-            let k1 = self.deriv(x, u);
-            let k2 = self.deriv(add(x, k1, h / 2.0), u);
-            let k3 = self.deriv(add(x, k2, h / 2.0), u);
-            let k4 = self.deriv(add(x, k3, h), u);
-            for i in 0..2 {
-                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
-        }
-        x
+    fn advance(&self, x: [f64; 2], u: f64) -> [f64; 2] {
+        rk4(x, self.dt, 40, |z| self.deriv(z, u))
     }
 
     fn observe(&mut self) -> Vec<f64> {
