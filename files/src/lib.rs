@@ -204,7 +204,9 @@ pub fn own_dir(path: &Path) -> Result<(), FileError> {
 
 /// Write `data` to `path` atomically: a temporary created exclusively in the same folder
 /// (`.NAME.XXXXXX.tmp`), written, synced, renamed over `path` (a link at `path` is replaced,
-/// not followed), the folder synced. A failure leaves `path` as it was.
+/// not followed), the folder synced. A failure leaves `path` as it was. The file gets the mode
+/// any new file gets (0666 less the umask), not a temporary's 0600: a run folder is shared
+/// and served (`report.html`), and none of these files holds a secret.
 pub fn write_atomic(path: &Path, data: &[u8]) -> Result<(), FileError> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -214,6 +216,7 @@ pub fn write_atomic(path: &Path, data: &[u8]) -> Result<(), FileError> {
     let mut tmp = tempfile::Builder::new()
         .prefix(&format!(".{name}."))
         .suffix(".tmp")
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
         .tempfile_in(dir)
         .map_err(io(dir))?;
     tmp.write_all(data).map_err(io(tmp.path()))?;

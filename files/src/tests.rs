@@ -156,3 +156,17 @@ fn staged_files_replace_links_and_leave_nothing_behind() {
     drop(st);
     assert_eq!(std::fs::read_dir(&figs).unwrap().count(), 2);
 }
+
+#[test]
+fn a_written_file_gets_the_mode_of_any_new_file() {
+    use std::os::unix::fs::PermissionsExt;
+    let tmp = scratch("mode");
+    let plain = tmp.path().join("plain");
+    std::fs::write(&plain, b"x").unwrap();
+    let atomic = tmp.path().join("report.html");
+    write_atomic(&atomic, b"x").unwrap();
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    // std::fs::write creates with 0666 less the umask, whatever the umask is
+    // (under the usual umask 022: 0644, where a temporary has 0600)
+    assert_eq!(mode(&atomic), mode(&plain));
+}
