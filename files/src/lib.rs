@@ -208,6 +208,16 @@ pub fn own_dir(path: &Path) -> Result<(), FileError> {
 /// any new file gets (0666 less the umask), not a temporary's 0600: a run folder is shared
 /// and served (`report.html`), and none of these files holds a secret.
 pub fn write_atomic(path: &Path, data: &[u8]) -> Result<(), FileError> {
+    write_atomic_mode(path, data, 0o666)
+}
+
+/// [`write_atomic`] for a file only its owner may read or write (0600): what the host later
+/// trusts, such as compiled components it loads as native code.
+pub fn write_atomic_private(path: &Path, data: &[u8]) -> Result<(), FileError> {
+    write_atomic_mode(path, data, 0o600)
+}
+
+fn write_atomic_mode(path: &Path, data: &[u8], mode: u32) -> Result<(), FileError> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -216,7 +226,7 @@ pub fn write_atomic(path: &Path, data: &[u8]) -> Result<(), FileError> {
     let mut tmp = tempfile::Builder::new()
         .prefix(&format!(".{name}."))
         .suffix(".tmp")
-        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(mode))
         .tempfile_in(dir)
         .map_err(io(dir))?;
     tmp.write_all(data).map_err(io(tmp.path()))?;

@@ -169,4 +169,7 @@ fn a_written_file_gets_the_mode_of_any_new_file() {
     // std::fs::write creates with 0666 less the umask, whatever the umask is
     // (under the usual umask 022: 0644, where a temporary has 0600)
     assert_eq!(mode(&atomic), mode(&plain));
+    let private = tmp.path().join("cache");
+    write_atomic_private(&private, b"x").unwrap();
+    assert_eq!(mode(&private), 0o600);
 }

@@ -381,5 +381,6 @@ fn write_atomic(path: &Path, data: &[u8]) -> std::io::Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    pilco_files::write_atomic(path, data).map_err(std::io::Error::other)
+    // compiled code the host loads again: only its owner may change it
+    pilco_files::write_atomic_private(path, data).map_err(std::io::Error::other)
 }
