@@ -5,7 +5,10 @@
 //! enough, and the search runs again from where it stopped. The multipliers are kept in the
 //! episode's record and carried to the next episode (a resumed run reads them back, so it goes
 //! on bit for bit). Before the first learning episode there is no model: the random episode
-//! is not constrained (its exits are reported).
+//! is not constrained (its exits are reported). When the search keeps the limits, the last
+//! learned policies are predicted on the new model too and one that keeps them at a lower J
+//! runs instead (a search pushed off an infeasible start can end in a slow local optimum);
+//! when no search kept a hard limit, the one predicted to leave it least.
 
 use super::episode::Multipliers;
 use super::optimise::EpisodeSearch;
