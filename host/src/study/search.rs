@@ -183,9 +183,10 @@ impl Study {
             .check_finite()
             .map_err(|e| anyhow!("the policy search of episode {index} produced {e}"))?;
         // (under limits the search minimises J plus the penalty: J itself may rise; after a
-        // warm-up, j_start is J under the widened cost and not comparable with j_final)
-        if kept.is_none() && self.search_penalty.is_none() && learned.warmup_factor.is_none() {
-            self.note_if_search_stalls(index, learned.j_start, learned.j_final);
+        // warm-up, j_start is J under the widened cost, so the search under the task's cost is
+        // judged from its own start, j0)
+        if kept.is_none() && self.search_penalty.is_none() {
+            self.note_if_search_stalls(index, j0, learned.j_final);
         }
         Ok(learned)
     }
