@@ -87,6 +87,22 @@ pub trait ValueExt {
     fn text(&self) -> Result<String, String>;
     /// A list of finite numbers (a single number is a list of one).
     fn numbers(&self) -> Result<Vec<f64>, String>;
+    /// A plant's sampling interval in seconds: a real number in (0, 1].
+    fn sample_interval(&self) -> Result<f64, String> {
+        let dt = self.positive()?;
+        if dt > 1.0 {
+            return Err(format!("must be in (0, 1], got {dt}"));
+        }
+        Ok(dt)
+    }
+    /// A plant's episode length in steps: a whole number in 1..=10000.
+    fn horizon(&self) -> Result<u32, String> {
+        let h = self.count()?;
+        if !(1..=10_000).contains(&h) {
+            return Err(format!("must be in 1..=10000, got {h}"));
+        }
+        Ok(h)
+    }
 }
 
 impl ValueExt for SettingValue {

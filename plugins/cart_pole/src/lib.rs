@@ -151,20 +151,8 @@ impl Plant for CartPole {
             "friction" => self.friction = v.non_negative()?,
             "gravity" => self.gravity = v.positive()?,
             "u-max" => self.u_max = v.positive()?,
-            "dt" => {
-                let dt = v.positive()?;
-                if dt > 1.0 {
-                    return Err(format!("must be in (0, 1], got {dt}"));
-                }
-                self.dt = dt;
-            }
-            "horizon" => {
-                let h = v.count()?;
-                if !(1..=10_000).contains(&h) {
-                    return Err(format!("must be in 1..=10000, got {h}"));
-                }
-                self.horizon = h;
-            }
+            "dt" => self.dt = v.sample_interval()?,
+            "horizon" => self.horizon = v.horizon()?,
             "initial" => self.initial = four(v, f64::NEG_INFINITY)?,
             "initial-std" => self.initial_std = four(v, 0.0)?,
             "obs-std" => self.obs_std = four(v, 0.0)?,

@@ -154,20 +154,8 @@ impl Plant for Msd {
             "damping" => self.damping = v.non_negative()?,
             "u-max" => self.u_max = v.positive()?,
             "length" => self.length = v.number()?,
-            "dt" => {
-                let dt = v.positive()?;
-                if dt > 1.0 {
-                    return Err(format!("must be in (0, 1], got {dt}"));
-                }
-                self.dt = dt;
-            }
-            "horizon" => {
-                let h = v.count()?;
-                if !(1..=10_000).contains(&h) {
-                    return Err(format!("must be in 1..=10000, got {h}"));
-                }
-                self.horizon = h;
-            }
+            "dt" => self.dt = v.sample_interval()?,
+            "horizon" => self.horizon = v.horizon()?,
             "initial-std" => self.initial_std = pair(v)?,
             "obs-std" => self.obs_std = pair(v)?,
             "v-max" => self.v_max = v.non_negative()?,
