@@ -135,6 +135,103 @@ fn gradient_matches_finite_differences_with(risk: f64, target: f64, var0: f64) {
     assert!(plain.j > 0.0 && plain.j < 15.0);
 }
 
+/// J of a split start (`predict::start`): the mean of its components' J, and its gradient
+/// against finite differences of that mean.
+#[test]
+fn a_split_start_gives_the_mean_j_of_its_components_and_its_gradient() {
+    use pilco_core::predict::Threads;
+    use pilco_core::predict::start::{factor, split};
+    let dynamics = dynamics(60, 3, 0.02);
+    let (pol, p) = policy(15, 5);
+    let cost = NativeSaturating {
+        z: DVector::from_vec(vec![0.5, 0.0]),
+        w: DMatrix::identity(2, 2),
+    };
+    let m0 = DVector::from_vec(vec![0.0, 0.0]);
+    let s0 = DMatrix::from_row_slice(2, 2, &[0.05, 0.01, 0.01, 0.03]);
+    let comps = split(&m0, &s0, &factor(&s0).unwrap(), &[0, 1], 0.5).unwrap();
+    let layout = Layout::plain(2, 1);
+    let cell = std::cell::RefCell::new((pol, cost));
+    let mixture = |q: &[f64], grad: bool| {
+        let (pol, cost) = &mut *cell.borrow_mut();
+        Objective {
+            m0: &m0,
+            s0: &s0,
+            layout: &layout,
+            dynamics: &dynamics,
+            policy: pol,
+            cost,
+            horizon: 15,
+            options: Options {
+                gamma: 1.0,
+                risk: 0.0,
+                penalty: None,
+            },
+        }
+        .eval_mixture(&comps, q, grad, Threads::One)
+        .unwrap()
+    };
+    let pred = mixture(&p, true);
+    let mut mean = 0.0;
+    for c in &comps {
+        let (pol, cost) = &mut *cell.borrow_mut();
+        mean += value(
+            &p, &c.m, &c.s, &layout, &dynamics, pol, cost, 15, 1.0, false,
+        )
+        .unwrap()
+        .j / comps.len() as f64;
+    }
+    assert!(
+        (pred.j - mean).abs() <= 1e-12 * mean,
+        "{} vs {mean}",
+        pred.j
+    );
+    // the split is not the start: the components' predictions differ from the whole one's
+    let whole = {
+        let (pol, cost) = &mut *cell.borrow_mut();
+        value(&p, &m0, &s0, &layout, &dynamics, pol, cost, 15, 1.0, false)
+            .unwrap()
+            .j
+    };
+    assert!((pred.j - whole).abs() > 1e-6, "{} vs {whole}", pred.j);
+    let ana = DMatrix::from_row_slice(1, p.len(), pred.djdp.as_ref().unwrap());
+    let rep = fd::check(&|q: &[f64]| vec![mixture(q, false).j], &p, &ana, 1e-3);
+    assert!(
+        rep.max_rel < 1e-6,
+        "mixture dJ/dp vs finite differences: rel {:.2e} at {:?}",
+        rep.max_rel,
+        rep.worst
+    );
+    // and on two threads, the same bits
+    let two = {
+        let (pol, cost) = &mut *cell.borrow_mut();
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(|| {
+                Objective {
+                    m0: &m0,
+                    s0: &s0,
+                    layout: &layout,
+                    dynamics: &dynamics,
+                    policy: pol,
+                    cost,
+                    horizon: 15,
+                    options: Options {
+                        gamma: 1.0,
+                        risk: 0.0,
+                        penalty: None,
+                    },
+                }
+                .eval_mixture(&comps, &p, true, Threads::Two)
+                .unwrap()
+            })
+    };
+    assert_eq!(two.j.to_bits(), pred.j.to_bits());
+    assert_eq!(two.djdp, pred.djdp);
+}
+
 #[test]
 fn one_step_matches_monte_carlo() {
     let dynamics = dynamics(80, 11, 0.002);

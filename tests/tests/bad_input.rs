@@ -54,6 +54,14 @@ fn run_configurations_out_of_range_are_refused_naming_the_key() {
             &["learning.risk must be in [-1, 10], got 20"],
         ),
         (
+            "[learning]\nstart-split = 1\n",
+            &["learning.start-split must be in (0, 0.95], got 1"],
+        ),
+        (
+            "[learning]\nstart-split-above = -0.1\n",
+            &["learning.start-split-above must be in [0, 1], got -0.1"],
+        ),
+        (
             "[gp]\nls-short = 0.5\n",
             &["gp.ls-short must be in (1, 1e12], got 0.5"],
         ),

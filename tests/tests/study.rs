@@ -563,6 +563,53 @@ fn the_variance_term_applies_once_the_target_was_reached() {
     );
 }
 
+/// The start split (`learning.start-split`): the double integrator's start is so narrow that
+/// splitting it changes J by far less than the threshold, so its study is not split and keeps
+/// its bits; forced (`start-split-above = 0`), the search minimises the mixture's J instead —
+/// other bits, and the car still arrives.
+#[test]
+fn the_seed_studys_narrow_start_is_not_split_unless_forced() {
+    let text = "seed = 1\nlearning-episodes = 2\n";
+    let (default, off) = with_and_without("start-split", text, "start-split");
+    let strip = |d: &Path| {
+        let mut eps = episodes_without_timing(d);
+        for e in eps.iter_mut() {
+            if let Some(l) = e.get_mut("learned").and_then(|l| l.as_object_mut()) {
+                l.remove("start_split_change");
+            }
+        }
+        eps
+    };
+    assert_eq!(
+        strip(&default),
+        strip(&off),
+        "a narrow start changed the study"
+    );
+    for i in 1..=2 {
+        let l = &read(&default.join(format!("episodes/ep-{i:03}.json")))["learned"];
+        let change: Vec<f64> = l["start_split_change"]
+            .as_array()
+            .expect("looked at")
+            .iter()
+            .map(|c| c.as_f64().unwrap())
+            .collect();
+        assert!(
+            change.len() == 2 && change.iter().all(|c| c.abs() < 1e-4),
+            "{change:?}"
+        );
+        assert!(l.get("start_split").is_none(), "episode {i}");
+    }
+    let (_, forced) = with_and_without_value("start-split-forced", text, "start-split-above", "0");
+    let l = &read(&forced.join("episodes/ep-002.json"))["learned"];
+    assert_eq!(l["start_split"], serde_json::json!([0, 1]));
+    assert_ne!(strip(&forced)[2], strip(&default)[2]);
+    assert!(
+        read(&forced.join("episodes/ep-002.json"))["steps_to_target"]
+            .as_u64()
+            .is_some()
+    );
+}
+
 /// The model check: when the new model predicts the last episode's policy a J above
 /// `model-check` times that episode's actual cost, the episode runs the best policy so far
 /// again without a search. At the bar 1 (the least allowed) it triggers on the double

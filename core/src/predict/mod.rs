@@ -10,6 +10,7 @@ pub mod models;
 pub mod objective;
 pub mod propagate;
 mod schedule;
+pub mod start;
 pub mod synthetic;
 pub mod wide;
 

@@ -103,6 +103,69 @@ impl Objective<'_, '_> {
         Ok(prediction(chain, tr, want_grad))
     }
 
+    /// J (and dJ/dp) of the mixture `split` of starts ([`super::start`]) in place of the start
+    /// N(m0, s0): the mean of the components' J and gradients, summed in the components'
+    /// order (the same bits every time). The first component's chain rule runs on
+    /// `threads`, the others' on rayon's second thread. The returned trajectory and per-step
+    /// figures are the first component's; `j`, `djdp` and `penalty` are the mixture's.
+    pub fn eval_mixture(
+        &mut self,
+        split: &[super::start::Component],
+        p: &[f64],
+        want_grad: bool,
+        threads: Threads<'_>,
+    ) -> Result<Prediction> {
+        let w = 1.0 / split.len() as f64;
+        let mut threads = Some(threads);
+        let mut acc: Option<Prediction> = None;
+        let mut failed = None;
+        for c in split {
+            let pred = Objective {
+                m0: &c.m,
+                s0: &c.s,
+                layout: self.layout,
+                dynamics: self.dynamics,
+                policy: &mut *self.policy,
+                cost: &mut *self.cost,
+                horizon: self.horizon,
+                options: self.options.clone(),
+            }
+            .eval(p, want_grad, threads.take().unwrap_or(Threads::Two));
+            let pred = match pred {
+                Ok(pred) => pred,
+                Err(e) => {
+                    failed = Some(e);
+                    break;
+                }
+            };
+            match acc.as_mut() {
+                None => {
+                    let mut a = pred;
+                    a.j *= w;
+                    a.penalty *= w;
+                    if let Some(g) = a.djdp.as_mut() {
+                        g.iter_mut().for_each(|x| *x *= w);
+                    }
+                    acc = Some(a);
+                }
+                Some(a) => {
+                    a.j += w * pred.j;
+                    a.penalty += w * pred.penalty;
+                    if let (Some(g), Some(h)) = (a.djdp.as_mut(), pred.djdp.as_ref()) {
+                        g.iter_mut().zip(h).for_each(|(x, y)| *x += w * y);
+                    }
+                }
+            }
+        }
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        match acc {
+            Some(a) => Ok(a),
+            None => self.eval(p, want_grad, threads.unwrap_or(Threads::One)),
+        }
+    }
+
     /// J alone, on the calling thread.
     pub fn value(&mut self, p: &[f64]) -> Result<Prediction> {
         self.eval(p, false, Threads::One)

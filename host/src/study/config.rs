@@ -91,6 +91,15 @@ pub struct Learning {
     /// wrong model. 0: off.
     /// In {0} ∪ [1, 100].
     pub model_check: f64,
+    /// The start split (`core::predict::start`): the search under the task's cost minimises
+    /// the mean J of a mixture that splits the start N(m0, s0) along its Cholesky columns,
+    /// with this fraction of each split column's variance moved into the components' means.
+    /// A column is split when splitting along it alone changes J at the search's start by
+    /// more than `start-split-above` (relative): where moment matching from the whole start
+    /// misjudges the policy. Not with limits in the search. In {0} ∪ (0, 0.95]; 0: never.
+    pub start_split: f64,
+    /// The relative change of J that makes a column of the start split; in [0, 1].
+    pub start_split_above: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
 }
@@ -228,6 +237,8 @@ impl Default for Learning {
             restart_always: true,
             risk: 0.0,
             model_check: 1.5,
+            start_split: 0.5,
+            start_split_above: 1e-4,
             use_aborted: false,
         }
     }
@@ -385,6 +396,16 @@ impl StudyConfig {
         if l.model_check != 0.0 {
             real("learning.model-check", l.model_check, 1.0, 100.0, true)?;
         }
+        if l.start_split != 0.0 {
+            real("learning.start-split", l.start_split, 0.0, 0.95, false)?;
+        }
+        real(
+            "learning.start-split-above",
+            l.start_split_above,
+            0.0,
+            1.0,
+            true,
+        )?;
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
         if l.max_step != 0.0 {

@@ -50,6 +50,14 @@ pub struct Learned {
     /// so far (`policy_params`) without a search.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model_check: Option<f64>,
+    /// The Cholesky columns of the start the search under the task's cost split it along
+    /// (`learning.start-split`; empty: not split).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start_split: Vec<usize>,
+    /// Per column, the relative change of J at the search's start when the start is split
+    /// along it alone (empty: not looked at — off, limits in the search, or no search).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start_split_change: Vec<f64>,
     /// The warm-started GP fit failed the model check and a fit from pilco's initial values
     /// passed it: the episode's model (`gp_hyp`) is that one.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]

@@ -21,6 +21,7 @@ pub mod runfolder;
 mod search;
 pub mod shield;
 pub mod stabilizer;
+mod start_split;
 pub mod summary;
 pub mod transfer;
 mod twin;

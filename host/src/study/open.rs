@@ -280,6 +280,7 @@ impl Study {
             stalled: 0,
             stall_noted: false,
             search_penalty: None,
+            search_split: Vec::new(),
             limits,
             prior,
         })
@@ -425,6 +426,7 @@ impl Study {
             stalled: 0,
             stall_noted: false,
             search_penalty: None,
+            search_split: Vec::new(),
             limits,
             prior,
         })

@@ -12,6 +12,7 @@ use crate::plugin::task::Task;
 use crate::plugin::{CallError, Cause, CostPlugin, PolicyPlugin};
 use anyhow::{Context, Result, anyhow};
 use pilco_core::optim::{Failed, LbfgsParams, minimize};
+use pilco_core::predict::start::Component;
 use pilco_core::predict::{Dynamics, Layout, Objective, Options, Penalty};
 use pilco_gauss::{DMatrix, DVector, GaussError};
 use std::io::IsTerminal;
@@ -73,6 +74,9 @@ pub(super) struct Problem<'a> {
     pub penalty: Option<Penalty>,
     /// The run folder's progress file (None: none written).
     pub progress_file: Option<std::path::PathBuf>,
+    /// The start split into a mixture (empty: the start itself): J is the mean of the
+    /// components' J ([`pilco_core::predict::start`]).
+    pub split: &'a [Component],
 }
 
 impl<'a> Problem<'a> {
@@ -99,6 +103,7 @@ impl<'a> Problem<'a> {
             twin: true,
             penalty: None,
             progress_file: None,
+            split: &[],
         }
     }
 }
@@ -161,7 +166,13 @@ pub(super) fn optimise(
             pr.progress_file.clone(),
         );
         minimize(
-            |p, g| match split.evaluate(p, |p, threads| objective.eval(p, true, threads)) {
+            |p, g| match split.evaluate(p, |p, threads| {
+                if pr.split.is_empty() {
+                    objective.eval(p, true, threads)
+                } else {
+                    objective.eval_mixture(pr.split, p, true, threads)
+                }
+            }) {
                 Ok(pred) => {
                     if j_start.is_nan() {
                         j_start = pred.j;

@@ -59,6 +59,8 @@ pub struct Study {
     /// The constrained search's multipliers, carried from episode to episode (None before the
     /// first learning episode, or without limits).
     pub(super) search_penalty: Option<pilco_core::predict::Penalty>,
+    /// The start split for the search under way (empty: the start itself; `start_split`).
+    pub(super) search_split: Vec<pilco_core::predict::start::Component>,
     /// Transitions of other runs the model learns from where this run has none (`gp.prior-data`).
     pub prior: Option<super::prior::PriorData>,
 }

@@ -95,15 +95,31 @@ impl Study {
             warmup_factor = Some(w.factor);
             warmup_restarts = w.restarts;
         }
-        let (out, j0) = match &kept {
-            Some(k) => (unmoved(&k.params), k.j_last),
+        // the start split into a mixture where moment matching from all of it misjudges J
+        let split = match &kept {
+            None => self.start_split(&ep, &dynamics, &start)?,
+            Some(_) => None,
+        };
+        self.search_split = split
+            .as_ref()
+            .map(|s| s.components.clone())
+            .unwrap_or_default();
+        let searched = match &kept {
+            Some(k) => Ok((unmoved(&k.params), k.j_last)),
             None => self.optimise(
                 &ep,
                 &dynamics,
                 &start,
                 self.cfg.learning.max_evals,
                 "optimising",
-            )?,
+            ),
+        };
+        self.search_split.clear();
+        let (out, j0) = searched?;
+        // (J from the whole start, as `j_final` is)
+        let j0 = match &split {
+            Some(s) if !s.columns.is_empty() => s.j,
+            _ => j0,
         };
         if j_start.is_nan() {
             j_start = j0;
@@ -151,6 +167,11 @@ impl Study {
                 None => format!("{:?}", out.stop),
             },
             model_check: kept.as_ref().map(|k| k.ratio),
+            start_split: split
+                .as_ref()
+                .map(|s| s.columns.clone())
+                .unwrap_or_default(),
+            start_split_change: split.map(|s| s.change).unwrap_or_default(),
             gp_refit,
             opt_resets: resets + out.resets,
             warmup_factor,
@@ -252,6 +273,7 @@ impl Study {
         );
         pr.penalty = self.search_penalty.clone();
         pr.progress_file = Some(self.folder.dir.join(super::progress::PROGRESS_FILE));
+        pr.split = &self.search_split;
         optimise(
             &pr,
             &mut self.policy,
