@@ -55,7 +55,6 @@ fn the_pendulum_swings_up_and_stays_upright() {
     // the stabiliser is on by default, but a linear model does not describe a pendulum near
     // upright: once there are transitions there it measures that, and never takes over
     let mut judged = false;
-    let mut split_seen = false;
     for i in 1..s["episodes"].as_array().unwrap().len() {
         let ep: Value = serde_json::from_str(
             &std::fs::read_to_string(out.join(format!("episodes/ep-{i:03}.json"))).unwrap(),
@@ -69,15 +68,6 @@ fn the_pendulum_swings_up_and_stays_upright() {
                 .all(|b| b == false),
             "episode {i}"
         );
-        // a start this wide for a swing-up: every search under the task's cost looked at
-        // splitting it (both state entries), and some split it
-        if let Some(l) = ep["learned"].as_object() {
-            let change = l["start_split_change"].as_array().expect("looked at");
-            assert_eq!(change.len(), 2, "episode {i}");
-            split_seen |= l
-                .get("start_split")
-                .is_some_and(|c| !c.as_array().unwrap().is_empty());
-        }
         if let Some(fit) = ep["stabilizer_fit"].as_array() {
             judged = true;
             assert!(fit.iter().any(|e| e.as_f64().unwrap() > 0.1), "{fit:?}");
@@ -87,7 +77,6 @@ fn the_pendulum_swings_up_and_stays_upright() {
         judged,
         "no episode had transitions near upright to judge the linear model by"
     );
-    assert!(split_seen, "no search split the pendulum's start");
     // the policy sees (θ', sin θ, cos θ): 3 inputs; the model 3 + the torque
     let ep: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("episodes/ep-001.json")).unwrap())

@@ -563,14 +563,14 @@ fn the_variance_term_applies_once_the_target_was_reached() {
     );
 }
 
-/// The start split (`learning.start-split`): the double integrator's start is so narrow that
-/// splitting it changes J by far less than the threshold, so its study is not split and keeps
-/// its bits; forced (`start-split-above = 0`), the search minimises the mixture's J instead —
-/// other bits, and the car still arrives.
+/// The start split (`learning.start-split`, off by default): on, the double integrator's
+/// start is so narrow that splitting it changes J by far less than the threshold, so its study
+/// is not split and keeps its bits; forced (`start-split-above = 0`), the search minimises the
+/// mixture's J instead — other bits, and the car still arrives.
 #[test]
 fn the_seed_studys_narrow_start_is_not_split_unless_forced() {
     let text = "seed = 1\nlearning-episodes = 2\n";
-    let (default, off) = with_and_without("start-split", text, "start-split");
+    let (off, on) = with_and_without_value("start-split", text, "start-split", "0.5");
     let strip = |d: &Path| {
         let mut eps = episodes_without_timing(d);
         for e in eps.iter_mut() {
@@ -580,13 +580,9 @@ fn the_seed_studys_narrow_start_is_not_split_unless_forced() {
         }
         eps
     };
-    assert_eq!(
-        strip(&default),
-        strip(&off),
-        "a narrow start changed the study"
-    );
+    assert_eq!(strip(&on), strip(&off), "a narrow start changed the study");
     for i in 1..=2 {
-        let l = &read(&default.join(format!("episodes/ep-{i:03}.json")))["learned"];
+        let l = &read(&on.join(format!("episodes/ep-{i:03}.json")))["learned"];
         let change: Vec<f64> = l["start_split_change"]
             .as_array()
             .expect("looked at")
@@ -598,11 +594,15 @@ fn the_seed_studys_narrow_start_is_not_split_unless_forced() {
             "{change:?}"
         );
         assert!(l.get("start_split").is_none(), "episode {i}");
+        let l = &read(&off.join(format!("episodes/ep-{i:03}.json")))["learned"];
+        assert!(l.get("start_split_change").is_none(), "off: not looked at");
     }
-    let (_, forced) = with_and_without_value("start-split-forced", text, "start-split-above", "0");
+    let forced = format!("{text}[learning]\nstart-split = 0.5\n");
+    let (_, forced) =
+        with_and_without_value("start-split-forced", &forced, "start-split-above", "0");
     let l = &read(&forced.join("episodes/ep-002.json"))["learned"];
     assert_eq!(l["start_split"], serde_json::json!([0, 1]));
-    assert_ne!(strip(&forced)[2], strip(&default)[2]);
+    assert_ne!(strip(&forced)[2], strip(&off)[2]);
     assert!(
         read(&forced.join("episodes/ep-002.json"))["steps_to_target"]
             .as_u64()

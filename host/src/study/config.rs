@@ -96,7 +96,8 @@ pub struct Learning {
     /// with this fraction of each split column's variance moved into the components' means.
     /// A column is split when splitting along it alone changes J at the search's start by
     /// more than `start-split-above` (relative): where moment matching from the whole start
-    /// misjudges the policy. Not with limits in the search. In {0} ∪ (0, 0.95]; 0: never.
+    /// misjudges the policy. Not with limits in the search. In {0} ∪ (0, 0.95]; 0 (the
+    /// default, until it is measured a gain): never. 0.5 splits a pendulum's start at ± 1 σ.
     pub start_split: f64,
     /// The relative change of J that makes a column of the start split; in [0, 1].
     pub start_split_above: f64,
@@ -237,7 +238,7 @@ impl Default for Learning {
             restart_always: true,
             risk: 0.0,
             model_check: 1.5,
-            start_split: 0.5,
+            start_split: 0.0,
             start_split_above: 1e-4,
             use_aborted: false,
         }

@@ -13,7 +13,7 @@ use super::run::Study;
 use anyhow::Result;
 use pilco_core::gp::FitReport;
 use pilco_core::optim::{Outcome, Stop};
-use pilco_core::predict::{Dynamics, Objective, Options};
+use pilco_core::predict::Dynamics;
 use pilco_gauss::gp::GpSet;
 
 /// The policy to rerun when the check failed.
@@ -85,22 +85,8 @@ impl Study {
             return Ok(None);
         }
         let last_cost = last.cost;
-        let j_last = Objective {
-            m0: ep.m0,
-            s0: ep.s0,
-            layout: &self.task.layout,
-            dynamics,
-            policy: &mut self.policy,
-            cost: &mut self.cost,
-            horizon: self.horizon,
-            options: Options {
-                gamma: self.cfg.learning.gamma,
-                risk: ep.risk,
-                penalty: None,
-            },
-        }
-        .value(last_params)?
-        .j;
+        // (as the search judges it: of the split start where the search splits it)
+        let j_last = self.search_j(ep, dynamics, last_params)?;
         let ratio = j_last / last_cost;
         // (a J that is not finite is left to the search, which reports it)
         if !ratio.is_finite() || ratio <= self.cfg.learning.model_check {

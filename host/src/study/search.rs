@@ -116,11 +116,6 @@ impl Study {
         };
         self.search_split.clear();
         let (out, j0) = searched?;
-        // (J from the whole start, as `j_final` is)
-        let j0 = match &split {
-            Some(s) if !s.columns.is_empty() => s.j,
-            _ => j0,
-        };
         if j_start.is_nan() {
             j_start = j0;
         }
@@ -139,7 +134,7 @@ impl Study {
             risk,
             penalty: self.search_penalty.clone(),
         };
-        let pred = Objective {
+        let mut objective = Objective {
             m0: &m0,
             s0: &s0,
             layout: &self.task.layout,
@@ -148,8 +143,23 @@ impl Study {
             cost: &mut self.cost,
             horizon: h,
             options: opts.clone(),
-        }
-        .eval(&out.x, false, pilco_core::predict::Threads::One)?;
+        };
+        let pred = objective.eval(&out.x, false, pilco_core::predict::Threads::One)?;
+        // J as the search judged it: of the split start, if split (the predicted trajectory
+        // below is the whole start's)
+        let j_final = match &split {
+            Some(s) if !s.components.is_empty() => {
+                objective
+                    .eval_mixture(
+                        &s.components,
+                        &out.x,
+                        false,
+                        pilco_core::predict::Threads::One,
+                    )?
+                    .j
+            }
+            _ => pred.j,
+        };
         let learned = Learned {
             gp_hyp: rep.hyp.clone(),
             gp_nlml: rep.nlml.clone(),
@@ -157,7 +167,7 @@ impl Study {
             gp_points: rep.n,
             policy_params: out.x.clone(),
             j_start,
-            j_final: pred.j,
+            j_final,
             opt_iters: out.iters,
             opt_evals: out.evals,
             opt_calls: out.calls,
