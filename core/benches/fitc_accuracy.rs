@@ -15,7 +15,9 @@
 //! harder plant's learning data: a pilco-host cart-pole run's 640 transitions
 //! (`tests/data/cart_pole_transitions.json`, 16 episodes of 40 steps; inputs x, x', θ', sin θ,
 //! cos θ, u; four outputs), trained on the first 480 and tested on the last 160, as for the
-//! double integrator (the same file is the Octave script's `FIXTURE`).
+//! double integrator (the same file is the Octave script's `FIXTURE`). FITC's inducing inputs
+//! are also trained on its likelihood from their farthest-point start (`gp.inducing-evals`,
+//! as pilco's `train.m`); stderr gives each fit's time and that likelihood before and after.
 
 use pilco_core::gp::{GpConfig, fit};
 use pilco_core::predict::synthetic::{pendulum_transitions, policy};
@@ -60,6 +62,17 @@ fn errors(gp: &GpSet, x: &DMatrix<f64>, y: &DMatrix<f64>) -> Vec<(f64, f64, usiz
         .collect()
 }
 
+/// On stderr: the fit's time and, for trained inducing inputs, the FITC nlml before and after.
+fn note(label: &str, rep: &pilco_core::gp::FitReport, seconds: f64) {
+    match &rep.inducing {
+        Some(i) => eprintln!(
+            "{label}: fit {seconds:.2} s; FITC nlml {:.1} -> {:.1} in {} evaluations",
+            i.nlml_start, i.nlml_end, i.evals
+        ),
+        None => eprintln!("{label}: fit {seconds:.2} s"),
+    }
+}
+
 /// The compared models: the full GP, and FITC with m inducing inputs (hyper-parameters trained
 /// on a random 400 of the training points, as the study does above 400).
 fn models() -> Vec<(String, GpConfig)> {
@@ -79,6 +92,19 @@ fn models() -> Vec<(String, GpConfig)> {
                 ..GpConfig::default()
             },
         ));
+        if m == 100 || m == 200 {
+            for evals in [100usize, 500] {
+                cases.push((
+                    format!("FITC, {m} inducing trained ({evals} evaluations)"),
+                    GpConfig {
+                        sparse_above: 400,
+                        inducing: m,
+                        inducing_evals: evals,
+                        ..GpConfig::default()
+                    },
+                ));
+            }
+        }
     }
     cases
 }
@@ -103,7 +129,9 @@ fn cart_pole() {
         y.rows(ntr, n - ntr).into_owned(),
     );
     for (label, cfg) in models() {
-        let (gp, _) = fit(&xtr, &ytr, None, &cfg).expect("the cart-pole fits");
+        let t = std::time::Instant::now();
+        let (gp, rep) = fit(&xtr, &ytr, None, &cfg).expect("the cart-pole fits");
+        note(&label, &rep, t.elapsed().as_secs_f64());
         let err = errors(&gp, &xte, &yte);
         let nlpd: Vec<String> = err.iter().map(|e| format!("{:.3}", e.0)).collect();
         let rmse: Vec<String> = err.iter().map(|e| format!("{:.2e}", e.1)).collect();
@@ -136,7 +164,9 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|");
     for (label, cfg) in models() {
-        let (gp, _) = fit(&xtr, &ytr, None, &cfg).expect("the fixture fits");
+        let t = std::time::Instant::now();
+        let (gp, rep) = fit(&xtr, &ytr, None, &cfg).expect("the fixture fits");
+        note(&label, &rep, t.elapsed().as_secs_f64());
         let err = errors(&gp, &xte, &yte);
         let dynamics = Dynamics { gp };
         let j = value(
@@ -183,7 +213,9 @@ fn main() {
     let (xtr, ytr) = (x.rows(0, 480).into_owned(), y.rows(0, 480).into_owned());
     let (xte, yte) = (x.rows(480, 120).into_owned(), y.rows(480, 120).into_owned());
     for (label, cfg) in models() {
-        let (gp, _) = fit(&xtr, &ytr, None, &cfg).expect("the pendulum fits");
+        let t = std::time::Instant::now();
+        let (gp, rep) = fit(&xtr, &ytr, None, &cfg).expect("the pendulum fits");
+        note(&label, &rep, t.elapsed().as_secs_f64());
         let err = errors(&gp, &xte, &yte);
         println!(
             "| {label} | {:.3} | {:.3} | {:.2e} | {:.2e} | {} |",

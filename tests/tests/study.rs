@@ -660,3 +660,37 @@ fn the_model_check_reruns_the_best_policy_when_the_model_disagrees() {
     }
     assert!(checked >= 1, "the check never triggered at the bar 1");
 }
+
+/// `gp.inducing-evals`: the sparse model's inducing inputs are trained on the FITC likelihood
+/// from their farthest-point start (pilco's `train.m`); the episode file records the summed
+/// likelihood before and after, which training never raises. Without it nothing is recorded.
+#[test]
+fn the_sparse_models_inducing_inputs_are_trained_when_asked() {
+    let dir = scratch_dir("inducing");
+    let base = "seed = 2\nlearning-episodes = 3\n[learning]\nmax-evals = 40\n[gp]\nsparse-above = 50\ninducing = 20\n";
+    let mut outs = Vec::new();
+    for (label, extra) in [("fps", ""), ("trained", "inducing-evals = 30\n")] {
+        let cfg = write_config(&dir, &format!("{label}.toml"), &format!("{base}{extra}"));
+        let out = dir.join(label);
+        let (code, _, err) = run_small(&out, &cfg);
+        assert_eq!(code, 0, "{label}: {err}");
+        outs.push(out);
+    }
+    // (episode 1 learns from the random episode's 40 transitions alone: a full GP)
+    for i in 2..=3 {
+        let fps = &read(&outs[0].join(format!("episodes/ep-{i:03}.json")))["learned"];
+        let trained = &read(&outs[1].join(format!("episodes/ep-{i:03}.json")))["learned"];
+        assert_eq!(
+            fps["gp_sparse"], true,
+            "episode {i}: sparse above 50 transitions"
+        );
+        assert!(fps.get("gp_inducing").is_none(), "episode {i}");
+        let rep = &trained["gp_inducing"];
+        let (start, end) = (
+            rep["nlml_start"].as_f64().unwrap(),
+            rep["nlml_end"].as_f64().unwrap(),
+        );
+        assert!(rep["evals"].as_u64().unwrap() > 0, "episode {i}: {rep}");
+        assert!(end < start, "episode {i}: {start} -> {end}");
+    }
+}

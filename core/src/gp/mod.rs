@@ -2,6 +2,7 @@
 //! sparse (FITC) model, and the dense linear algebra behind them.
 
 pub mod curb;
+pub mod inducing;
 pub mod likelihood;
 pub mod linalg;
 pub mod model;

@@ -19,6 +19,9 @@ pub struct GpConfig {
     pub sparse_above: usize,
     /// Number of inducing inputs of the sparse approximation.
     pub inducing: usize,
+    /// Evaluations of the FITC likelihood spent training the inducing inputs from their
+    /// farthest-point start, as pilco does ([`super::inducing`]; 0: farthest points only).
+    pub inducing_evals: usize,
 }
 
 impl Default for GpConfig {
@@ -27,6 +30,7 @@ impl Default for GpConfig {
             train: TrainConfig::default(),
             sparse_above: 400,
             inducing: 200,
+            inducing_evals: 0,
         }
     }
 }
@@ -44,6 +48,8 @@ pub struct FitReport {
     /// Hyper-parameters, (D+2) x E column-major.
     pub hyp: Vec<f64>,
     pub jitter: Vec<f64>,
+    /// The sparse model's inducing-input training, when it ran.
+    pub inducing: Option<super::inducing::InducingReport>,
 }
 
 /// Why the data cannot be modelled; names the column and the value.
@@ -150,8 +156,18 @@ pub fn fit(
     for (a, f) in fits.iter().enumerate() {
         hyp.column_mut(a).copy_from_slice(&f.lh);
     }
+    let mut inducing = None;
     let gp = if sparse {
-        fitc(inputs, targets, &hyp, cfg.inducing)?
+        let mut z = farthest_inputs(inputs, &hyp, cfg.inducing);
+        let mut ridge = 0.0;
+        if cfg.inducing_evals > 0 {
+            let (trained, rep) =
+                super::inducing::train(&z, inputs, targets, &hyp, cfg.inducing_evals);
+            z = trained;
+            inducing = Some(rep);
+            ridge = super::inducing::RIDGE;
+        }
+        fitc_at(inputs, targets, &hyp, z, ridge)?
     } else {
         full(inputs, targets, &hyp)?
     };
@@ -163,6 +179,7 @@ pub fn fit(
         evals: fits.iter().map(|f| f.evals).collect(),
         hyp: hyp.as_slice().to_vec(),
         jitter: gp.jitter.clone(),
+        inducing,
     };
     Ok((gp, report))
 }
@@ -247,20 +264,45 @@ pub fn fitc(
     hyp: &DMatrix<f64>,
     m: usize,
 ) -> Result<GpSet, GaussError> {
-    let (n, d) = inputs.shape();
-    let e = targets.ncols();
+    fitc_at(inputs, targets, hyp, farthest_inputs(inputs, hyp, m), 0.0)
+}
+
+/// `m` rows of `inputs` by farthest-point sampling in units of the length-scales (averaged
+/// over the outputs).
+pub fn farthest_inputs(inputs: &DMatrix<f64>, hyp: &DMatrix<f64>, m: usize) -> DMatrix<f64> {
+    let d = inputs.ncols();
+    let e = hyp.ncols();
     let scale: Vec<f64> = (0..d)
         .map(|k| (0..e).map(|a| hyp[(k, a)].exp()).sum::<f64>() / e as f64)
         .collect();
     let idx = farthest_points(inputs, m, &scale);
-    let z = DMatrix::from_fn(idx.len(), d, |r, c| inputs[(idx[r], c)]);
+    DMatrix::from_fn(idx.len(), d, |r, c| inputs[(idx[r], c)])
+}
+
+/// FITC (as [`fitc`]) on the given inducing inputs `z` (M x D), with `ridge` x sf² on K_mm's
+/// diagonal (inducing inputs trained with pilco's ridge must be used with it: trained, they
+/// may sit closer than K_mm without it can resolve).
+pub fn fitc_at(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    hyp: &DMatrix<f64>,
+    z: DMatrix<f64>,
+    ridge: f64,
+) -> Result<GpSet, GaussError> {
+    let (n, d) = inputs.shape();
+    let e = targets.ncols();
     let mm = z.nrows();
     let parts: Vec<(DVector<f64>, DMatrix<f64>, f64)> = (0..e)
         .into_par_iter()
         .map(|a| {
             let sf2 = (2.0 * hyp[(d, a)]).exp();
             let sn2 = (2.0 * hyp[(d + 1, a)]).exp();
-            let kmm = kernel_matrix(&z, &z, hyp, a);
+            let mut kmm = kernel_matrix(&z, &z, hyp, a);
+            if ridge > 0.0 {
+                for i in 0..mm {
+                    kmm[(i, i)] += ridge * sf2;
+                }
+            }
             let kmn = kernel_matrix(&z, inputs, hyp, a); // M x n
             let (cmm, jit) = chol(
                 &format!("inducing kernel matrix of output {a}"),

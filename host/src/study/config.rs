@@ -126,6 +126,9 @@ pub struct GpSection {
     pub sparse_above: usize,
     /// Inducing inputs of the sparse model.
     pub inducing: usize,
+    /// FITC likelihood evaluations spent training the inducing inputs from their
+    /// farthest-point start, as pilco does (0: farthest points only). In 0..=10000.
+    pub inducing_evals: usize,
     /// Run folders of a plant like this one (e.g. the simulation runs a car was trained in)
     /// whose transitions the model also learns from, where this run has none of its own
     /// (`study::prior`). Copied into the run folder when it is created.
@@ -258,6 +261,7 @@ impl Default for GpSection {
             ls_short: t.ls_short,
             sparse_above: g.sparse_above,
             inducing: g.inducing,
+            inducing_evals: 0,
             prior_data: Vec::new(),
             prior_radius: 0.5,
         }
@@ -423,6 +427,7 @@ impl StudyConfig {
         }
         int("gp.sparse-above", g.sparse_above as u64, 0, 1_000_000)?;
         int("gp.inducing", g.inducing as u64, 10, 5000)?;
+        int("gp.inducing-evals", g.inducing_evals as u64, 0, 10_000)?;
         real("gp.prior-radius", g.prior_radius, 0.0, 100.0, false)?;
         if g.prior_data.len() > 64 {
             return Err(format!(
@@ -503,6 +508,7 @@ impl StudyConfig {
             },
             sparse_above: g.sparse_above,
             inducing: g.inducing,
+            inducing_evals: g.inducing_evals,
         }
     }
 

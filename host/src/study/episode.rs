@@ -32,6 +32,10 @@ pub struct Learned {
     pub gp_nlml: Vec<f64>,
     pub gp_sparse: bool,
     pub gp_points: usize,
+    /// The sparse model's inducing inputs trained on its likelihood (`gp.inducing-evals`):
+    /// the summed FITC nlml before and after, and the evaluations used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gp_inducing: Option<pilco_core::gp::inducing::InducingReport>,
     /// Policy parameters the episode ran with.
     pub policy_params: Vec<f64>,
     /// J of the initial and of the final parameters under the model.

@@ -165,6 +165,7 @@ impl Study {
             gp_nlml: rep.nlml.clone(),
             gp_sparse: rep.sparse,
             gp_points: rep.n,
+            gp_inducing: rep.inducing.clone(),
             policy_params: out.x.clone(),
             j_start,
             j_final,
