@@ -97,6 +97,88 @@ fn hyper_gradient_matches_finite_differences() {
     }
 }
 
+/// Two sources of data (`nlml_sourced`): the rows from `prior_from` on carry an extra noise
+/// sp²; the gradient, sp's entry included, against finite differences; the likelihood equals
+/// a GP whose K has sn² + sp² on those rows (computed directly); with no prior rows it is
+/// `nlml_in`'s, bit for bit.
+#[test]
+fn a_second_source_of_data_has_its_own_noise_and_gradient() {
+    use pilco_core::gp::train::{NlmlWork, nlml_in, nlml_sourced};
+    let mut rng = Rng::new(12);
+    let (n, d, p) = (36, 2, 24);
+    let x = DMatrix::from_fn(n, d, |_, _| rng.normal());
+    let y = DVector::from_fn(n, |i, _| {
+        x[(i, 0)].sin()
+            + if i >= p {
+                0.2 * rng.normal()
+            } else {
+                0.02 * rng.normal()
+            }
+    });
+    let curb = Curb {
+        snr: 1000.0,
+        ls: 100.0,
+        ls_short: 100.0,
+        std: vec![1.0; d],
+        noise_floor: 0.0,
+    };
+    let mut w = NlmlWork::new(n);
+    for lh in [
+        vec![0.1, 0.4, 0.0, -3.0, -1.5],
+        vec![-0.3, 0.2, 0.3, -2.0, -2.5],
+    ] {
+        let mut g = vec![0.0; lh.len()];
+        let f = nlml_sourced(&mut w, &lh, &x, &y, Some(p), Some(&curb), Some(&mut g)).unwrap();
+        let ana = DMatrix::from_row_slice(1, lh.len(), &g);
+        let rep = fd::check(
+            &|h| {
+                vec![
+                    nlml_sourced(&mut NlmlWork::new(n), h, &x, &y, Some(p), Some(&curb), None)
+                        .unwrap(),
+                ]
+            },
+            &lh,
+            &ana,
+            1e-4,
+        );
+        assert!(
+            rep.max_rel < 1e-7,
+            "rel {:.2e} abs {:.2e}",
+            rep.max_rel,
+            rep.max_abs
+        );
+        // directly: K_f + diag(sn², …, sn² + sp², …)
+        let mut k = pilco_gauss::gp::kernel_matrix(
+            &x,
+            &x,
+            &DMatrix::from_column_slice(d + 2, 1, &lh[..d + 2]),
+            0,
+        );
+        for i in 0..n {
+            k[(i, i)] +=
+                (2.0 * lh[d + 1]).exp() + if i >= p { (2.0 * lh[d + 2]).exp() } else { 0.0 };
+        }
+        let c = k.cholesky().unwrap();
+        let mut direct = 0.5 * y.dot(&c.solve(&y))
+            + c.l().diagonal().iter().map(|v| v.ln()).sum::<f64>()
+            + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+        let none;
+        {
+            // the curbs' share, from the plain likelihood with and without them
+            let plain = &lh[..d + 2];
+            let with = nlml_in(&mut w, plain, &x, &y, Some(&curb), None).unwrap();
+            let without = nlml_in(&mut w, plain, &x, &y, None, None).unwrap();
+            direct += with - without;
+            none = nlml_sourced(&mut w, plain, &x, &y, None, Some(&curb), None).unwrap();
+            assert_eq!(none.to_bits(), with.to_bits());
+        }
+        assert!(
+            (f - direct).abs() < 1e-9 * direct.abs(),
+            "{f} vs {direct} ({none})"
+        );
+    }
+}
+
 /// `g` against central differences of `nlml` at `lh`, within `tol` (relative).
 fn assert_gradient(
     g: &[f64],
@@ -436,5 +518,61 @@ fn fitc_predicts_as_well_as_the_full_gp_on_real_transitions() {
     assert!(
         (sparse - full).abs() < 0.15,
         "NLPD per point: full {full:.3}, FITC {sparse:.3}"
+    );
+}
+
+/// A second source that disagrees with the first where they overlap (`fit_sourced`): 30 own
+/// transitions y = sin x, 60 prior ones at the same inputs y = 1.3 sin x. The model puts the
+/// disagreement in the prior rows' own noise (sp far above sn) and predicts the own data.
+#[test]
+fn a_disagreeing_second_source_gets_the_larger_noise() {
+    use pilco_core::gp::{Sourced, fit_sourced};
+    let mut rng = Rng::new(21);
+    let (own, prior) = (30, 60);
+    let xs: Vec<f64> = (0..own).map(|_| 3.0 * rng.normal()).collect();
+    let n = own + prior;
+    let x = DMatrix::from_fn(n, 1, |i, _| {
+        xs[i % own] + if i >= own { 0.01 * rng.normal() } else { 0.0 }
+    });
+    let y = DMatrix::from_fn(n, 1, |i, _| {
+        let f = x[(i, 0)].sin();
+        if i < own {
+            f + 0.01 * rng.normal()
+        } else {
+            1.3 * f + 0.01 * rng.normal()
+        }
+    });
+    let cfg = GpConfig {
+        sparse_above: 0,
+        ..GpConfig::default()
+    };
+    let (gp, rep) = fit_sourced(
+        &x,
+        &y,
+        None,
+        Some(Sourced {
+            from: own,
+            warm: None,
+        }),
+        &cfg,
+    )
+    .unwrap();
+    let (log_sn, log_sp) = (rep.hyp[2], rep.prior_noise[0]);
+    assert!(log_sp > log_sn + 1.0, "log sp {log_sp} vs log sn {log_sn}");
+    // the prediction follows the own source
+    let opt = MomentOptions {
+        model_variance: true,
+        jacobians: false,
+        param_jacobians: false,
+        jitter: 0.0,
+        beta_free: false,
+    };
+    let m = DVector::from_vec(vec![1.2]);
+    let (mo, _) = gp_moments(&gp, &m, &DMatrix::zeros(1, 1), &opt).unwrap();
+    assert!(
+        (mo.m[0] - 1.2f64.sin()).abs() < 0.05,
+        "{} vs {}",
+        mo.m[0],
+        1.2f64.sin()
     );
 }

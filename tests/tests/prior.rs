@@ -164,3 +164,44 @@ fn the_model_check_covers_a_transferred_policy() {
         "episode 1 reran the transferred policy"
     );
 }
+
+/// `gp.prior-noise`: every prior transition is kept (the source's 120, no `prior-radius`), as a
+/// second source with its own noise level trained with the hyper-parameters (how it splits a
+/// disagreement is core's `a_disagreeing_second_source_gets_the_larger_noise`; here the wrong
+/// mass is told apart by position, so the sources need not disagree); the episode file records
+/// it, learning differs from the default's, and a resume learns the same.
+#[test]
+fn prior_data_gets_its_own_noise_level_when_asked() {
+    let dir = scratch_dir("prior-noise");
+    let sim = dir.join("sim");
+    let (code, _o, err) = run(&sim, SIM, &[]);
+    assert_eq!(code, 0, "{err}");
+    let car = dir.join("car");
+    let cfg = format!("{CAR}[gp]\nprior-noise = true\n");
+    let (code, _o, err) = run(&car, &cfg, &["--prior-data", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let eps = episodes_without_timing(&car);
+    for (k, e) in eps[1..].iter().enumerate() {
+        let l = &e["learned"];
+        let sp = l["gp_prior_noise"].as_array().expect("recorded");
+        assert!(
+            sp.len() == 2 && sp.iter().all(|v| v.as_f64().unwrap().is_finite()),
+            "{sp:?}"
+        );
+        assert_eq!(l["gp_points"].as_u64().unwrap(), 40 * (k as u64 + 1) + 120);
+    }
+    let plain = dir.join("plain");
+    let (code, _o, err) = run(&plain, CAR, &["--prior-data", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        episodes_without_timing(&plain)[1]["learned"]
+            .get("gp_prior_noise")
+            .is_none()
+    );
+    assert_ne!(episodes_without_timing(&plain)[2], eps[2]);
+    let last = eps[2].clone();
+    std::fs::remove_file(car.join("episodes/ep-002.json")).unwrap();
+    let (code, _o, err) = run_host(&["resume", car.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(episodes_without_timing(&car)[2], last);
+}

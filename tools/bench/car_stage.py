@@ -5,8 +5,11 @@ does (`--init-policy` the best simulation run, `--prior-data` its simulation run
 learning on the car can be compared on the same simulation runs. The car stage of an unchanged
 build reproduces the flow's car run bit for bit.
 
-    python3 tools/bench/car_stage.py FLOW CAR.toml SEED OUT [--no-prior | --prior-best]
+    python3 tools/bench/car_stage.py FLOW CAR.toml SEED OUT [--no-prior | --prior-best | --prior-noise]
     (from the repository root; then tools/bench/carlearn.py CAR.toml=OUT)
+
+--prior-noise adds `[gp] prior-noise = true` to the flow's configuration (every simulation
+transition, as a second source with its own noise level).
 """
 import glob, json, os, re, socket, subprocess, sys, time
 
@@ -22,7 +25,10 @@ s = socket.socket(); s.bind(("127.0.0.1", 0)); port = s.getsockname()[1]; s.clos
 cfg = open(os.path.join(flow, "alphabot.toml")).read()
 old = re.search(r"127\.0\.0\.1:\d+", cfg).group(0)
 os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-open(out + ".toml", "w").write(cfg.replace(old, f"127.0.0.1:{port}"))
+cfg = cfg.replace(old, f"127.0.0.1:{port}")
+if mode == "--prior-noise":
+    cfg += "\n[gp]\nprior-noise = true\n"
+open(out + ".toml", "w").write(cfg)
 daemon = subprocess.Popen(["target/release/alphabot-daemon", "--listen", f"127.0.0.1:{port}", "--seed", seed,
                            "--params", car, "--fast"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 try:

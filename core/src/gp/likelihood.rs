@@ -45,6 +45,22 @@ pub fn nlml_in(
     curb: Option<&Curb>,
     grad: Option<&mut [f64]>,
 ) -> Result<f64, GaussError> {
+    nlml_sourced(w, lh, x, y, None, curb, grad)
+}
+
+/// [`nlml_in`] with a second source of data: the rows from `prior_from` on (another plant's
+/// transitions, e.g. the simulation a car was trained in) carry the extra noise variance
+/// sp² = exp(2 lh[D+2]) on top of sn², so `lh` has D+3 entries and the gradient one more,
+/// ∂nlml/∂log sp = sp² Σ_{i ≥ prior_from} W_ii. With None it is [`nlml_in`], bit for bit.
+pub fn nlml_sourced(
+    w: &mut NlmlWork,
+    lh: &[f64],
+    x: &DMatrix<f64>,
+    y: &DVector<f64>,
+    prior_from: Option<usize>,
+    curb: Option<&Curb>,
+    grad: Option<&mut [f64]>,
+) -> Result<f64, GaussError> {
     let (n, d) = x.shape();
     if w.kf.len() != n * n {
         *w = NlmlWork::new(n);
@@ -52,8 +68,20 @@ pub fn nlml_in(
     let il2: Vec<f64> = (0..d).map(|k| (-2.0 * lh[k]).exp()).collect();
     let (sf2, sn2) = ((2.0 * lh[d]).exp(), (2.0 * lh[d + 1]).exp());
     kernel_lower(&mut w.kf, x, &il2, sf2);
+    let sp2 = prior_from.map(|_| (2.0 * lh[d + 2]).exp());
+    if let (Some(p), Some(sp2)) = (prior_from, sp2) {
+        for j in p..n {
+            w.kf[j * n + j] = sf2 + sp2;
+        }
+    }
     w.llt
         .factor("GP kernel matrix K + sn² I", &w.kf, sn2, 1e-10 * sf2)?;
+    if let Some(p) = prior_from {
+        // back to K_f, whose diagonal the gradient's sums read
+        for j in p..n {
+            w.kf[j * n + j] = sf2;
+        }
+    }
     let alpha = w.llt.solve(y.as_slice());
     let mut f = 0.5 * y.dot(&alpha)
         + 0.5 * w.llt.log_det()
@@ -61,6 +89,10 @@ pub fn nlml_in(
     if let Some(g) = grad {
         let ik = w.llt.inverse_lower();
         let (gsf, tr_w) = grad_sums(&ik, &w.kf, x, alpha.as_slice(), &il2, &mut g[..d]);
+        if let (Some(p), Some(sp2)) = (prior_from, sp2) {
+            let w_prior: f64 = (p..n).map(|j| ik.col(j)[j] - alpha[j] * alpha[j]).sum();
+            g[d + 2] = sp2 * w_prior;
+        }
         g[d] = gsf;
         g[d + 1] = sn2 * tr_w;
         if let Some(cb) = curb {

@@ -8,5 +8,5 @@ pub mod linalg;
 pub mod model;
 pub mod train;
 
-pub use model::{FitReport, GpConfig, check_data, fit};
+pub use model::{FitReport, GpConfig, Sourced, check_data, fit, fit_sourced};
 pub use train::TrainConfig;

@@ -5,7 +5,7 @@
 //! `fitc.m`/`gp1d.m`), which the same moment-matching code evaluates.
 
 use super::linalg::chol;
-use super::train::{OutputFit, TrainConfig, column_std, train_output};
+use super::train::{OutputFit, TrainConfig, column_std, train_sourced};
 use pilco_gauss::gp::{GpSet, kernel_matrix};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, GaussError};
@@ -50,6 +50,8 @@ pub struct FitReport {
     pub jitter: Vec<f64>,
     /// The sparse model's inducing-input training, when it ran.
     pub inducing: Option<super::inducing::InducingReport>,
+    /// A second source's log noise std per output ([`fit_sourced`]; empty: one source).
+    pub prior_noise: Vec<f64>,
 }
 
 /// Why the data cannot be modelled; names the column and the value.
@@ -116,10 +118,33 @@ pub fn fit(
     warm: Option<&DMatrix<f64>>,
     cfg: &GpConfig,
 ) -> Result<(GpSet, FitReport), GaussError> {
+    fit_sourced(inputs, targets, warm, None, cfg)
+}
+
+/// A second source of training data: the rows from `from` on (another plant's transitions)
+/// carry an extra noise variance per output, trained with the hyper-parameters; `warm` are
+/// its log std per output from the last fit, if any.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sourced<'a> {
+    pub from: usize,
+    pub warm: Option<&'a [f64]>,
+}
+
+/// [`fit`] with the rows from `prior.from` on a second source with their own noise
+/// ([`super::likelihood::nlml_sourced`]); the report's `prior_noise` is its log std per output.
+pub fn fit_sourced(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    warm: Option<&DMatrix<f64>>,
+    prior: Option<Sourced<'_>>,
+    cfg: &GpConfig,
+) -> Result<(GpSet, FitReport), GaussError> {
     let (n, d) = inputs.shape();
     let e = targets.ncols();
+    let prior = prior.filter(|p| p.from < n);
     let sparse = cfg.sparse_above > 0 && n > cfg.sparse_above && cfg.inducing < n;
     // Hyper-parameters are trained on all data, or on a random subset for the sparse model.
+    let mut sub_from = prior.as_ref().map(|p| p.from);
     let (tx, ty) = if sparse {
         let mut rng = Rng::new(cfg.train.seed ^ n as u64);
         let mut idx: Vec<usize> = (0..n).collect();
@@ -128,6 +153,10 @@ pub fn fit(
         }
         idx.truncate(cfg.sparse_above);
         idx.sort_unstable();
+        // (sorted: the second source's rows stay last)
+        sub_from = prior
+            .as_ref()
+            .map(|p| idx.iter().filter(|&&i| i < p.from).count());
         (
             DMatrix::from_fn(idx.len(), d, |r, c| inputs[(idx[r], c)]),
             DMatrix::from_fn(idx.len(), e, |r, c| targets[(idx[r], c)]),
@@ -135,27 +164,47 @@ pub fn fit(
     } else {
         (inputs.clone(), targets.clone())
     };
+    let sub_from = sub_from.filter(|&f| f < tx.nrows());
     let x_std = column_std(&tx);
     let fits: Vec<OutputFit> = (0..e)
         .into_par_iter()
         .map(|a| {
-            let start: Option<Vec<f64>> = warm
+            let mut start: Option<Vec<f64>> = warm
                 .filter(|w| w.shape() == (d + 2, e))
                 .map(|w| w.column(a).iter().copied().collect());
-            train_output(
+            if let (Some(s), Some(_)) = (start.as_mut(), sub_from) {
+                // the second source's noise from the last fit, else from its sn
+                let sp = prior
+                    .as_ref()
+                    .and_then(|p| p.warm)
+                    .filter(|w| w.len() == e)
+                    .map_or(s[d + 1], |w| w[a]);
+                s.push(sp);
+            }
+            train_sourced(
                 &tx,
                 &ty.column(a).into_owned(),
                 &x_std,
                 start.as_deref(),
                 &cfg.train,
                 a,
+                sub_from,
             )
         })
         .collect::<Result<_, _>>()?;
     let mut hyp = DMatrix::zeros(d + 2, e);
     for (a, f) in fits.iter().enumerate() {
-        hyp.column_mut(a).copy_from_slice(&f.lh);
+        hyp.column_mut(a).copy_from_slice(&f.lh[..d + 2]);
     }
+    // the second source's log std per output (empty: one source)
+    let prior_noise: Vec<f64> = match sub_from {
+        Some(_) => fits.iter().map(|f| f.lh[d + 2]).collect(),
+        None => Vec::new(),
+    };
+    let extra = prior
+        .as_ref()
+        .filter(|_| !prior_noise.is_empty())
+        .map(|p| (p.from, prior_noise.as_slice()));
     let mut inducing = None;
     let gp = if sparse {
         let mut z = farthest_inputs(inputs, &hyp, cfg.inducing);
@@ -167,9 +216,9 @@ pub fn fit(
             inducing = Some(rep);
             ridge = super::inducing::RIDGE;
         }
-        fitc_at(inputs, targets, &hyp, z, ridge)?
+        fitc_sourced(inputs, targets, &hyp, z, ridge, extra)?
     } else {
-        full(inputs, targets, &hyp)?
+        full_sourced(inputs, targets, &hyp, extra)?
     };
     let report = FitReport {
         n,
@@ -180,6 +229,7 @@ pub fn fit(
         hyp: hyp.as_slice().to_vec(),
         jitter: gp.jitter.clone(),
         inducing,
+        prior_noise,
     };
     Ok((gp, report))
 }
@@ -190,6 +240,16 @@ pub fn full(
     targets: &DMatrix<f64>,
     hyp: &DMatrix<f64>,
 ) -> Result<GpSet, GaussError> {
+    full_sourced(inputs, targets, hyp, None)
+}
+
+/// [`full`] with `extra` = (first row, log std per output): those rows' noise is sn² + sp².
+pub fn full_sourced(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    hyp: &DMatrix<f64>,
+    extra: Option<(usize, &[f64])>,
+) -> Result<GpSet, GaussError> {
     let (n, d) = inputs.shape();
     let e = targets.ncols();
     let parts: Vec<(DVector<f64>, DMatrix<f64>, f64)> = (0..e)
@@ -199,6 +259,12 @@ pub fn full(
             let sn2 = (2.0 * hyp[(d + 1, a)]).exp();
             for i in 0..n {
                 k[(i, i)] += sn2;
+            }
+            if let Some((from, lsp)) = extra {
+                let sp2 = (2.0 * lsp[a]).exp();
+                for i in from..n {
+                    k[(i, i)] += sp2;
+                }
             }
             let (c, jit) = chol(
                 &format!("GP kernel matrix of output {a}"),
@@ -264,7 +330,14 @@ pub fn fitc(
     hyp: &DMatrix<f64>,
     m: usize,
 ) -> Result<GpSet, GaussError> {
-    fitc_at(inputs, targets, hyp, farthest_inputs(inputs, hyp, m), 0.0)
+    fitc_sourced(
+        inputs,
+        targets,
+        hyp,
+        farthest_inputs(inputs, hyp, m),
+        0.0,
+        None,
+    )
 }
 
 /// `m` rows of `inputs` by farthest-point sampling in units of the length-scales (averaged
@@ -288,6 +361,18 @@ pub fn fitc_at(
     hyp: &DMatrix<f64>,
     z: DMatrix<f64>,
     ridge: f64,
+) -> Result<GpSet, GaussError> {
+    fitc_sourced(inputs, targets, hyp, z, ridge, None)
+}
+
+/// [`fitc_at`] with `extra` = (first row, log std per output): those rows' Λ gets sp².
+pub fn fitc_sourced(
+    inputs: &DMatrix<f64>,
+    targets: &DMatrix<f64>,
+    hyp: &DMatrix<f64>,
+    z: DMatrix<f64>,
+    ridge: f64,
+    extra: Option<(usize, &[f64])>,
 ) -> Result<GpSet, GaussError> {
     let (n, d) = inputs.shape();
     let e = targets.ncols();
@@ -315,8 +400,13 @@ pub fn fitc_at(
                 detail: "a zero on the diagonal of its Cholesky factor".into(),
             };
             let v = l.solve_lower_triangular(&kmn).ok_or_else(singular)?; // L⁻¹ K_mn
+            let sp2 = extra.map_or(0.0, |(_, lsp)| (2.0 * lsp[a]).exp());
+            let from = extra.map_or(n, |(f, _)| f);
             let lam: Vec<f64> = (0..n)
-                .map(|i| (sf2 - v.column(i).norm_squared()).max(0.0) + sn2)
+                .map(|i| {
+                    let l = (sf2 - v.column(i).norm_squared()).max(0.0) + sn2;
+                    if i >= from { l + sp2 } else { l }
+                })
                 .collect();
             let mut w = v.clone(); // V Λ^-1/2
             for i in 0..n {

@@ -7,7 +7,7 @@
 //! The curbs against degenerate hyper-parameters are [`super::curb`]'s.
 
 pub use super::curb::Curb;
-pub use super::likelihood::{NlmlWork, nlml, nlml_in};
+pub use super::likelihood::{NlmlWork, nlml, nlml_in, nlml_sourced};
 use crate::optim::{LbfgsParams, minimize};
 use pilco_gauss::rng::Rng;
 use pilco_gauss::{DMatrix, DVector, GaussError};
@@ -81,6 +81,20 @@ pub fn train_output(
     cfg: &TrainConfig,
     output: usize,
 ) -> Result<OutputFit, GaussError> {
+    train_sourced(x, y, x_std, start, cfg, output, None)
+}
+
+/// [`train_output`] with a second source of data from row `prior_from` on
+/// ([`nlml_sourced`]): `lh` then has D+3 entries, the last log sp (initially pilco's log sn).
+pub fn train_sourced(
+    x: &DMatrix<f64>,
+    y: &DVector<f64>,
+    x_std: &[f64],
+    start: Option<&[f64]>,
+    cfg: &TrainConfig,
+    output: usize,
+    prior_from: Option<usize>,
+) -> Result<OutputFit, GaussError> {
     let y_std = column_std(&DMatrix::from_column_slice(y.len(), 1, y.as_slice()))[0];
     let curb = Curb {
         snr: cfg.snr,
@@ -93,7 +107,10 @@ pub fn train_output(
         std: x_std.to_vec(),
         noise_floor: cfg.noise_floor_rel * y_std,
     };
-    let init = initial_hyp(x_std, y_std);
+    let mut init = initial_hyp(x_std, y_std);
+    if prior_from.is_some() {
+        init.push(init[init.len() - 1]);
+    }
     let (first, budget) = match start {
         Some(s) if s.len() == init.len() && s.iter().all(|v| v.is_finite()) => {
             (s.to_vec(), cfg.warm_max_evals)
@@ -104,6 +121,15 @@ pub fn train_output(
     let mut starts = vec![first];
     for _ in 0..cfg.restarts {
         starts.push(init.iter().map(|v| v + rng.normal()).collect());
+    }
+    if prior_from.is_some() {
+        // also from the second source trusted less than the first (its noise std at the
+        // targets' std): where the sources disagree, a start with equal noise fits the larger
+        // source and blames the disagreement on the smaller one's, a worse likelihood
+        let mut distrust = init.clone();
+        let k = distrust.len() - 1;
+        distrust[k] = y_std.ln();
+        starts.push(distrust);
     }
     let mut best: Option<OutputFit> = None;
     let mut last_err = None;
@@ -120,7 +146,7 @@ pub fn train_output(
         // likelihood: a non-finite value the line search backs off from (the error is kept
         // for the report if no start finds one); a wrong size is an error of the call
         let out = minimize(
-            |lh, g| match nlml_in(&mut work, lh, x, y, Some(&curb), Some(g)) {
+            |lh, g| match nlml_sourced(&mut work, lh, x, y, prior_from, Some(&curb), Some(g)) {
                 Ok(v) => Ok(v),
                 Err(e @ GaussError::Dimension { .. }) => Err(e),
                 Err(e) => {

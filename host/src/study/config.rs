@@ -137,6 +137,10 @@ pub struct GpSection {
     /// A prior transition is left out once one of this run's starts within this distance of it
     /// (states in the task's scales, controls in half their range). In (0, 100].
     pub prior_radius: f64,
+    /// The prior transitions are a second source with their own noise level (per output,
+    /// trained with the hyper-parameters): all of them are kept (no `prior-radius`), and the
+    /// model trusts them less than this run's own where the two disagree.
+    pub prior_noise: bool,
 }
 
 /// The target region used for `steps_to_target` and `settle_step`.
@@ -264,6 +268,7 @@ impl Default for GpSection {
             inducing_evals: 0,
             prior_data: Vec::new(),
             prior_radius: 0.5,
+            prior_noise: false,
         }
     }
 }

@@ -36,6 +36,10 @@ pub struct Learned {
     /// the summed FITC nlml before and after, and the evaluations used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gp_inducing: Option<pilco_core::gp::inducing::InducingReport>,
+    /// With `gp.prior-noise`: the prior transitions' own noise, log std per output (their
+    /// noise variance is sn² + this std²; empty: one source).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gp_prior_noise: Vec<f64>,
     /// Policy parameters the episode ran with.
     pub policy_params: Vec<f64>,
     /// J of the initial and of the final parameters under the model.

@@ -99,7 +99,9 @@ impl Study {
 
     /// Transitions of all episodes as the model learns them (see `pilco_core::predict::Layout::transition`):
     /// inputs [model inputs of x_t, u_t], targets the change (or the next value) of each entry.
-    pub(super) fn data(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+    /// Also the first row of the prior transitions (`gp.prior-data`; they come after this
+    /// run's own), when there are any.
+    pub(super) fn data(&self) -> (DMatrix<f64>, DMatrix<f64>, Option<usize>) {
         let layout = &self.task.layout;
         let d = layout.d;
         let extra: &[Episode] = if self.cfg.learning.use_aborted {
@@ -114,13 +116,20 @@ impl Study {
                 rows.push((&e.states[t], &e.controls[t], &e.states[t + 1]));
             }
         }
+        let own = rows.len();
         // the prior transitions where this run has none near them
         if let Some(p) = &self.prior {
             let own: Vec<(&[f64], &[f64])> = rows.iter().map(|(x, u, _)| (*x, *u)).collect();
             let half: Vec<f64> = (self.info.control_min.iter().zip(&self.info.control_max))
                 .map(|(lo, hi)| 0.5 * (hi - lo))
                 .collect();
-            let keep = p.unvisited(&own, &self.task.scales, &half, self.cfg.gp.prior_radius);
+            // as a second source with its own noise (`gp.prior-noise`) every prior transition
+            // is kept: where the sources overlap is where the model learns how far to trust it
+            let keep = if self.cfg.gp.prior_noise {
+                (0..p.states.len()).collect()
+            } else {
+                p.unvisited(&own, &self.task.scales, &half, self.cfg.gp.prior_radius)
+            };
             for i in keep {
                 rows.push((&p.states[i], &p.controls[i], &p.next[i]));
             }
@@ -137,7 +146,8 @@ impl Study {
                 y[(r, k)] = *v;
             }
         }
-        (x, y)
+        let prior_from = (rows.len() > own).then_some(own);
+        (x, y, prior_from)
     }
 
     /// `x` with every angle entry in (target − π, target + π].

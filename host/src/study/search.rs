@@ -15,7 +15,7 @@ impl Study {
     /// Train the model and optimise the policy for episode `index`.
     pub(super) fn learn(&mut self, index: u32) -> Result<Learned> {
         let d = self.info.state.len();
-        let (x, y) = self.data();
+        let (x, y, prior_from) = self.data();
         let layout = &self.task.layout;
         let names: Vec<String> = layout
             .model_inputs
@@ -38,8 +38,16 @@ impl Study {
         let warm = last.map(|l| DMatrix::from_column_slice(nin + 2, d, &l.gp_hyp));
         let t_gp = Instant::now();
         let gp_cfg = self.cfg.gp_config();
+        // with `gp.prior-noise`, the prior transitions are a second source with their own
+        // noise level, trained with the hyper-parameters
+        let warm_prior = last.map(|l| l.gp_prior_noise.clone()).unwrap_or_default();
+        let sourced = prior_from.filter(|_| self.cfg.gp.prior_noise);
         let fit = |warm: Option<&DMatrix<f64>>| {
-            pilco_core::gp::fit(&x, &y, warm, &gp_cfg)
+            let prior = sourced.map(|from| pilco_core::gp::Sourced {
+                from,
+                warm: (warm.is_some() && !warm_prior.is_empty()).then_some(&warm_prior[..]),
+            });
+            pilco_core::gp::fit_sourced(&x, &y, warm, prior, &gp_cfg)
                 .map_err(|e| anyhow!("training the GP model for episode {index}: {e}"))
         };
         let (gp, mut rep) = fit(warm.as_ref())?;
@@ -166,6 +174,7 @@ impl Study {
             gp_sparse: rep.sparse,
             gp_points: rep.n,
             gp_inducing: rep.inducing.clone(),
+            gp_prior_noise: rep.prior_noise.clone(),
             policy_params: out.x.clone(),
             j_start,
             j_final,
