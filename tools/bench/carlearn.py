@@ -3,7 +3,8 @@
 alphabot` flows: per flow, the car run's travel time per car episode (first step in the target
 region × dt), the first car episode within 10 % of the car's best travel time
 (`alphabot-daemon --params CAR optimum`), and the car episodes after the first arrival whose cost
-is above 1.3 × the best cost so far; plus the emergency stops of the whole flow.
+is above 1.3 × the best cost so far; the learned car episodes whose model failed the model check
+(the best policy ran again); plus the emergency stops of the whole flow.
 
     python3 tools/bench/carlearn.py CAR.toml=DIR [CAR.toml=DIR ...]   (from the repository root)
 
@@ -41,13 +42,20 @@ for arg in sys.argv[1:]:
         tot["runs_le1"] += n <= 1
         tot["sim_eps"] += len(episodes(run))
     car_stops = sum(1 for e in eps if e.get("halted_from") is not None)
+    # learned car episodes whose model failed the model check (the best policy ran again)
+    learned = [e for e in eps if e.get("learned")]
+    checks = sum(1 for e in learned if e["learned"].get("opt_stop") == "ModelCheck")
+    tot["checks"] = tot.get("checks", 0) + checks
+    tot["learned"] = tot.get("learned", 0) + len(learned)
     fmt = " ".join("-" if t is None else f"{t:.1f}" for t in times)
     print(f"{os.path.basename(car):12} {os.path.basename(flow):24} best {best_t:.1f} s  car times [{fmt}]  "
-          f"within 10 % at {within}  worse than 1.3x after arrival {worse}  e-stops sim {stops} car {car_stops}")
+          f"within 10 % at {within}  worse than 1.3x after arrival {worse}  e-stops sim {stops} car {car_stops}  "
+          f"model check failed {checks} of {len(learned)}")
     tot["runs"] += 1
     tot["within2"] += within is not None and within <= 2
     tot["kept"] += first is not None and not worse
     tot["stops"] += sum(stops)
 print(f"within 10 % by car episode 2: {tot['within2']} of {tot['runs']}; no car episode after the first "
       f"arrival above 1.3x the best so far: {tot['kept']} of {tot['runs']}; simulation e-stops {tot['stops']} "
-      f"in {tot['sim_eps']} episodes, runs with at most one: {tot['runs_le1']} of {tot['sim_runs']}")
+      f"in {tot['sim_eps']} episodes, runs with at most one: {tot['runs_le1']} of {tot['sim_runs']}; "
+      f"model check failed in {tot.get('checks', 0)} of {tot.get('learned', 0)} learned car episodes")
