@@ -135,6 +135,31 @@ fn gradient_matches_finite_differences_with(risk: f64, target: f64, var0: f64) {
     assert!(plain.j > 0.0 && plain.j < 15.0);
 }
 
+/// J over 15 steps from N(m0, s0), undiscounted, with neither the variance term nor limits.
+fn plain_objective<'a, 'm>(
+    m0: &'a DVector<f64>,
+    s0: &'a DMatrix<f64>,
+    layout: &'a Layout,
+    dynamics: &'a Dynamics,
+    policy: &'a mut (dyn pilco_core::predict::PolicyModel + 'm),
+    cost: &'a mut (dyn pilco_core::predict::CostModel + Send + 'm),
+) -> Objective<'a, 'm> {
+    Objective {
+        m0,
+        s0,
+        layout,
+        dynamics,
+        policy,
+        cost,
+        horizon: 15,
+        options: Options {
+            gamma: 1.0,
+            risk: 0.0,
+            penalty: None,
+        },
+    }
+}
+
 /// J of a split start (`predict::start`): the mean of its components' J, and its gradient
 /// against finite differences of that mean.
 #[test]
@@ -154,22 +179,9 @@ fn a_split_start_gives_the_mean_j_of_its_components_and_its_gradient() {
     let cell = std::cell::RefCell::new((pol, cost));
     let mixture = |q: &[f64], grad: bool| {
         let (pol, cost) = &mut *cell.borrow_mut();
-        Objective {
-            m0: &m0,
-            s0: &s0,
-            layout: &layout,
-            dynamics: &dynamics,
-            policy: pol,
-            cost,
-            horizon: 15,
-            options: Options {
-                gamma: 1.0,
-                risk: 0.0,
-                penalty: None,
-            },
-        }
-        .eval_mixture(&comps, q, grad, Threads::One)
-        .unwrap()
+        plain_objective(&m0, &s0, &layout, &dynamics, pol, cost)
+            .eval_mixture(&comps, q, grad, Threads::One)
+            .unwrap()
     };
     let pred = mixture(&p, true);
     let mut mean = 0.0;
@@ -210,22 +222,9 @@ fn a_split_start_gives_the_mean_j_of_its_components_and_its_gradient() {
             .build()
             .unwrap()
             .install(|| {
-                Objective {
-                    m0: &m0,
-                    s0: &s0,
-                    layout: &layout,
-                    dynamics: &dynamics,
-                    policy: pol,
-                    cost,
-                    horizon: 15,
-                    options: Options {
-                        gamma: 1.0,
-                        risk: 0.0,
-                        penalty: None,
-                    },
-                }
-                .eval_mixture(&comps, &p, true, Threads::Two)
-                .unwrap()
+                plain_objective(&m0, &s0, &layout, &dynamics, pol, cost)
+                    .eval_mixture(&comps, &p, true, Threads::Two)
+                    .unwrap()
             })
     };
     assert_eq!(two.j.to_bits(), pred.j.to_bits());

@@ -41,7 +41,7 @@ with tempfile.TemporaryDirectory() as tmp:
         r = subprocess.run(
             [a.host, "run", "--plant", plant, "--init-policy", src, "--episodes", "0",
              "--seed", str(seed), "--out", out, "--quiet"],
-            capture_output=True, text=True)
+            capture_output=True, text=True, timeout=600)  # one episode takes seconds
         if r.returncode != 0:
             sys.exit(f"seed {seed}: {r.stderr.strip()}")
         e = json.load(open(os.path.join(out, "episodes", "ep-000.json")))

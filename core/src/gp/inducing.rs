@@ -134,7 +134,7 @@ pub struct InducingReport {
 
 /// Train the inducing inputs from `z0` (M x D) with L-BFGS on [`nlml_and_grad`], at most
 /// `max_evals` evaluations (pilco: 500, or 1500 the first time). The result is never worse
-/// than `z0` (L-BFGS keeps its best point); `z0` itself is returned, with `evals` 0, when the
+/// than `z0` (L-BFGS keeps its best point); `z0` itself is returned, with no report, when the
 /// nlml has no value there.
 pub fn train(
     z0: &DMatrix<f64>,
@@ -142,15 +142,10 @@ pub fn train(
     y: &DMatrix<f64>,
     hyp: &DMatrix<f64>,
     max_evals: usize,
-) -> (DMatrix<f64>, InducingReport) {
+) -> (DMatrix<f64>, Option<InducingReport>) {
     let (m, d) = z0.shape();
     let Some((f0, _)) = nlml_and_grad(z0, x, y, hyp) else {
-        let r = InducingReport {
-            nlml_start: f64::NAN,
-            nlml_end: f64::NAN,
-            evals: 0,
-        };
-        return (z0.clone(), r);
+        return (z0.clone(), None);
     };
     let prm = crate::optim::LbfgsParams {
         max_iters: max_evals,
@@ -182,15 +177,15 @@ pub fn train(
                 nlml_end: o.f,
                 evals: o.evals,
             };
-            (DMatrix::from_column_slice(m, d, &o.x), r)
+            (DMatrix::from_column_slice(m, d, &o.x), Some(r))
         }
         _ => (
             z0.clone(),
-            InducingReport {
+            Some(InducingReport {
                 nlml_start: f0,
                 nlml_end: f0,
                 evals: 0,
-            },
+            }),
         ),
     }
 }
@@ -270,6 +265,7 @@ mod tests {
         let idx = crate::gp::model::farthest_points(&x, m, &[1.0, 1.0]);
         let z0 = DMatrix::from_fn(m, d, |r, c| x[(idx[r], c)]);
         let (z, rep) = train(&z0, &x, &y, &hyp, 200);
+        let rep = rep.expect("a likelihood at the farthest points");
         assert!(
             rep.evals > 0 && rep.nlml_end < rep.nlml_start - 1.0,
             "{rep:?}"

@@ -213,7 +213,7 @@ pub fn fit_sourced(
             let (trained, rep) =
                 super::inducing::train(&z, inputs, targets, &hyp, cfg.inducing_evals);
             z = trained;
-            inducing = Some(rep);
+            inducing = rep;
             ridge = super::inducing::RIDGE;
         }
         fitc_sourced(inputs, targets, &hyp, z, ridge, extra)?
@@ -354,18 +354,8 @@ pub fn farthest_inputs(inputs: &DMatrix<f64>, hyp: &DMatrix<f64>, m: usize) -> D
 
 /// FITC (as [`fitc`]) on the given inducing inputs `z` (M x D), with `ridge` x sf² on K_mm's
 /// diagonal (inducing inputs trained with pilco's ridge must be used with it: trained, they
-/// may sit closer than K_mm without it can resolve).
-pub fn fitc_at(
-    inputs: &DMatrix<f64>,
-    targets: &DMatrix<f64>,
-    hyp: &DMatrix<f64>,
-    z: DMatrix<f64>,
-    ridge: f64,
-) -> Result<GpSet, GaussError> {
-    fitc_sourced(inputs, targets, hyp, z, ridge, None)
-}
-
-/// [`fitc_at`] with `extra` = (first row, log std per output): those rows' Λ gets sp².
+/// may sit closer than K_mm without it can resolve), and `extra` = (first row, log std per
+/// output) for a second source of data, whose rows' Λ gets sp² (None: one source).
 pub fn fitc_sourced(
     inputs: &DMatrix<f64>,
     targets: &DMatrix<f64>,

@@ -15,7 +15,7 @@ use super::optimise::EpisodeSearch;
 use super::run::Study;
 use anyhow::Result;
 use pilco_core::optim::Outcome;
-use pilco_core::predict::{Dynamics, Objective, Options, Penalty};
+use pilco_core::predict::{Dynamics, Penalty};
 
 /// The largest ρ the updates reach.
 const RHO_MAX: f64 = 1e5;
@@ -134,21 +134,11 @@ impl Study {
         x: &[f64],
         pen: &Penalty,
     ) -> Result<pilco_core::predict::Prediction> {
-        Objective {
-            m0: ep.m0,
-            s0: ep.s0,
-            layout: &self.task.layout,
-            dynamics,
-            policy: &mut self.policy,
-            cost: &mut self.cost,
-            horizon: self.horizon,
-            options: Options {
-                gamma: self.cfg.learning.gamma,
-                risk: ep.risk,
-                penalty: Some(pen.clone()),
-            },
-        }
-        .eval(x, false, pilco_core::predict::Threads::One)
+        self.objective(ep, dynamics, Some(pen.clone())).eval(
+            x,
+            false,
+            pilco_core::predict::Threads::One,
+        )
     }
 
     /// After the episode's search `out`: update the multipliers and search again while a

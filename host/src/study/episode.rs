@@ -204,6 +204,14 @@ impl Learned {
         finite_rows("predicted_mean", &self.predicted_mean)?;
         finite_rows("predicted_var", &self.predicted_var)?;
         finite_list("predicted_violation", &self.predicted_violation)?;
+        finite_list("start_split_change", &self.start_split_change)?;
+        finite_list("gp_prior_noise", &self.gp_prior_noise)?;
+        if let Some(i) = &self.gp_inducing {
+            finite_named(&[
+                ("gp_inducing.nlml_start", i.nlml_start),
+                ("gp_inducing.nlml_end", i.nlml_end),
+            ])?;
+        }
         if let Some(m) = &self.multipliers {
             finite_rows("multipliers.lambda", &m.lambda)?;
             finite_named(&[("multipliers.rho", m.rho)])?;

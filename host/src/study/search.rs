@@ -7,7 +7,7 @@ use super::model_check::unmoved;
 use super::optimise::{EpisodeSearch, Problem, configure_cost, optimise};
 use super::run::Study;
 use anyhow::{Result, anyhow};
-use pilco_core::predict::{Dynamics, Objective};
+use pilco_core::predict::Dynamics;
 use pilco_gauss::{DMatrix, DVector};
 use std::time::Instant;
 
@@ -60,7 +60,6 @@ impl Study {
         };
         let m0 = DVector::from_column_slice(&self.info.initial_state.mean);
         let s0 = DMatrix::from_column_slice(d, d, &self.info.initial_state.cov);
-        let (h, gamma) = (self.horizon, self.cfg.learning.gamma);
         let reached = self.reached();
         // the variance term guards a policy that reaches the target against exploiting the
         // model's errors; before that it would only hold the plant where it is well known
@@ -137,21 +136,8 @@ impl Study {
             self.policy.call_stats().1 - pol0,
             self.cost.call_stats().1 - cost0,
         );
-        let opts = pilco_core::predict::Options {
-            gamma,
-            risk,
-            penalty: self.search_penalty.clone(),
-        };
-        let mut objective = Objective {
-            m0: &m0,
-            s0: &s0,
-            layout: &self.task.layout,
-            dynamics: &dynamics,
-            policy: &mut self.policy,
-            cost: &mut self.cost,
-            horizon: h,
-            options: opts.clone(),
-        };
+        let penalty = self.search_penalty.clone();
+        let mut objective = self.objective(&ep, &dynamics, penalty);
         let pred = objective.eval(&out.x, false, pilco_core::predict::Threads::One)?;
         // J as the search judged it: of the split start, if split (the predicted trajectory
         // below is the whole start's)

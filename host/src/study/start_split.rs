@@ -52,20 +52,7 @@ impl Study {
             .map(|col| split(ep.m0, ep.s0, &l, &[col], f))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| anyhow!("splitting the start of episode {}: {e}", ep.index))?;
-        let mut objective = Objective {
-            m0: ep.m0,
-            s0: ep.s0,
-            layout: &self.task.layout,
-            dynamics,
-            policy: &mut self.policy,
-            cost: &mut self.cost,
-            horizon: self.horizon,
-            options: Options {
-                gamma: self.cfg.learning.gamma,
-                risk: ep.risk,
-                penalty: None,
-            },
-        };
+        let mut objective = self.objective(ep, dynamics, None);
         let j = objective.value(params)?.j;
         let mut change = Vec::with_capacity(ep.m0.len());
         for comps in &single {
@@ -110,7 +97,18 @@ impl Study {
         if let Some(s) = self.start_split(ep, dynamics, params)? {
             return Ok(s.j_mixture);
         }
-        Ok(Objective {
+        Ok(self.objective(ep, dynamics, None).value(params)?.j)
+    }
+
+    /// J of the episode `ep` on `dynamics` with the study's policy, cost, horizon and discount,
+    /// pilco's variance weight of the episode, and the limits' penalty `penalty` (None: none).
+    pub(super) fn objective<'s>(
+        &'s mut self,
+        ep: &EpisodeSearch<'s>,
+        dynamics: &'s Dynamics,
+        penalty: Option<pilco_core::predict::Penalty>,
+    ) -> Objective<'s, 's> {
+        Objective {
             m0: ep.m0,
             s0: ep.s0,
             layout: &self.task.layout,
@@ -121,10 +119,8 @@ impl Study {
             options: Options {
                 gamma: self.cfg.learning.gamma,
                 risk: ep.risk,
-                penalty: None,
+                penalty,
             },
         }
-        .value(params)?
-        .j)
     }
 }
