@@ -50,12 +50,15 @@ pub fn kernel_matrix(
 }
 
 /// Cholesky factor of a symmetric matrix, adding jitter `base * 10^k` (k = 0..6) to the
-/// diagonal until it factorises. Returns the factor and the jitter used.
+/// diagonal until it factorises. Returns the factor and the jitter used. A matrix with a NaN
+/// or infinite entry (a length-scale whose inverse overflowed) is `NonFinite`, not a lost
+/// definiteness.
 pub fn chol_with_jitter(
     what: &str,
     a: &DMatrix<f64>,
     base: f64,
 ) -> Result<(Cholesky<f64, Dyn>, f64), GaussError> {
+    crate::error::check_finite(what, a.as_slice())?;
     if let Some(c) = Cholesky::new(a.clone()) {
         return Ok((c, 0.0));
     }

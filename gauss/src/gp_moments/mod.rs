@@ -113,6 +113,12 @@ pub(crate) fn first_moments(
     let bmat = DMatrix::from_fn(d, d, |i, j| {
         il[i] * s[(i, j)] * il[j] + if i == j { 1.0 } else { 0.0 }
     });
+    // a length-scale far out (a line search's trial point) overflows Λ^-½: no value, not a
+    // lost definiteness
+    crate::error::check_finite(
+        "input covariance scaled by the length-scales (Λ^-½ s Λ^-½ + I)",
+        bmat.as_slice(),
+    )?;
     let chol = bmat
         .cholesky()
         .ok_or_else(|| GaussError::NotPositiveDefinite {

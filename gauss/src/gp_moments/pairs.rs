@@ -39,6 +39,7 @@ fn pair_setup<'a>(
     let rmat = DMatrix::from_fn(d, d, |i, j| {
         s[(i, j)] * (ia[j] + ib[j]) + if i == j { 1.0 } else { 0.0 }
     });
+    crate::error::check_finite("R = s (Λa⁻¹ + Λb⁻¹) + I", rmat.as_slice())?;
     let lu = rmat.clone().lu();
     let det_r = lu.determinant();
     if !(det_r > 0.0) {
