@@ -325,11 +325,13 @@ fn the_shield_keeps_hard_limits_while_the_plant_runs() {
 /// predicted to leave the limit at several steps, and the penalty pushed it into a slow local
 /// optimum (a cruise at 2.4 m/s, 29–32 steps for 21 before) that the later searches did not
 /// leave. An earlier policy the model predicts to keep the limit at a lower J now runs instead.
+/// The case was found with the free study's scales and a per-step risk of 0.05 (the defaults
+/// then), which the configuration pins.
 #[test]
 fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
     let dir = scratch_dir("limits-fallback");
     let out = dir.join("run");
-    let cfg = "seed = 1\nlearning-episodes = 7\n[plant]\nv-max = 3.0\n";
+    let cfg = "seed = 1\nlearning-episodes = 7\n[plant]\nv-max = 3.0\nscales = [0.5, 0.5]\n[constraints]\nrisk = 0.05\n";
     let (code, _o, err) = run(&out, cfg, &[]);
     assert_eq!(code, 0, "{err}");
     let eps = episodes_without_timing(&out);

@@ -36,7 +36,9 @@ pub struct Constraints {
     /// reported).
     pub enabled: bool,
     /// δ of a limit without its own `risk`: the probability of leaving it the learner may
-    /// accept at each predicted step, in (0, 0.5].
+    /// accept at each predicted step, in (0, 0.5]. 0.01: a limit is near for several steps
+    /// of an episode, and with 0.05 per step 5-8 % of the double integrator's episodes passed
+    /// its speed limit by more than 0.01 m/s (BENCHMARKS.md, "Limits the learner knows").
     pub risk: f64,
     /// The augmented Lagrangian's first penalty weight ρ, in (0, 1e6].
     pub rho: f64,
@@ -53,7 +55,7 @@ impl Default for Constraints {
     fn default() -> Self {
         Constraints {
             enabled: true,
-            risk: 0.05,
+            risk: 0.01,
             rho: 20.0,
             rounds: 2,
             shield: true,
@@ -255,7 +257,7 @@ mod tests {
         assert_eq!(f.len(), 2);
         assert_eq!(f[0].limit.upper, Some(5.5));
         assert!(f[0].limit.hard, "a replaced limit keeps the plant's kind");
-        assert_eq!((f[0].risk, f[1].risk), (0.05, 0.02));
+        assert_eq!((f[0].risk, f[1].risk), (0.01, 0.02));
         assert_eq!(
             f[1].text(),
             "velocity <= 4 m/s (risk 0.02, from the configuration)"

@@ -111,10 +111,13 @@ impl Plant for DoubleIntegrator {
     fn info(&self) -> PlantInfo {
         let s = &self;
         // The task scales with the distance: the study's 5 m gives scales 0.5 m, 0.5 m/s and a
-        // target region of ±0.1 m, ±0.3 m/s.
+        // target region of ±0.1 m, ±0.3 m/s. Under a speed limit the scales are halved: the
+        // limited motion arrives at the target from a long cruise, and a cost as wide as the
+        // free study's is so flat within the region's width that the prediction parked 3-4 cm
+        // inside its edge, where the plant's ±4 % mass lost a step (BENCHMARKS.md, "Limits").
         let l = s.length.abs().max(1e-3);
         let scales = if s.scales.is_empty() {
-            vec![l / 10.0; 2]
+            vec![if s.v_max > 0.0 { l / 20.0 } else { l / 10.0 }; 2]
         } else {
             s.scales.clone()
         };
@@ -160,7 +163,7 @@ impl Plant for DoubleIntegrator {
                 settings::number("dt", 0.1, "s", "sampling interval (zero-order hold), > 0"),
                 settings::integer("horizon", 40, "episode length in steps, >= 1"),
                 settings::numbers("initial", &[0.0, 0.0], "m, m/s", "mean initial state [position, velocity]"),
-                settings::numbers("scales", &[], "m, m/s", "the task's characteristic scales [position, velocity], each > 0 (default: L/10 each)"),
+                settings::numbers("scales", &[], "m, m/s", "the task's characteristic scales [position, velocity], each > 0 (default: L/10 each; L/20 under a v-max)"),
                 settings::numbers("tolerance", &[], "m, m/s", "the target region's half-widths, each > 0 (default: L/50, 3L/50)"),
                 settings::numbers("initial-std", &[0.01, 0.01], "m, m/s", "std of the initial state, >= 0"),
                 settings::number("mass-spread", 0.04, "", "per-episode relative perturbation of m, uniform in ±spread, in [0, 0.5]"),
