@@ -2,9 +2,12 @@
 //! limits' augmented-Lagrangian term (`pilco_core::predict::limits`); after the episode's
 //! search, while the prediction still leaves a limit with more than its δ at some step, the
 //! multipliers are updated (λ ← max(0, λ + ρ g)), ρ grows when the violation did not shrink
-//! enough, and the search runs again from where it stopped. The multipliers are kept in the
+//! enough, and the search runs again from where it stopped. The multipliers λ are kept in the
 //! episode's record and carried to the next episode (a resumed run reads them back, so it goes
-//! on bit for bit). Before the first learning episode there is no model: the random episode
+//! on bit for bit); ρ starts each episode from `[constraints] rho` again: a ρ grown by one
+//! episode's rounds (×64 by learning episode 3 of seed 407 under v-max 4) left every later
+//! search so stiff that the slow policy the penalty had pushed it to stayed (a 2.4 m/s cruise,
+//! 24 steps for 18, in 11 episodes, each search ending in a failed line search). Before the first learning episode there is no model: the random episode
 //! is not constrained (its exits are reported). When the search keeps the limits, the last
 //! learned policies are predicted on the new model too and one that keeps them at a lower J
 //! runs instead (a search pushed off an infeasible start can end in a slow local optimum);
@@ -40,16 +43,17 @@ impl Study {
         if self.limits.is_empty() || !self.cfg.constraints.enabled {
             return None;
         }
-        if let Some(p) = &self.search_penalty {
-            let mut p = p.clone();
-            p.extra_var = self.missed_variance();
-            return Some(p);
-        }
-        let limits = self.limits.iter().map(|l| l.state_limit()).collect();
         // a hard limit (a wall) must hold from the first learning episode on: its penalty
         // starts stiffer than a soft one's
         let hard = self.limits.iter().any(|l| l.limit.hard);
         let rho = self.cfg.constraints.rho * if hard { HARD_RHO_FACTOR } else { 1.0 };
+        if let Some(p) = &self.search_penalty {
+            let mut p = p.clone();
+            p.extra_var = self.missed_variance();
+            p.rho = rho;
+            return Some(p);
+        }
+        let limits = self.limits.iter().map(|l| l.state_limit()).collect();
         let mut pen = Penalty::new(limits, self.horizon, rho);
         pen.extra_var = self.missed_variance();
         let stored = self
@@ -61,7 +65,6 @@ impl Study {
             && m.lambda.len() == pen.lambda.len()
         {
             pen.lambda = m.lambda.clone();
-            pen.rho = m.rho;
         }
         Some(pen)
     }

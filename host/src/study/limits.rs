@@ -40,7 +40,8 @@ pub struct Constraints {
     /// of an episode, and with 0.05 per step 5-8 % of the double integrator's episodes passed
     /// its speed limit by more than 0.01 m/s (BENCHMARKS.md, "Limits the learner knows").
     pub risk: f64,
-    /// The augmented Lagrangian's first penalty weight ρ, in (0, 1e6].
+    /// The penalty weight ρ each episode's search starts from (×10 with a hard limit), in
+    /// (0, 1e6].
     pub rho: f64,
     /// Multiplier updates (extra searches) per episode while a constraint is violated, in
     /// 0..=10.
