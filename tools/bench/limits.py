@@ -43,10 +43,22 @@ for run in sorted(glob.glob(os.path.join(a.sweep, "runs", "*"))):
     ok_from = all(st is not None and mn is not None and st <= mn + 1 for st in settle[a.from_episode - 1:])
     rows.append((os.path.basename(run), vmax, mn, settle, ok_from, kept, len(after), max(over) if over else None))
 
-n_ok = sum(1 for r in rows if r[4])
-kept = sum(r[5] for r in rows)
-total = sum(r[6] for r in rows)
 for r in rows:
-    print(f"{r[0]:<32} v-max {r[1]}  min {r[2]}  settle {r[3]}  ok from ep {a.from_episode}: {r[4]}  kept {r[5]}/{r[6]}  worst over {r[7]:+.4f}")
-print(f"runs settled within min + 1 from learning episode {a.from_episode} on: {n_ok} of {len(rows)}")
-print(f"learning episodes after the first arrival within {a.slack} of the limit: {kept} of {total} ({100.0 * kept / max(total, 1):.1f} %)")
+    worst = f"{r[7]:+.4f}" if r[7] is not None else "-"
+    print(f"{r[0]:<32} v-max {r[1]}  min {r[2]}  settle {r[3]}  ok from ep {a.from_episode}: {r[4]}  kept {r[5]}/{r[6]}  worst over {worst}")
+
+
+def totals(label, rs):
+    n_ok = sum(1 for r in rs if r[4])
+    k = a.from_episode - 1
+    by = sum(1 for r in rs if len(r[3]) > k and r[3][k] is not None and r[2] is not None and r[3][k] <= r[2] + 1)
+    kept = sum(r[5] for r in rs)
+    total = sum(r[6] for r in rs)
+    print(f"{label}: settled within min + 1 at learning episode {a.from_episode}: {by} of {len(rs)}; "
+          f"in every episode from it on: {n_ok} of {len(rs)}; learning episodes after the first arrival "
+          f"within {a.slack} of the limit: {kept} of {total} ({100.0 * kept / max(total, 1):.1f} %)")
+
+
+for v in sorted({r[1] for r in rows}, key=lambda v: -(v or 0)):
+    totals(f"v-max {v}", [r for r in rows if r[1] == v])
+totals("all", rows)

@@ -37,8 +37,9 @@ pub struct Constraints {
     pub enabled: bool,
     /// δ of a limit without its own `risk`: the probability of leaving it the learner may
     /// accept at each predicted step, in (0, 0.5]. 0.01: a limit is near for several steps
-    /// of an episode, and with 0.05 per step 5-8 % of the double integrator's episodes passed
-    /// its speed limit by more than 0.01 m/s (BENCHMARKS.md, "Limits the learner knows").
+    /// of an episode, and with 0.05 per step the double integrator's speed passed its limit by
+    /// more than 0.01 m/s in 3-9 % of the episodes of four seed sets, with 0.01 in 2-4 % of
+    /// three (the history of BENCHMARKS.md, "Scales, risk and ρ under a speed limit").
     pub risk: f64,
     /// The penalty weight ρ each episode's search starts from (×10 with a hard limit), in
     /// (0, 1e6].
