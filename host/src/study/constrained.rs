@@ -4,10 +4,13 @@
 //! multipliers are updated (λ ← max(0, λ + ρ g)), ρ grows when the violation did not shrink
 //! enough, and the search runs again from where it stopped. The multipliers λ are kept in the
 //! episode's record and carried to the next episode (a resumed run reads them back, so it goes
-//! on bit for bit); ρ starts each episode from `[constraints] rho` again: a ρ grown by one
-//! episode's rounds (×64 by learning episode 3 of seed 407 under v-max 4) left every later
-//! search so stiff that the slow policy the penalty had pushed it to stayed (a 2.4 m/s cruise,
-//! 24 steps for 18, in 11 episodes, each search ending in a failed line search). Before the first learning episode there is no model: the random episode
+//! on bit for bit). Without a hard limit ρ starts each episode from `[constraints] rho` again:
+//! a ρ grown by one episode's rounds (×64 by learning episode 3 of seed 407 under v-max 4) left
+//! every later search so stiff that the slow policy the penalty had pushed it to stayed (a
+//! 2.4 m/s cruise, 24 steps for 18, in 11 episodes, each search ending in a failed line
+//! search). With a hard limit ρ is carried on: restarted, the car drove into its emergency
+//! stop in five episodes of one simulation run (heavy car, seed 12), which a stiff penalty had
+//! kept it from. Before the first learning episode there is no model: the random episode
 //! is not constrained (its exits are reported). When the search keeps the limits, the last
 //! learned policies are predicted on the new model too and one that keeps them at a lower J
 //! runs instead (a search pushed off an infeasible start can end in a slow local optimum);
@@ -50,7 +53,9 @@ impl Study {
         if let Some(p) = &self.search_penalty {
             let mut p = p.clone();
             p.extra_var = self.missed_variance();
-            p.rho = rho;
+            if !hard {
+                p.rho = rho;
+            }
             return Some(p);
         }
         let limits = self.limits.iter().map(|l| l.state_limit()).collect();
@@ -65,6 +70,9 @@ impl Study {
             && m.lambda.len() == pen.lambda.len()
         {
             pen.lambda = m.lambda.clone();
+            if hard {
+                pen.rho = m.rho;
+            }
         }
         Some(pen)
     }

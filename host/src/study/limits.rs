@@ -41,8 +41,8 @@ pub struct Constraints {
     /// more than 0.01 m/s in 3-9 % of the episodes of four seed sets, with 0.01 in 2-4 % of
     /// three (the history of BENCHMARKS.md, "Scales, risk and ρ under a speed limit").
     pub risk: f64,
-    /// The penalty weight ρ each episode's search starts from (×10 with a hard limit), in
-    /// (0, 1e6].
+    /// The penalty weight ρ each episode's search starts from (a hard limit's: the first
+    /// episode's, ×10, and then the one its rounds reached), in (0, 1e6].
     pub rho: f64,
     /// Multiplier updates (extra searches) per episode while a constraint is violated, in
     /// 0..=10.
