@@ -347,3 +347,24 @@ fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
         "{settle:?}"
     );
 }
+
+/// A soft limit's penalty weight ρ starts each episode from `[constraints] rho` (20): one
+/// episode's rounds raise it at most 4× per round (2 rounds: 320). Carried on, seed 407 under
+/// v-max 4 reached 1280 by learning episode 3 and stayed stuck in a slow cruise.
+#[test]
+fn a_soft_limits_penalty_weight_restarts_each_episode() {
+    let dir = scratch_dir("limits-rho");
+    let out = dir.join("run");
+    let (code, _o, err) = run(
+        &out,
+        "seed = 407\nlearning-episodes = 3\n[plant]\nv-max = 4.0\n",
+        &[],
+    );
+    assert_eq!(code, 0, "{err}");
+    let rho: Vec<f64> = episodes_without_timing(&out)[1..]
+        .iter()
+        .map(|e| e["learned"]["multipliers"]["rho"].as_f64().unwrap())
+        .collect();
+    assert_eq!(rho.len(), 3);
+    assert!(rho.iter().all(|r| *r <= 320.0), "{rho:?}");
+}
