@@ -62,6 +62,10 @@ fn run_configurations_out_of_range_are_refused_naming_the_key() {
             &["learning.start-split-above must be in [0, 1], got -0.1"],
         ),
         (
+            "[learning]\nstart-widen = 0.5\n",
+            &["learning.start-widen must be in [1, 100], got 0.5"],
+        ),
+        (
             "[gp]\ninducing-evals = 20000\n",
             &["gp.inducing-evals must be in 0..=10000, got 20000"],
         ),

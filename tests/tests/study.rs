@@ -563,6 +563,50 @@ fn the_variance_term_applies_once_the_target_was_reached() {
     );
 }
 
+/// The widened start (`learning.start-widen`) is planned from only once the target was
+/// reached: with `start-widen = 25` (a 5x wider start) seed 1's first learning episode is the
+/// default's bit for bit; in its second the search's J is of N(m0, 25 s0) — the recorded J is
+/// not the sum of the recorded prediction's costs, which keep the declared start, as they do
+/// without the widening — and the policy differs.
+#[test]
+fn a_widened_start_is_planned_from_once_the_target_was_reached() {
+    let text = "seed = 1\nlearning-episodes = 2\n";
+    let (plain, wide) = with_and_without_value("start-widen", text, "start-widen", "25");
+    let first: Vec<Value> = [&plain, &wide]
+        .iter()
+        .map(|d| episodes_without_timing(d).swap_remove(1))
+        .collect();
+    assert!(
+        first[0]["steps_to_target"].as_u64().is_some(),
+        "episode 1 arrives"
+    );
+    assert_eq!(first[0], first[1], "learning episode 1 differs");
+    let second: Vec<Value> = [&plain, &wide]
+        .iter()
+        .map(|d| read(&d.join("episodes/ep-002.json"))["learned"].clone())
+        .collect();
+    let gap = |l: &Value| {
+        // (per step t = 0..H; J sums t = 1..H)
+        let sum: f64 = l["predicted_cost"].as_array().unwrap()[1..]
+            .iter()
+            .map(|c| c.as_f64().unwrap())
+            .sum();
+        let j = l["j_final"].as_f64().unwrap();
+        (j - sum).abs() / j
+    };
+    assert!(
+        gap(&second[0]) < 1e-9,
+        "without widening J is the prediction's: {}",
+        gap(&second[0])
+    );
+    assert!(
+        gap(&second[1]) > 1e-4,
+        "the widened search's J is the prediction's: {}",
+        gap(&second[1])
+    );
+    assert_ne!(second[0]["policy_params"], second[1]["policy_params"]);
+}
+
 /// The start split (`learning.start-split`, off by default): on, the double integrator's
 /// start is so narrow that splitting it changes J by far less than the threshold, so its study
 /// is not split and keeps its bits; forced (`start-split-above = 0`), the search minimises the

@@ -2,12 +2,15 @@
 """How often one learned policy of a run solves its task from fresh initial draws.
 
     python3 tools/bench/robustness.py KIND RUN_DIR EPISODE [--draws 100] [--host BIN] [--plant P]
+                                      [--config RUN.toml]
 
 Copies RUN_DIR to a temporary folder, marks EPISODE as its best episode (summary.json
 best_episode, which `run --init-policy` takes), then runs that policy alone from DRAWS initial
 states (`pilco-host run --init-policy COPY --episodes 0 --seed S`, S = 1001..1000+DRAWS) and
 judges each episode as tools/bench/solved.py KIND does. Prints the count solved and the range
-of the episodes' costs. The plant is RUN_DIR's (run.json) unless --plant is given.
+of the episodes' costs. The plant is RUN_DIR's (run.json) unless --plant is given; --config
+passes a run configuration to each run (e.g. `[plant] obs-std = [0, 0]` to see whether
+observation noise is what a policy fails from).
 """
 import argparse, glob, importlib.util, json, os, shutil, subprocess, sys, tempfile
 
@@ -23,6 +26,7 @@ ap.add_argument("episode", type=int)
 ap.add_argument("--draws", type=int, default=100)
 ap.add_argument("--host", default=os.path.join(here, "..", "..", "target", "release", "pilco-host"))
 ap.add_argument("--plant")
+ap.add_argument("--config")
 a = ap.parse_args()
 
 plant = a.plant
@@ -40,7 +44,8 @@ with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, f"r{seed}")
         r = subprocess.run(
             [a.host, "run", "--plant", plant, "--init-policy", src, "--episodes", "0",
-             "--seed", str(seed), "--out", out, "--quiet"],
+             "--seed", str(seed), "--out", out, "--quiet"]
+            + (["--config", a.config] if a.config else []),
             capture_output=True, text=True, timeout=600)  # one episode takes seconds
         if r.returncode != 0:
             sys.exit(f"seed {seed}: {r.stderr.strip()}")

@@ -101,6 +101,12 @@ pub struct Learning {
     pub start_split: f64,
     /// The relative change of J that makes a column of the start split; in [0, 1].
     pub start_split_above: f64,
+    /// Once the target was reached, the searches plan from N(m0, start-widen x s0): moment
+    /// matching carries one Gaussian from the whole start and weighs its tails too little, so
+    /// that a policy failing from 2-3 % of the draws (those 2-3 σ out) looks as good as one
+    /// that fails from none. The model check (it judges the model against an episode drawn from
+    /// the declared start) and the recorded prediction keep the declared start. In [1, 100]; 1 (pilco): off.
+    pub start_widen: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
 }
@@ -247,6 +253,7 @@ impl Default for Learning {
             model_check: 1.5,
             start_split: 0.0,
             start_split_above: 1e-4,
+            start_widen: 1.0,
             use_aborted: false,
         }
     }
@@ -416,6 +423,7 @@ impl StudyConfig {
             1.0,
             true,
         )?;
+        real("learning.start-widen", l.start_widen, 1.0, 100.0, true)?;
         int("learning.max-iters", l.max_iters as u64, 1, 100_000)?;
         int("learning.max-evals", l.max_evals as u64, 1, 100_000)?;
         if l.max_step != 0.0 {

@@ -85,8 +85,13 @@ impl Study {
             return Ok(None);
         }
         let last_cost = last.cost;
-        // (as the search judges it: of the split start where the search splits it)
-        let j_last = self.search_j(ep, dynamics, last_params)?;
+        // (as the search judges it: of the split start where the search splits it; but from
+        // the declared start, which the episode's start was drawn from, not a widened one)
+        let declared = EpisodeSearch {
+            s0: ep.s0_declared,
+            ..*ep
+        };
+        let j_last = self.search_j(&declared, dynamics, last_params)?;
         let ratio = j_last / last_cost;
         // (a J that is not finite is left to the search, which reports it)
         if !ratio.is_finite() || ratio <= self.cfg.learning.model_check {

@@ -43,12 +43,15 @@ pub(super) fn configure_cost(
 }
 
 /// What every policy search of one episode shares besides the model: the episode's index,
-/// the start x0 ~ N(m0, s0) and pilco's variance weight (0 until the target was reached).
+/// the start x0 ~ N(m0, s0) the searches plan from (widened by `learning.start-widen` once
+/// the target was reached), the plant's declared start covariance and pilco's variance weight
+/// (0 until the target was reached).
 #[derive(Clone, Copy)]
 pub(super) struct EpisodeSearch<'a> {
     pub index: u32,
     pub m0: &'a DVector<f64>,
     pub s0: &'a DMatrix<f64>,
+    pub s0_declared: &'a DMatrix<f64>,
     pub risk: f64,
 }
 

@@ -59,8 +59,22 @@ impl Study {
             (None, None) => self.policy.init_params(self.cfg.seed)?,
         };
         let m0 = DVector::from_column_slice(&self.info.initial_state.mean);
-        let s0 = DMatrix::from_column_slice(d, d, &self.info.initial_state.cov);
+        let s0_declared = DMatrix::from_column_slice(d, d, &self.info.initial_state.cov);
         let reached = self.reached();
+        // once the target was reached, the searches plan from the widened start: before, a
+        // wider start only hides the first way there (the cart-pole of seed 25 never swung up
+        // with it); the model check judges the model against an episode that started from the
+        // declared start
+        let widen = if reached {
+            self.cfg.learning.start_widen
+        } else {
+            1.0
+        };
+        let s0 = if widen == 1.0 {
+            s0_declared.clone()
+        } else {
+            &s0_declared * widen
+        };
         // the variance term guards a policy that reaches the target against exploiting the
         // model's errors; before that it would only hold the plant where it is well known
         let risk = if reached { self.cfg.learning.risk } else { 0.0 };
@@ -68,6 +82,7 @@ impl Study {
             index,
             m0: &m0,
             s0: &s0,
+            s0_declared: &s0_declared,
             risk,
         };
         let (kept, gp_refit) = if reached && self.cfg.learning.model_check > 0.0 {
@@ -138,9 +153,19 @@ impl Study {
         );
         let penalty = self.search_penalty.clone();
         let mut objective = self.objective(&ep, &dynamics, penalty);
+        // J as the search judged it: of the split or widened start, if so (the predicted
+        // trajectory below is the declared start's)
+        let j_widened = if widen == 1.0 {
+            None
+        } else {
+            let j = objective
+                .eval(&out.x, false, pilco_core::predict::Threads::One)?
+                .j;
+            objective.s0 = &s0_declared;
+            Some(j)
+        };
         let pred = objective.eval(&out.x, false, pilco_core::predict::Threads::One)?;
-        // J as the search judged it: of the split start, if split (the predicted trajectory
-        // below is the whole start's)
+        objective.s0 = &s0;
         let j_final = match &split {
             Some(s) if !s.components.is_empty() => {
                 objective
@@ -152,7 +177,7 @@ impl Study {
                     )?
                     .j
             }
-            _ => pred.j,
+            _ => j_widened.unwrap_or(pred.j),
         };
         let learned = Learned {
             gp_hyp: rep.hyp.clone(),
