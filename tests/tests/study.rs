@@ -533,14 +533,13 @@ fn a_policy_whose_moments_depend_on_the_jacobians_runs_as_on_one_thread() {
     assert_eq!(episodes_without_timing(&two), episodes_without_timing(&one));
 }
 
-/// The variance term (`learning.risk`) enters J only once the target has been reached: with
-/// `risk = 1` seed 1's first learning episode (nothing reached before it) is the default's, bit
-/// for bit; its second (the first episode arrived) is searched under the larger J.
-#[test]
-fn the_variance_term_applies_once_the_target_was_reached() {
+/// Runs seed 1 for two learning episodes with and without `key = value`: its first learning
+/// episode (nothing reached before it) arrives and is the same bit for bit; returns the second
+/// episode's `learned` record of each (without, with).
+fn second_episode_once_reached(name: &str, key: &str, value: &str) -> [Value; 2] {
     let text = "seed = 1\nlearning-episodes = 2\n";
-    let (plain, averse) = with_and_without_value("risk", text, "risk", "1.0");
-    let first: Vec<Value> = [&plain, &averse]
+    let (plain, switched) = with_and_without_value(name, text, key, value);
+    let first: Vec<Value> = [&plain, &switched]
         .iter()
         .map(|d| episodes_without_timing(d).swap_remove(1))
         .collect();
@@ -549,13 +548,18 @@ fn the_variance_term_applies_once_the_target_was_reached() {
         "episode 1 arrives"
     );
     assert_eq!(first[0], first[1], "learning episode 1 differs");
-    let second: Vec<Value> = [&plain, &averse]
-        .iter()
-        .map(|d| read(&d.join("episodes/ep-002.json")))
-        .collect();
+    [&plain, &switched].map(|d| read(&d.join("episodes/ep-002.json"))["learned"].clone())
+}
+
+/// The variance term (`learning.risk`) enters J only once the target has been reached: with
+/// `risk = 1` seed 1's first learning episode (nothing reached before it) is the default's, bit
+/// for bit; its second (the first episode arrived) is searched under the larger J.
+#[test]
+fn the_variance_term_applies_once_the_target_was_reached() {
+    let second = second_episode_once_reached("risk", "risk", "1.0");
     let (j_plain, j_averse) = (
-        second[0]["learned"]["j_final"].as_f64().unwrap(),
-        second[1]["learned"]["j_final"].as_f64().unwrap(),
+        second[0]["j_final"].as_f64().unwrap(),
+        second[1]["j_final"].as_f64().unwrap(),
     );
     assert!(
         j_averse > j_plain,
@@ -570,21 +574,7 @@ fn the_variance_term_applies_once_the_target_was_reached() {
 /// without the widening — and the policy differs.
 #[test]
 fn a_widened_start_is_planned_from_once_the_target_was_reached() {
-    let text = "seed = 1\nlearning-episodes = 2\n";
-    let (plain, wide) = with_and_without_value("start-widen", text, "start-widen", "25");
-    let first: Vec<Value> = [&plain, &wide]
-        .iter()
-        .map(|d| episodes_without_timing(d).swap_remove(1))
-        .collect();
-    assert!(
-        first[0]["steps_to_target"].as_u64().is_some(),
-        "episode 1 arrives"
-    );
-    assert_eq!(first[0], first[1], "learning episode 1 differs");
-    let second: Vec<Value> = [&plain, &wide]
-        .iter()
-        .map(|d| read(&d.join("episodes/ep-002.json"))["learned"].clone())
-        .collect();
+    let second = second_episode_once_reached("start-widen", "start-widen", "25");
     let gap = |l: &Value| {
         // (per step t = 0..H; J sums t = 1..H)
         let sum: f64 = l["predicted_cost"].as_array().unwrap()[1..]

@@ -104,8 +104,9 @@ pub struct Learning {
     /// Once the target was reached, the searches plan from N(m0, start-widen x s0): moment
     /// matching carries one Gaussian from the whole start and weighs its tails too little, so
     /// that a policy failing from 2-3 % of the draws (those 2-3 σ out) looks as good as one
-    /// that fails from none. The model check (it judges the model against an episode drawn from
-    /// the declared start) and the recorded prediction keep the declared start. In [1, 100]; 1 (pilco): off.
+    /// that fails from none. The model check (it judges the model against an episode drawn
+    /// from the declared start) and the recorded prediction keep the declared start. In
+    /// [1, 100]; 1 (pilco): off.
     pub start_widen: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,

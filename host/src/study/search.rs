@@ -70,11 +70,7 @@ impl Study {
         } else {
             1.0
         };
-        let s0 = if widen == 1.0 {
-            s0_declared.clone()
-        } else {
-            &s0_declared * widen
-        };
+        let s0 = &s0_declared * widen; // (× 1 keeps every bit)
         // the variance term guards a policy that reaches the target against exploiting the
         // model's errors; before that it would only hold the plant where it is well known
         let risk = if reached { self.cfg.learning.risk } else { 0.0 };
