@@ -567,14 +567,14 @@ fn the_variance_term_applies_once_the_target_was_reached() {
     );
 }
 
-/// The widened start (`learning.start-widen`) is planned from only once the target was
-/// reached: with `start-widen = 25` (a 5x wider start) seed 1's first learning episode is the
-/// default's bit for bit; in its second the search's J is of N(m0, 25 s0) — the recorded J is
-/// not the sum of the recorded prediction's costs, which keep the declared start, as they do
-/// without the widening — and the policy differs.
+/// The widened start (`learning.start-widen`, 4 by default) is planned from only once the
+/// target was reached: seed 1's first learning episode is the same bit for bit with
+/// `start-widen = 1` (pilco's declared start); in its second the default search's J is of
+/// N(m0, 4 s0) — the recorded J is not the sum of the recorded prediction's costs, which keep
+/// the declared start — while with `start-widen = 1` it is, and the policies differ.
 #[test]
 fn a_widened_start_is_planned_from_once_the_target_was_reached() {
-    let second = second_episode_once_reached("start-widen", "start-widen", "25");
+    let [widened, declared] = second_episode_once_reached("start-widen", "start-widen", "1.0");
     let gap = |l: &Value| {
         // (per step t = 0..H; J sums t = 1..H)
         let sum: f64 = l["predicted_cost"].as_array().unwrap()[1..]
@@ -585,16 +585,16 @@ fn a_widened_start_is_planned_from_once_the_target_was_reached() {
         (j - sum).abs() / j
     };
     assert!(
-        gap(&second[0]) < 1e-9,
-        "without widening J is the prediction's: {}",
-        gap(&second[0])
+        gap(&declared) < 1e-9,
+        "from the declared start J is the prediction's: {}",
+        gap(&declared)
     );
     assert!(
-        gap(&second[1]) > 1e-4,
+        gap(&widened) > 1e-6, // (the double integrator's narrow start: ~1e-4 at k = 4)
         "the widened search's J is the prediction's: {}",
-        gap(&second[1])
+        gap(&widened)
     );
-    assert_ne!(second[0]["policy_params"], second[1]["policy_params"]);
+    assert_ne!(widened["policy_params"], declared["policy_params"]);
 }
 
 /// The start split (`learning.start-split`, off by default): on, the double integrator's

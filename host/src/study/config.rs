@@ -106,7 +106,7 @@ pub struct Learning {
     /// that a policy failing from 2-3 % of the draws (those 2-3 σ out) looks as good as one
     /// that fails from none. The model check (it judges the model against an episode drawn
     /// from the declared start) and the recorded prediction keep the declared start. In
-    /// [1, 100]; 1 (pilco): off.
+    /// [1, 100]; 1 (pilco): off; 4 (the default): the start's σ doubled.
     pub start_widen: f64,
     /// Learn also from the transitions of aborted episodes (before the failure).
     pub use_aborted: bool,
@@ -254,7 +254,7 @@ impl Default for Learning {
             model_check: 1.5,
             start_split: 0.0,
             start_split_above: 1e-4,
-            start_widen: 1.0,
+            start_widen: 4.0,
             use_aborted: false,
         }
     }
