@@ -66,6 +66,10 @@ fn run_configurations_out_of_range_are_refused_naming_the_key() {
             &["learning.start-widen must be in [1, 100], got 0.5"],
         ),
         (
+            "[learning]\nwarmup-stages = 0\n",
+            &["learning.warmup-stages must be in 1..=10, got 0"],
+        ),
+        (
             "[gp]\ninducing-evals = 20000\n",
             &["gp.inducing-evals must be in 0..=10000, got 20000"],
         ),

@@ -416,6 +416,35 @@ fn a_flat_warm_up_search_is_widened_until_it_learns() {
     assert!(ep["steps_to_target"].is_null());
 }
 
+/// The warm-up's cost is left in stages (`learning.warmup-stages`): with 3, seed 1's first
+/// learning episode (under the warm-up: nothing reached yet) records two stages, at the task's
+/// scales × f^(2/3) and × f^(1/3) (f the warm-up's factor), each with its J; the policy searched
+/// from them is another than with one stage, and the car still arrives. With the default (1) nothing is
+/// recorded.
+#[test]
+fn the_warm_up_is_left_in_stages() {
+    let text = "seed = 1\nlearning-episodes = 1\n";
+    let (plain, staged) = with_and_without_value("warmup-stages", text, "warmup-stages", "3");
+    let ep = read(&staged.join("episodes/ep-001.json"));
+    let l = &ep["learned"];
+    let stages: Vec<[f64; 2]> = serde_json::from_value(l["warmup_stages"].clone()).unwrap();
+    assert_eq!(stages.len(), 2, "{l}");
+    let f = l["warmup_factor"].as_f64().unwrap();
+    for (k, s) in stages.iter().enumerate() {
+        let want = f.powf((2 - k) as f64 / 3.0); // (f = 3: 3^(2/3), 3^(1/3))
+        assert!(
+            (s[0] - want).abs() < 1e-12,
+            "stage {k}: factor {} not {want}",
+            s[0]
+        );
+        assert!(s[1].is_finite() && s[1] > 0.0, "stage {k}: J {}", s[1]);
+    }
+    assert!(ep["steps_to_target"].as_u64().is_some(), "{}", ep["cost"]);
+    let plain = read(&plain.join("episodes/ep-001.json"));
+    assert!(plain["learned"]["warmup_stages"].is_null());
+    assert_ne!(plain["learned"]["policy_params"], l["policy_params"]);
+}
+
 /// A stalled warm-up search is restarted from random policies: with restarts only on a stall
 /// (`restart-always = false`), seed 104's first learned policy does not reach the region (it
 /// ends at rest 0.39 m past the target, cost 28.9) and the warm-up search of learning episode 2

@@ -68,6 +68,12 @@ pub struct Learning {
     /// policy drives the plant where even the widened cost is saturated), widen the scales
     /// another 3x and search again, at most this many times. In [0, 10].
     pub warmup_widen: usize,
+    /// The warm-up's cost is left in this many stages: after the warm-up at factor f, the
+    /// searches under f^((n-1)/n), …, f^(1/n) (each with the warm-up's budget, from the last
+    /// one's policy) come before the search under the task's cost, so that a policy at the
+    /// wide cost's optimum meets a cost that still has a slope where its predictions are. In
+    /// [1, 10]; 1: the task's cost follows the warm-up at once.
+    pub warmup_stages: usize,
     /// When a warm-up search stalls (stops within a fifth of `max-iters` on a failed line
     /// search or no progress), search again from up to this many random policies, keeping the
     /// lowest J under the warm-up cost. In [0, 20].
@@ -248,6 +254,7 @@ impl Default for Learning {
             warmup_scale: DEFAULT_WARMUP_SCALE,
             warmup_cost: toml::Table::new(),
             warmup_widen: 2,
+            warmup_stages: 1,
             restarts: 2,
             restart_always: true,
             risk: 0.0,
@@ -409,6 +416,7 @@ impl StudyConfig {
         real("learning.gamma", l.gamma, 0.0, 1.0, false)?;
         real("learning.warmup-scale", l.warmup_scale, 1.0, 100.0, true)?;
         int("learning.warmup-widen", l.warmup_widen as u64, 0, 10)?;
+        int("learning.warmup-stages", l.warmup_stages as u64, 1, 10)?;
         int("learning.restarts", l.restarts as u64, 0, 20)?;
         real("learning.risk", l.risk, -1.0, 10.0, true)?;
         if l.model_check != 0.0 {

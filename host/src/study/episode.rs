@@ -81,6 +81,10 @@ pub struct Learned {
     /// from a random policy (tried after a stalled one, or always with `restart-always`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub warmup_restarts: usize,
+    /// The stages between the warm-up and the task's cost (`learning.warmup-stages`): per
+    /// stage [factor on the task's scales, J at its end under that cost] (empty: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warmup_stages: Vec<[f64; 2]>,
     /// Predicted state means (H+1 x D) and variances (diagonal, H+1 x D), expected costs.
     pub predicted_mean: Vec<Vec<f64>>,
     pub predicted_var: Vec<Vec<f64>>,
@@ -206,6 +210,8 @@ impl Learned {
         finite_list("predicted_violation", &self.predicted_violation)?;
         finite_list("start_split_change", &self.start_split_change)?;
         finite_list("gp_prior_noise", &self.gp_prior_noise)?;
+        let stages: Vec<Vec<f64>> = self.warmup_stages.iter().map(|s| s.to_vec()).collect();
+        finite_rows("warmup_stages", &stages)?;
         if let Some(i) = &self.gp_inducing {
             finite_named(&[
                 ("gp_inducing.nlml_start", i.nlml_start),

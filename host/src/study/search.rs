@@ -105,13 +105,17 @@ impl Study {
         let mut resets = 0;
         let mut warmup_factor = None;
         let mut warmup_restarts = 0;
+        let mut warmup_stages = Vec::new();
         if warmup {
             let w = self.warm_up(&ep, &start, &dynamics)?;
             resets += w.resets;
             j_start = w.j_start;
-            start = w.x;
             warmup_factor = Some(w.factor);
             warmup_restarts = w.restarts;
+            let (x, r, stages) = self.leave_warm_up(&ep, &dynamics, w.x, w.factor)?;
+            start = x;
+            resets += r;
+            warmup_stages = stages;
         }
         // the start split into a mixture where moment matching from all of it misjudges J
         let split = match &kept {
@@ -203,6 +207,7 @@ impl Study {
             opt_resets: resets + out.resets,
             warmup_factor,
             warmup_restarts,
+            warmup_stages,
             predicted_mean: pred
                 .means
                 .iter()

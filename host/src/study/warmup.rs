@@ -148,6 +148,38 @@ impl Study {
     }
 }
 
+impl Study {
+    /// The stages between the warm-up's cost (at `factor`) and the task's
+    /// (`learning.warmup-stages` = n): searches from `x` under the scales × factor^((n−k)/n),
+    /// k = 1..n−1, each with the warm-up's budget and from the last one's policy. Returns the
+    /// last policy, the L-BFGS memory resets and per stage [factor, J at its end]; the cost is
+    /// left configured as the task's.
+    pub(super) fn leave_warm_up(
+        &mut self,
+        ep: &EpisodeSearch<'_>,
+        dynamics: &Dynamics,
+        mut x: Vec<f64>,
+        factor: f64,
+    ) -> Result<(Vec<f64>, usize, Vec<[f64; 2]>)> {
+        let n = self.cfg.learning.warmup_stages;
+        let budget = (self.cfg.learning.max_evals / 2).max(1);
+        let mut resets = 0;
+        let mut stages = Vec::new();
+        for k in 1..n {
+            let f = factor.powf((n - k) as f64 / n as f64);
+            configure_cost(&mut self.cost, &self.cfg, &self.task, Some(f))?;
+            let (out, _) = self.optimise(ep, dynamics, &x, budget, "warm-up")?;
+            resets += out.resets;
+            stages.push([f, out.f]);
+            x = out.x;
+        }
+        if n > 1 {
+            self.configure_cost(None)?;
+        }
+        Ok((x, resets, stages))
+    }
+}
+
 /// One warm-up search and what the choice between them needs.
 struct Candidate {
     out: Outcome,
