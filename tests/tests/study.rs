@@ -419,8 +419,8 @@ fn a_flat_warm_up_search_is_widened_until_it_learns() {
 /// The warm-up's cost is left in stages (`learning.warmup-stages`): with 3, seed 1's first
 /// learning episode (under the warm-up: nothing reached yet) records two stages, at the task's
 /// scales × f^(2/3) and × f^(1/3) (f the warm-up's factor), each with its J; the policy searched
-/// from them is another than with one stage, and the car still arrives. With the default (1) nothing is
-/// recorded.
+/// from them is another than with one stage, and the car still arrives. With the default (1)
+/// nothing is recorded.
 #[test]
 fn the_warm_up_is_left_in_stages() {
     let text = "seed = 1\nlearning-episodes = 1\n";

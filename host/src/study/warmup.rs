@@ -146,9 +146,7 @@ impl Study {
             resets,
         })
     }
-}
 
-impl Study {
     /// The stages between the warm-up's cost (at `factor`) and the task's
     /// (`learning.warmup-stages` = n): searches from `x` under the scales × factor^((n−k)/n),
     /// k = 1..n−1, each with the warm-up's budget and from the last one's policy. Returns the
