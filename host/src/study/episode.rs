@@ -82,7 +82,8 @@ pub struct Learned {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub warmup_restarts: usize,
     /// The stages between the warm-up and the task's cost (`learning.warmup-stages`): per
-    /// stage [factor on the task's scales, J at its end under that cost] (empty: none).
+    /// stage [factor on the task's scales, the search's objective at its end: J under that
+    /// cost, plus the limits' penalty when limits are in the search] (empty: none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warmup_stages: Vec<[f64; 2]>,
     /// Predicted state means (H+1 x D) and variances (diagonal, H+1 x D), expected costs.

@@ -46,7 +46,7 @@ impl Study {
         dynamics: &Dynamics,
     ) -> Result<WarmUp> {
         let index = ep.index;
-        let budget = (self.cfg.learning.max_evals / 2).max(1);
+        let budget = warm_up_budget(&self.cfg);
         // the first policy search (on the random episodes' data, the cheapest) restarts even
         // when it converged; later warm-ups only when they stall
         let always =
@@ -150,8 +150,8 @@ impl Study {
     /// The stages between the warm-up's cost (at `factor`) and the task's
     /// (`learning.warmup-stages` = n): searches from `x` under the scales × factor^((n−k)/n),
     /// k = 1..n−1, each with the warm-up's budget and from the last one's policy. Returns the
-    /// last policy, the L-BFGS memory resets and per stage [factor, J at its end]; the cost is
-    /// left configured as the task's.
+    /// last policy, the L-BFGS memory resets and per stage [factor, objective at its end]; the
+    /// cost is left configured as the task's.
     pub(super) fn leave_warm_up(
         &mut self,
         ep: &EpisodeSearch<'_>,
@@ -160,7 +160,7 @@ impl Study {
         factor: f64,
     ) -> Result<(Vec<f64>, usize, Vec<[f64; 2]>)> {
         let n = self.cfg.learning.warmup_stages;
-        let budget = (self.cfg.learning.max_evals / 2).max(1);
+        let budget = warm_up_budget(&self.cfg);
         let mut resets = 0;
         let mut stages = Vec::new();
         for k in 1..n {
@@ -176,6 +176,11 @@ impl Study {
         }
         Ok((x, resets, stages))
     }
+}
+
+/// The evaluations of one warm-up search (and of each stage after it): half a search's.
+fn warm_up_budget(cfg: &StudyConfig) -> usize {
+    (cfg.learning.max_evals / 2).max(1)
 }
 
 /// One warm-up search and what the choice between them needs.
