@@ -70,6 +70,10 @@ fn run_configurations_out_of_range_are_refused_naming_the_key() {
             &["learning.warmup-stages must be in 1..=10, got 0"],
         ),
         (
+            "[learning]\nstuck-after = 21\n",
+            &["learning.stuck-after must be in 0..=20, got 21"],
+        ),
+        (
             "[gp]\ninducing-evals = 20000\n",
             &["gp.inducing-evals must be in 0..=10000, got 20000"],
         ),

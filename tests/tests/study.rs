@@ -445,6 +445,46 @@ fn the_warm_up_is_left_in_stages() {
     assert_ne!(plain["learned"]["policy_params"], l["policy_params"]);
 }
 
+/// A stuck first arrival (`learning.stuck-after = 2`; off by default) leaves the warm-up in 2 stages: with
+/// a target region too small to settle in, seed 1's learning episodes cost 15.8, 14.8, 15.3, 14.7
+/// — episodes 3 and 4 are not 5 % below the 14.8 before them, so episode 5 is stuck: it records
+/// `stuck` and one stage at the task's scales × f^(1/2). Episodes 1–4 are not stuck (episode 4
+/// follows the 14.8 of episode 2), and with the default (0) none is, and nothing is staged.
+#[test]
+fn a_stuck_first_arrival_leaves_the_warm_up_in_stages() {
+    let text = "seed = 1\nlearning-episodes = 5\n[target-region]\ntolerance = [1e-6, 1e-6]\n";
+    let (off, stuck) = with_and_without_value("stuck-after", text, "stuck-after", "2");
+    for i in 1..=4 {
+        let ep = read(&stuck.join(format!("episodes/ep-{i:03}.json")));
+        assert!(ep["settle_step"].is_null(), "episode {i} settled");
+        assert!(
+            ep["learned"]["stuck"].is_null(),
+            "episode {i}: {}",
+            ep["cost"]
+        );
+    }
+    let ep = read(&stuck.join("episodes/ep-005.json"));
+    let l = &ep["learned"];
+    assert_eq!(l["stuck"].as_bool(), Some(true), "{l}");
+    let stages: Vec<[f64; 2]> = serde_json::from_value(l["warmup_stages"].clone()).unwrap();
+    let f = l["warmup_factor"].as_f64().unwrap();
+    assert_eq!(stages.len(), 1, "{l}");
+    assert!((stages[0][0] - f.sqrt()).abs() < 1e-12, "{stages:?}");
+    for i in 1..=5 {
+        let ep = read(&off.join(format!("episodes/ep-{i:03}.json")));
+        assert!(ep["learned"]["stuck"].is_null(), "episode {i}");
+        assert!(ep["learned"]["warmup_stages"].is_null(), "episode {i}");
+    }
+    let plain = read(&off.join("episodes/ep-005.json"));
+    assert_ne!(plain["learned"]["policy_params"], l["policy_params"]);
+    let before = read(&off.join("episodes/ep-004.json"));
+    let same = read(&stuck.join("episodes/ep-004.json"));
+    assert_eq!(
+        before["learned"]["policy_params"],
+        same["learned"]["policy_params"]
+    );
+}
+
 /// A stalled warm-up search is restarted from random policies: with restarts only on a stall
 /// (`restart-always = false`), seed 104's first learned policy does not reach the region (it
 /// ends at rest 0.39 m past the target, cost 28.9) and the warm-up search of learning episode 2

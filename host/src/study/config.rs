@@ -74,6 +74,14 @@ pub struct Learning {
     /// wide cost's optimum meets a cost that still has a slope where its predictions are. In
     /// [1, 10]; 1: the task's cost follows the warm-up at once.
     pub warmup_stages: usize,
+    /// A first arrival is stuck when no episode has yet settled in the target region (stayed
+    /// in it to the end) and each of the last this many learning episodes cost more than 95 %
+    /// of the lowest cost before them (e.g. a cart-pole at the wide cost's optimum, or one
+    /// spinning its pole through the top). A stuck episode's search runs as one before the
+    /// first arrival (the declared start, no variance term or model check, the warm-up) and
+    /// leaves the warm-up in at least 2 stages (`warmup-stages`). Judged after at least 3
+    /// learning episodes. In [0, 20]; 0 (the default until measured a gain): never stuck.
+    pub stuck_after: usize,
     /// When a warm-up search stalls (stops within a fifth of `max-iters` on a failed line
     /// search or no progress), search again from up to this many random policies, keeping the
     /// lowest J under the warm-up cost. In [0, 20].
@@ -255,6 +263,7 @@ impl Default for Learning {
             warmup_cost: toml::Table::new(),
             warmup_widen: 2,
             warmup_stages: 1,
+            stuck_after: 0,
             restarts: 2,
             restart_always: true,
             risk: 0.0,
@@ -417,6 +426,7 @@ impl StudyConfig {
         real("learning.warmup-scale", l.warmup_scale, 1.0, 100.0, true)?;
         int("learning.warmup-widen", l.warmup_widen as u64, 0, 10)?;
         int("learning.warmup-stages", l.warmup_stages as u64, 1, 10)?;
+        int("learning.stuck-after", l.stuck_after as u64, 0, 20)?;
         int("learning.restarts", l.restarts as u64, 0, 20)?;
         real("learning.risk", l.risk, -1.0, 10.0, true)?;
         if l.model_check != 0.0 {

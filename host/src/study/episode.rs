@@ -86,6 +86,9 @@ pub struct Learned {
     /// cost, plus the limits' penalty when limits are in the search] (empty: none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warmup_stages: Vec<[f64; 2]>,
+    /// The search ran as a stuck first arrival's (`learning.stuck-after`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stuck: bool,
     /// Predicted state means (H+1 x D) and variances (diagonal, H+1 x D), expected costs.
     pub predicted_mean: Vec<Vec<f64>>,
     pub predicted_var: Vec<Vec<f64>>,

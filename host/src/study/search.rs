@@ -60,7 +60,9 @@ impl Study {
         };
         let m0 = DVector::from_column_slice(&self.info.initial_state.mean);
         let s0_declared = DMatrix::from_column_slice(d, d, &self.info.initial_state.cov);
-        let reached = self.reached();
+        // a stuck first arrival searches as one before it (with the warm-up in stages)
+        let stuck = self.stuck();
+        let reached = self.reached() && !stuck;
         // once the target was reached, the searches plan from the widened start: before, a
         // wider start only hides the first way there (the cart-pole of seed 25 never swung up
         // with it); the model check judges the model against an episode that started from the
@@ -112,7 +114,11 @@ impl Study {
             j_start = w.j_start;
             warmup_factor = Some(w.factor);
             warmup_restarts = w.restarts;
-            let (x, r, stages) = self.leave_warm_up(&ep, &dynamics, w.x, w.factor)?;
+            let n = match stuck {
+                true => self.cfg.learning.warmup_stages.max(2),
+                false => self.cfg.learning.warmup_stages,
+            };
+            let (x, r, stages) = self.leave_warm_up(&ep, &dynamics, w.x, w.factor, n)?;
             start = x;
             resets += r;
             warmup_stages = stages;
@@ -208,6 +214,7 @@ impl Study {
             warmup_factor,
             warmup_restarts,
             warmup_stages,
+            stuck,
             predicted_mean: pred
                 .means
                 .iter()

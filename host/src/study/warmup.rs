@@ -1,9 +1,11 @@
 //! The warm-up stage of a policy search, while the target has not been reached: minimise J
 //! under a cost widened by `learning.warmup-scale`, widen further while J is flat, and restart
 //! from random policies (always, or only when the search stalls: `learning.restart-always`),
-//! keeping the lowest J (docs/benchmarks-history.md, issue 12).
+//! keeping the lowest J (docs/benchmarks-history.md, issue 12); a stuck first arrival
+//! (`learning.stuck-after`) searches like one before it, leaving the warm-up in stages.
 
 use super::config::StudyConfig;
+use super::episode::Controller;
 use super::optimise::{EpisodeSearch, Problem, configure_cost, optimise};
 use super::run::Study;
 use crate::plugin::task::Task;
@@ -30,7 +32,32 @@ pub(super) struct WarmUp {
     pub resets: usize,
 }
 
+/// The 5 % by which a learning episode must beat the lowest cost before it not to count as
+/// stuck (`learning.stuck-after`), relative to that cost's magnitude.
+const STUCK_GAIN: f64 = 0.05;
+
 impl Study {
+    /// Whether the first arrival is stuck (`learning.stuck-after` = k): no episode has settled
+    /// in the target region, at least max(3, k + 1) learning episodes ran, and none of the last
+    /// k cost less than the lowest cost before them by `STUCK_GAIN` of its magnitude.
+    pub(super) fn stuck(&self) -> bool {
+        let k = self.cfg.learning.stuck_after;
+        if k == 0 || self.episodes.iter().any(|e| e.settle_step.is_some()) {
+            return false;
+        }
+        let costs: Vec<f64> = (self.episodes.iter())
+            .filter(|e| e.controller != Controller::Random)
+            .map(|e| e.cost)
+            .collect();
+        let n = costs.len();
+        if n < (k + 1).max(3) {
+            return false;
+        }
+        let best = costs[..n - k].iter().copied().fold(f64::INFINITY, f64::min);
+        let bar = best - STUCK_GAIN * best.abs();
+        costs[n - k..].iter().all(|&c| c >= bar)
+    }
+
     /// The warm-up stage: minimise J under the widened cost from `start`, widening further while
     /// J is flat there; then search again from `learning.restarts` random policies — in the
     /// first learning episode always with `restart-always` (a search that converged may sit in
@@ -147,8 +174,8 @@ impl Study {
         })
     }
 
-    /// The stages between the warm-up's cost (at `factor`) and the task's
-    /// (`learning.warmup-stages` = n): searches from `x` under the scales × factor^((n−k)/n),
+    /// The `n` stages between the warm-up's cost (at `factor`) and the task's
+    /// (`learning.warmup-stages`, at least 2 when stuck): searches from `x` under the scales × factor^((n−k)/n),
     /// k = 1..n−1, each with the warm-up's budget and from the last one's policy. Returns the
     /// last policy, the L-BFGS memory resets and per stage [factor, objective at its end]; the
     /// cost is left configured as the task's.
@@ -158,8 +185,8 @@ impl Study {
         dynamics: &Dynamics,
         mut x: Vec<f64>,
         factor: f64,
+        n: usize,
     ) -> Result<(Vec<f64>, usize, Vec<[f64; 2]>)> {
-        let n = self.cfg.learning.warmup_stages;
         let budget = warm_up_budget(&self.cfg);
         let mut resets = 0;
         let mut stages = Vec::new();
