@@ -321,17 +321,18 @@ fn the_shield_keeps_hard_limits_while_the_plant_runs() {
     );
 }
 
-/// Seed 1 under v-max = 3: the search of learning episode 4 started from a policy the new model
-/// predicted to leave the limit at several steps, and the penalty pushed it into a slow local
-/// optimum (a cruise at 2.4 m/s, 29–32 steps for 21 before) that the later searches did not
-/// leave. An earlier policy the model predicts to keep the limit at a lower J now runs instead.
-/// The case was found with the free study's scales and a per-step risk of 0.05 (the defaults
-/// then), which the configuration pins.
+/// When the search keeps the limits, an earlier learned policy that the new model predicts to
+/// keep them at a lower J runs instead (a search pushed off an infeasible start can end in a
+/// slower policy): under v-max 3, seed 504's learning episode 5 runs an earlier episode's
+/// policy, parameter for parameter. The case this was built for (seed 1 with the free study's
+/// scales and a per-step risk of 0.05, the defaults then: a cruise at 2.4 m/s, 29–32 steps for
+/// 21, that the later searches did not leave) no longer needs it since the missed variance of a
+/// soft limit counts only the errors towards its bound: it settles within 22 steps throughout.
 #[test]
 fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
     let dir = scratch_dir("limits-fallback");
     let out = dir.join("run");
-    let cfg = "seed = 1\nlearning-episodes = 7\n[plant]\nv-max = 3.0\nscales = [0.5, 0.5]\n[constraints]\nrisk = 0.05\n";
+    let cfg = "seed = 504\nlearning-episodes = 5\n[plant]\nv-max = 3.0\n";
     let (code, _o, err) = run(&out, cfg, &[]);
     assert_eq!(code, 0, "{err}");
     let eps = episodes_without_timing(&out);
@@ -339,11 +340,23 @@ fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
         .iter()
         .filter_map(|e| e["learned"]["opt_stop"].as_str())
         .collect();
-    assert!(stops.contains(&"EarlierPolicy"), "{stops:?}");
-    let settle: Vec<Option<u64>> = eps.iter().map(|e| e["settle_step"].as_u64()).collect();
+    assert_eq!(stops.last(), Some(&"EarlierPolicy"), "{stops:?}");
+    let params = |e: &Value| e["learned"]["policy_params"].clone();
+    let rerun = params(&eps[5]);
+    assert!(
+        eps[1..5].iter().any(|e| params(e) == rerun),
+        "not an earlier policy"
+    );
+    let first = dir.join("first");
+    let cfg = "seed = 1\nlearning-episodes = 7\n[plant]\nv-max = 3.0\nscales = [0.5, 0.5]\n[constraints]\nrisk = 0.05\n";
+    let (code, _o, err) = run(&first, cfg, &[]);
+    assert_eq!(code, 0, "{err}");
+    let settle: Vec<Option<u64>> = (episodes_without_timing(&first).iter())
+        .map(|e| e["settle_step"].as_u64())
+        .collect();
     // the limited minimum is 20 steps; the slow optimum took 29–32
     assert!(
-        settle[1..].iter().all(|s| s.is_some_and(|s| s <= 23)),
+        settle[1..].iter().all(|s| s.is_some_and(|s| s <= 22)),
         "{settle:?}"
     );
 }
@@ -367,4 +380,25 @@ fn a_soft_limits_penalty_weight_restarts_each_episode() {
         .collect();
     assert_eq!(rho.len(), 3);
     assert!(rho.iter().all(|r| *r <= 320.0), "{rho:?}");
+}
+
+/// The variance the predictions missed near a limit counts only the errors towards the bound:
+/// seed 506's first model did not know the brakes (its predicted speed stayed at the limit
+/// while the mass slowed down), which measured on both sides gave 1 m/s of missed spread, and
+/// under v-max 3 the next two searches found no moving policy feasible and stood still (cost
+/// 40, never in the region). Counted towards the bound, they settle within one step of the
+/// limited minimum (20 steps).
+#[test]
+fn errors_away_from_a_limit_do_not_widen_its_prediction() {
+    let dir = scratch_dir("limits-one-sided");
+    let out = dir.join("run");
+    let cfg = "seed = 506\nlearning-episodes = 3\n[plant]\nv-max = 3.0\n";
+    let (code, _o, err) = run(&out, cfg, &[]);
+    assert_eq!(code, 0, "{err}");
+    let eps = episodes_without_timing(&out);
+    let settle: Vec<Option<u64>> = eps.iter().map(|e| e["settle_step"].as_u64()).collect();
+    assert!(
+        settle[2..].iter().all(|s| s.is_some_and(|s| s <= 21)),
+        "{settle:?}"
+    );
 }

@@ -79,12 +79,17 @@ impl Study {
 
     /// Per limit in force, the variance the model's predictions missed on its entry near the
     /// limit over the last [`CALIBRATION_EPISODES`] learning episodes: the mean of
-    /// (x_t − m_t)² − s_t (x the noise-free state where the plant reports it, m_t, s_t the
-    /// prediction the episode's policy was searched on), at least 0, over the steps whose
-    /// predicted mean was within one task scale of a bound and that the policy drove (before
-    /// the stabiliser took over: its controls are not the prediction's). A prediction sure of a
+    /// e_t² − s_t, at least 0, over the steps whose predicted mean was within one task scale of
+    /// a bound and that the policy drove (before the stabiliser took over: its controls are not
+    /// the prediction's); e_t = x_t − m_t (x the noise-free state where the plant reports it,
+    /// m_t, s_t the prediction the episode's policy was searched on). A prediction sure of a
     /// plant it does not know (a mass that changes from episode to episode) would otherwise
-    /// keep its limits only on paper.
+    /// keep its limits only on paper. For a soft limit only the errors towards the bound count,
+    /// e_t² = 2 max(0, ±(x_t − m_t))² (twice the semi-variance of an error as likely either way
+    /// is its variance): a first model that did not know the brakes, its predicted speed still
+    /// at the limit while the mass slowed down, measured 1 m/s of missed spread on both sides
+    /// (seed 506 under v-max 3), and the next two searches found no moving policy feasible and
+    /// stood still. A hard limit keeps every error as margin.
     pub(super) fn missed_variance(&self) -> Vec<f64> {
         let recent: Vec<_> = self
             .episodes
@@ -98,12 +103,16 @@ impl Study {
             .map(|l| {
                 let k = l.limit.entry;
                 let scale = self.task.scales[k];
-                let near = |m: f64| {
-                    [l.limit.lower, l.limit.upper]
-                        .into_iter()
-                        .flatten()
-                        .any(|b| (m - b).abs() <= scale)
+                // the side of the bound the predicted mean m is near (+1 upper, −1 lower)
+                let towards = |m: f64| {
+                    let near = |b: Option<f64>| b.is_some_and(|b| (m - b).abs() <= scale);
+                    match (near(l.limit.lower), near(l.limit.upper)) {
+                        (_, true) => Some(1.0),
+                        (true, false) => Some(-1.0),
+                        (false, false) => None,
+                    }
                 };
+                let hard = l.limit.hard;
                 let (mut sum, mut n) = (0.0, 0usize);
                 for e in &recent {
                     let lr = e.learned.as_ref().expect("filtered");
@@ -117,9 +126,13 @@ impl Study {
                             break;
                         }
                         let m = lr.predicted_mean[t][k];
-                        if near(m) {
+                        if let Some(side) = towards(m) {
                             let d = xs[t][k] - m;
-                            sum += d * d - lr.predicted_var[t][k];
+                            let e2 = match hard {
+                                true => d * d,
+                                false => 2.0 * (side * d).max(0.0).powi(2),
+                            };
+                            sum += e2 - lr.predicted_var[t][k];
                             n += 1;
                         }
                     }
