@@ -445,15 +445,15 @@ fn the_warm_up_is_left_in_stages() {
     assert_ne!(plain["learned"]["policy_params"], l["policy_params"]);
 }
 
-/// A stuck first arrival (`learning.stuck-after`, by default 2) leaves the warm-up in 2 stages: with
+/// A stuck first arrival (`learning.stuck-after = 2`; off by default) leaves the warm-up in 2 stages: with
 /// a target region too small to settle in, seed 1's learning episodes cost 15.8, 14.8, 15.3, 14.7
 /// — episodes 3 and 4 are not 5 % below the 14.8 before them, so episode 5 is stuck: it records
 /// `stuck` and one stage at the task's scales × f^(1/2). Episodes 1–4 are not stuck (episode 4
-/// follows the 14.8 of episode 2), and with `stuck-after = 0` none is, and nothing is staged.
+/// follows the 14.8 of episode 2), and with the default (0) none is, and nothing is staged.
 #[test]
 fn a_stuck_first_arrival_leaves_the_warm_up_in_stages() {
     let text = "seed = 1\nlearning-episodes = 5\n[target-region]\ntolerance = [1e-6, 1e-6]\n";
-    let (stuck, off) = with_and_without("stuck-after", text, "stuck-after");
+    let (off, stuck) = with_and_without_value("stuck-after", text, "stuck-after", "2");
     for i in 1..=4 {
         let ep = read(&stuck.join(format!("episodes/ep-{i:03}.json")));
         assert!(ep["settle_step"].is_null(), "episode {i} settled");

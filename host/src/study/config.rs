@@ -80,7 +80,8 @@ pub struct Learning {
     /// spinning its pole through the top). A stuck episode's search runs as one before the
     /// first arrival (the declared start, no variance term or model check, the warm-up) and
     /// leaves the warm-up in at least 2 stages (`warmup-stages`). Judged after at least 3
-    /// learning episodes. In [0, 20]; 0: never stuck.
+    /// learning episodes. In [0, 20]; 0 (the default, until the car's flows and the double
+    /// pendulum are measured with it): never stuck.
     pub stuck_after: usize,
     /// When a warm-up search stalls (stops within a fifth of `max-iters` on a failed line
     /// search or no progress), search again from up to this many random policies, keeping the
@@ -263,7 +264,7 @@ impl Default for Learning {
             warmup_cost: toml::Table::new(),
             warmup_widen: 2,
             warmup_stages: 1,
-            stuck_after: 2,
+            stuck_after: 0,
             restarts: 2,
             restart_always: true,
             risk: 0.0,
