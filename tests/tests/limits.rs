@@ -323,16 +323,17 @@ fn the_shield_keeps_hard_limits_while_the_plant_runs() {
 
 /// When the search keeps the limits, an earlier learned policy that the new model predicts to
 /// keep them at a lower J runs instead (a search pushed off an infeasible start can end in a
-/// slower policy): under v-max 3, seed 504's learning episode 5 runs an earlier episode's
+/// slower policy): under v-max 3, seed 608's learning episode 6 runs an earlier episode's
 /// policy, parameter for parameter. The case this was built for (seed 1 with the free study's
 /// scales and a per-step risk of 0.05, the defaults then: a cruise at 2.4 m/s, 29–32 steps for
 /// 21, that the later searches did not leave) no longer needs it since the missed variance of a
-/// soft limit counts only the errors towards its bound: it settles within 22 steps throughout.
+/// soft limit leaves out the errors a scale or more away from its bound: it settles within 22
+/// steps throughout.
 #[test]
 fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
     let dir = scratch_dir("limits-fallback");
     let out = dir.join("run");
-    let cfg = "seed = 504\nlearning-episodes = 5\n[plant]\nv-max = 3.0\n";
+    let cfg = "seed = 608\nlearning-episodes = 6\n[plant]\nv-max = 3.0\n";
     let (code, _o, err) = run(&out, cfg, &[]);
     assert_eq!(code, 0, "{err}");
     let eps = episodes_without_timing(&out);
@@ -342,9 +343,9 @@ fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
         .collect();
     assert_eq!(stops.last(), Some(&"EarlierPolicy"), "{stops:?}");
     let params = |e: &Value| e["learned"]["policy_params"].clone();
-    let rerun = params(&eps[5]);
+    let rerun = params(&eps[6]);
     assert!(
-        eps[1..5].iter().any(|e| params(e) == rerun),
+        eps[1..6].iter().any(|e| params(e) == rerun),
         "not an earlier policy"
     );
     let first = dir.join("first");
@@ -382,15 +383,15 @@ fn a_soft_limits_penalty_weight_restarts_each_episode() {
     assert!(rho.iter().all(|r| *r <= 320.0), "{rho:?}");
 }
 
-/// The variance the predictions missed near a limit counts only the errors towards the bound:
-/// seed 506's first model did not know the brakes (its predicted speed stayed at the limit
-/// while the mass slowed down), which measured on both sides gave 1 m/s of missed spread, and
-/// under v-max 3 the next two searches found no moving policy feasible and stood still (cost
-/// 40, never in the region). Counted towards the bound, they settle within one step of the
-/// limited minimum (20 steps).
+/// The variance the predictions missed near a soft limit leaves out the steps where the plant
+/// ended more than a task scale further from the bound than predicted: seed 506's first model
+/// did not know the brakes (its predicted speed stayed at the limit while the mass slowed
+/// down), which counted gave 1 m/s of missed spread, and under v-max 3 the next two searches
+/// found no moving policy feasible and stood still (cost 40, never in the region). Without
+/// those steps they settle within one step of the limited minimum (20 steps).
 #[test]
 fn errors_away_from_a_limit_do_not_widen_its_prediction() {
-    let dir = scratch_dir("limits-one-sided");
+    let dir = scratch_dir("limits-away");
     let out = dir.join("run");
     let cfg = "seed = 506\nlearning-episodes = 3\n[plant]\nv-max = 3.0\n";
     let (code, _o, err) = run(&out, cfg, &[]);

@@ -84,12 +84,15 @@ impl Study {
     /// the prediction's); e_t = x_t − m_t (x the noise-free state where the plant reports it,
     /// m_t, s_t the prediction the episode's policy was searched on). A prediction sure of a
     /// plant it does not know (a mass that changes from episode to episode) would otherwise
-    /// keep its limits only on paper. For a soft limit only the errors towards the bound count,
-    /// e_t² = 2 max(0, ±(x_t − m_t))² (twice the semi-variance of an error as likely either way
-    /// is its variance): a first model that did not know the brakes, its predicted speed still
-    /// at the limit while the mass slowed down, measured 1 m/s of missed spread on both sides
-    /// (seed 506 under v-max 3), and the next two searches found no moving policy feasible and
-    /// stood still. A hard limit keeps every error as margin.
+    /// keep its limits only on paper. For a soft limit the steps whose plant ended more than a
+    /// task scale further from the bound than predicted are left out: such an error says how
+    /// badly the model knows the way away from the limit, not how far past it the plant may go
+    /// (a first model that did not know the brakes, its predicted speed still at the limit
+    /// while the mass slowed down, measured 1 m/s of missed spread at seed 506 under v-max 3,
+    /// and the next two searches found no moving policy feasible and stood still; counting
+    /// only the errors towards the bound, twice their semi-variance, freed it too but let the
+    /// speed past the limit in 5 % of the episodes instead of 2–4 %). A hard limit keeps every
+    /// error as margin.
     pub(super) fn missed_variance(&self) -> Vec<f64> {
         let recent: Vec<_> = self
             .episodes
@@ -128,12 +131,11 @@ impl Study {
                         let m = lr.predicted_mean[t][k];
                         if let Some(side) = towards(m) {
                             let d = xs[t][k] - m;
-                            let e2 = match hard {
-                                true => d * d,
-                                false => 2.0 * (side * d).max(0.0).powi(2),
-                            };
-                            sum += e2 - lr.predicted_var[t][k];
-                            n += 1;
+                            // (side · d ≤ −scale: a scale or more further from the bound)
+                            if hard || side * d > -scale {
+                                sum += d * d - lr.predicted_var[t][k];
+                                n += 1;
+                            }
                         }
                     }
                 }

@@ -175,10 +175,10 @@ impl Study {
     }
 
     /// The `n` stages between the warm-up's cost (at `factor`) and the task's
-    /// (`learning.warmup-stages`, at least 2 when stuck): searches from `x` under the scales × factor^((n−k)/n),
-    /// k = 1..n−1, each with the warm-up's budget and from the last one's policy. Returns the
-    /// last policy, the L-BFGS memory resets and per stage [factor, objective at its end]; the
-    /// cost is left configured as the task's.
+    /// (`learning.warmup-stages`, at least 2 when stuck): searches from `x` under the scales
+    /// × factor^((n−k)/n), k = 1..n−1, each with the warm-up's budget and from the last one's
+    /// policy. Returns the last policy, the L-BFGS memory resets and per stage [factor,
+    /// objective at its end]; the cost is left configured as the task's.
     pub(super) fn leave_warm_up(
         &mut self,
         ep: &EpisodeSearch<'_>,
