@@ -75,7 +75,7 @@ pub struct Learning {
     /// [1, 10]; 1: the task's cost follows the warm-up at once.
     pub warmup_stages: usize,
     /// A first arrival is stuck when no episode has yet settled in the target region (stayed
-    /// in it to the end) and each of the last this many learning episodes cost more than 95 %
+    /// in it to the end) and each of the last this many learning episodes cost at least 95 %
     /// of the lowest cost before them (e.g. a cart-pole at the wide cost's optimum, or one
     /// spinning its pole through the top). A stuck episode's search runs as one before the
     /// first arrival (the declared start, no variance term or model check, the warm-up) and

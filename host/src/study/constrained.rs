@@ -91,7 +91,7 @@ impl Study {
     /// while the mass slowed down, measured 1 m/s of missed spread at seed 506 under v-max 3,
     /// and the next two searches found no moving policy feasible and stood still; counting
     /// only the errors towards the bound, twice their semi-variance, freed it too but let the
-    /// speed past the limit in 5 % of the episodes instead of 2–4 %). A hard limit keeps every
+    /// speed past the limit in 5 % of the episodes instead of 1–4 %). A hard limit keeps every
     /// error as margin.
     pub(super) fn missed_variance(&self) -> Vec<f64> {
         let recent: Vec<_> = self
