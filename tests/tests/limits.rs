@@ -46,6 +46,18 @@ fn read(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
+/// [`run`] with no extra arguments, which must succeed; its episodes without their timings.
+fn run_ok(out: &Path, cfg: &str) -> Vec<Value> {
+    let (code, _o, err) = run(out, cfg, &[]);
+    assert_eq!(code, 0, "{err}");
+    episodes_without_timing(out)
+}
+
+/// Each episode's settle step.
+fn settle_steps(eps: &[Value]) -> Vec<Option<u64>> {
+    eps.iter().map(|e| e["settle_step"].as_u64()).collect()
+}
+
 #[test]
 fn a_constrained_study_keeps_the_speed_limit_and_reports_it() {
     let dir = scratch_dir("limits-study");
@@ -333,10 +345,10 @@ fn the_shield_keeps_hard_limits_while_the_plant_runs() {
 fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
     let dir = scratch_dir("limits-fallback");
     let out = dir.join("run");
-    let cfg = "seed = 608\nlearning-episodes = 6\n[plant]\nv-max = 3.0\n";
-    let (code, _o, err) = run(&out, cfg, &[]);
-    assert_eq!(code, 0, "{err}");
-    let eps = episodes_without_timing(&out);
+    let eps = run_ok(
+        &out,
+        "seed = 608\nlearning-episodes = 6\n[plant]\nv-max = 3.0\n",
+    );
     let stops: Vec<&str> = eps
         .iter()
         .filter_map(|e| e["learned"]["opt_stop"].as_str())
@@ -350,11 +362,7 @@ fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
     );
     let first = dir.join("first");
     let cfg = "seed = 1\nlearning-episodes = 7\n[plant]\nv-max = 3.0\nscales = [0.5, 0.5]\n[constraints]\nrisk = 0.05\n";
-    let (code, _o, err) = run(&first, cfg, &[]);
-    assert_eq!(code, 0, "{err}");
-    let settle: Vec<Option<u64>> = (episodes_without_timing(&first).iter())
-        .map(|e| e["settle_step"].as_u64())
-        .collect();
+    let settle = settle_steps(&run_ok(&first, cfg));
     // the limited minimum is 20 steps; the slow optimum took 29–32
     assert!(
         settle[1..].iter().all(|s| s.is_some_and(|s| s <= 22)),
@@ -369,13 +377,11 @@ fn a_search_pushed_into_a_slow_optimum_falls_back_to_a_better_earlier_policy() {
 fn a_soft_limits_penalty_weight_restarts_each_episode() {
     let dir = scratch_dir("limits-rho");
     let out = dir.join("run");
-    let (code, _o, err) = run(
+    let eps = run_ok(
         &out,
         "seed = 407\nlearning-episodes = 3\n[plant]\nv-max = 4.0\n",
-        &[],
     );
-    assert_eq!(code, 0, "{err}");
-    let rho: Vec<f64> = episodes_without_timing(&out)[1..]
+    let rho: Vec<f64> = eps[1..]
         .iter()
         .map(|e| e["learned"]["multipliers"]["rho"].as_f64().unwrap())
         .collect();
@@ -393,11 +399,11 @@ fn a_soft_limits_penalty_weight_restarts_each_episode() {
 fn errors_away_from_a_limit_do_not_widen_its_prediction() {
     let dir = scratch_dir("limits-away");
     let out = dir.join("run");
-    let cfg = "seed = 506\nlearning-episodes = 3\n[plant]\nv-max = 3.0\n";
-    let (code, _o, err) = run(&out, cfg, &[]);
-    assert_eq!(code, 0, "{err}");
-    let eps = episodes_without_timing(&out);
-    let settle: Vec<Option<u64>> = eps.iter().map(|e| e["settle_step"].as_u64()).collect();
+    let eps = run_ok(
+        &out,
+        "seed = 506\nlearning-episodes = 3\n[plant]\nv-max = 3.0\n",
+    );
+    let settle = settle_steps(&eps);
     assert!(
         settle[2..].iter().all(|s| s.is_some_and(|s| s <= 21)),
         "{settle:?}"
